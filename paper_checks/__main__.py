@@ -1,0 +1,42 @@
+"""python -m paper_checks --scale SCALE --results-dir results --out results/SCALE/claims.csv
+
+Judges every claim of the paper on the results of one scale, writes claims.csv and
+claims.md (beside it) atomically, and prints the table. Exits 0 whatever the verdicts
+(a FAIL is a finding for the report, not a broken pipeline) unless --strict is given,
+which exits 1 on any FAIL.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from repro.experiments import SCALES
+
+from . import report
+from .claims import judge_all
+from .stats import RULE
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m paper_checks", description=__doc__.splitlines()[2])
+    parser.add_argument("--scale", required=True, choices=sorted(SCALES))
+    parser.add_argument("--results-dir", default="results", type=Path)
+    parser.add_argument("--out", type=Path, help="claims.csv path (default RESULTS_DIR/SCALE/claims.csv)")
+    parser.add_argument("--bench", type=Path, help="throughput table (default RESULTS_DIR/bench/sps.csv)")
+    parser.add_argument("--strict", action="store_true", help="exit 1 if any claim FAILs")
+    args = parser.parse_args(argv)
+
+    out = args.out or args.results_dir / args.scale / "claims.csv"
+    verdicts = judge_all(args.results_dir, args.scale, RULE, bench=args.bench)
+    md = report.write(verdicts, out, args.scale, RULE)
+    print(report.to_markdown(verdicts, args.scale, RULE))
+    print(f"wrote {out} and {md}", file=sys.stderr)
+    if args.strict and any(v.verdict == "FAIL" for v in verdicts):
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
