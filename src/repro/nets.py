@@ -5,30 +5,47 @@
 and 4.3: Dense -> LayerNorm -> swish, then depth / 4 residual blocks, each four
 [Dense -> LayerNorm -> swish] with the block input added after the fourth. The paper's
 settings are depth 4 x width 1024 (default), 16 x 256 and 32 x 1024 (StableCRL-Scaled).
+
+Dense-layer counts (hidden layers; add one for an `out_dim` head):
+MLP depth d has d; ResidualTower depth d has 1 + d (the stem plus d / 4 blocks of four).
 """
 
 from __future__ import annotations
 
-from typing import Literal, Sequence
+from typing import Callable, Literal, Sequence
 
 import flax.linen as nn
+import jax
 import jax.numpy as jnp
 
 ARCHITECTURES = ("mlp", "residual")
 
+Initializer = Callable[..., jax.Array]
+
+
+def lecun_uniform() -> Initializer:
+    """variance_scaling(1/3, fan_in, uniform): the kernel init of BuilderBench's CRL towers."""
+    return nn.initializers.variance_scaling(1.0 / 3.0, "fan_in", "uniform")
+
 
 class MLP(nn.Module):
-    """depth x [Dense(width) -> (LayerNorm) -> swish], then an optional linear head."""
+    """depth x [Dense(width) -> (LayerNorm) -> swish], then an optional linear head.
+
+    `kernel_init` overrides the default variance_scaling(kernel_init_scale, fan_avg, uniform).
+    """
 
     width: int
     depth: int
     out_dim: int | None = None
     layer_norm: bool = True
     kernel_init_scale: float = 1.0
+    kernel_init: Initializer | None = None
 
     @nn.compact
     def __call__(self, x: jnp.ndarray) -> jnp.ndarray:
-        init = nn.initializers.variance_scaling(self.kernel_init_scale, "fan_avg", "uniform")
+        init = self.kernel_init or nn.initializers.variance_scaling(
+            self.kernel_init_scale, "fan_avg", "uniform"
+        )
         for _ in range(self.depth):
             x = nn.Dense(self.width, kernel_init=init)(x)
             if self.layer_norm:
@@ -42,18 +59,20 @@ class MLP(nn.Module):
 class ResidualTower(nn.Module):
     """Wang et al. (2025) residual tower; `depth` counts hidden Dense layers after the stem.
 
-    depth must be a positive multiple of 4: depth / 4 blocks of four layers each.
+    depth must be a positive multiple of 4: depth / 4 blocks of four layers each, the skip
+    added after each block (paper Sections 4.1 and 4.3).
     """
 
     width: int
     depth: int
     out_dim: int | None = None
+    kernel_init: Initializer | None = None
 
     @nn.compact
     def __call__(self, x: jnp.ndarray) -> jnp.ndarray:
         if self.depth < 4 or self.depth % 4:
             raise ValueError(f"residual depth must be a positive multiple of 4, got {self.depth}")
-        init = nn.initializers.lecun_normal()
+        init = self.kernel_init or nn.initializers.lecun_normal()
         x = nn.swish(nn.LayerNorm()(nn.Dense(self.width, kernel_init=init)(x)))
         for _ in range(self.depth // 4):
             skip = x
@@ -71,19 +90,23 @@ def tower(
     depth: int,
     out_dim: int | None = None,
     layer_norm: bool = True,
+    kernel_init: Initializer | None = None,
 ) -> nn.Module:
-    """Build a tower by name; `architecture` is "mlp" or "residual"."""
+    """Build a tower by name; `architecture` is "mlp" or "residual".
+
+    `kernel_init` (optional) replaces each tower's default kernel initializer; the residual
+    tower always uses LayerNorm, so `layer_norm` applies to the MLP only.
+    """
     if architecture == "mlp":
-        return MLP(width=width, depth=depth, out_dim=out_dim, layer_norm=layer_norm)
+        return MLP(width=width, depth=depth, out_dim=out_dim, layer_norm=layer_norm,
+                   kernel_init=kernel_init)
     if architecture == "residual":
-        return ResidualTower(width=width, depth=depth, out_dim=out_dim)
+        return ResidualTower(width=width, depth=depth, out_dim=out_dim, kernel_init=kernel_init)
     raise ValueError(f"unknown architecture {architecture!r}; allowed: {ARCHITECTURES}")
 
 
 def count_dense_layers(params) -> int:
     """Number of Dense kernels in a parameter tree (used by tests of the tower shapes)."""
-    import jax
-
     return sum(
         1
         for path, _ in jax.tree_util.tree_flatten_with_path(params)[0]
@@ -91,4 +114,6 @@ def count_dense_layers(params) -> int:
     )
 
 
-__all__: Sequence[str] = ("MLP", "ResidualTower", "tower", "count_dense_layers", "ARCHITECTURES")
+__all__: Sequence[str] = (
+    "MLP", "ResidualTower", "tower", "count_dense_layers", "lecun_uniform", "ARCHITECTURES",
+)
