@@ -1,0 +1,28 @@
+# The pipeline's knobs. Override any of them on the command line, e.g.
+#   snakemake figures/fig6.pdf --cores 2 --config scale=gpu seeds=4
+# config/schema.yaml checks every value before a job starts.
+
+# Budget of every training run (repro.experiments.SCALES):
+#   smoke  seconds per run on a CPU; proves the pipeline, not the science (2 seeds)
+#   gpu    about ten minutes per run on one H100, a tenth of the paper's steps (2 seeds)
+#   paper  the paper's protocol: 2e8 steps, 3 seeds (10 for StableCRL-Scaled)
+# Results live in results/<scale>/; figures/figN.pdf shows the scale in its footer.
+scale: smoke
+
+# Seeds per experiment. null: the scale's own count (above). An integer n trains
+# seeds 0 .. n-1 of every experiment; raising it adds only the new seeds' jobs.
+seeds: null
+
+# Figures that `snakemake` (no target) builds. fig2 (throughput) is drawn from
+# results/bench/sps.csv, which `python -m repro bench` writes on a GPU; while that
+# file is missing, fig2 is left out of the default target (with a notice) and
+# `snakemake figures/fig2.pdf` fails with a message saying so.
+figures: [fig1, fig2, fig3, fig4, fig5, fig6, fig7, fig8]
+
+# true: train every missing run. false: never train; build figures, claims and the
+# report from the run folders present under results/<scale>/runs/ and list the
+# missing runs (at start-up and in the report's provenance table).
+train: true
+
+# true: run paper_checks on the figure CSVs and show its verdicts in the report.
+check: true

@@ -1,0 +1,34 @@
+$schema: "https://json-schema.org/draft/2020-12/schema"
+description: >-
+  Configuration of the StableCRL pipeline (config/config.yaml). Keys not listed here
+  are refused, so that a misspelt key does not silently fall back to its default.
+type: object
+additionalProperties: false
+properties:
+  scale:
+    description: Budget of every training run (repro.experiments.SCALES).
+    type: string
+    enum: [smoke, gpu, paper]
+    default: smoke
+  seeds:
+    description: Seeds per experiment; null means the scale's own count.
+    type: ["integer", "null"]
+    minimum: 1
+    default: null
+  figures:
+    description: Figures built by the default target.
+    type: array
+    items:
+      type: string
+      enum: [fig1, fig2, fig3, fig4, fig5, fig6, fig7, fig8]
+    uniqueItems: true
+    default: [fig1, fig2, fig3, fig4, fig5, fig6, fig7, fig8]
+  train:
+    description: Train missing runs (true) or build from the runs present (false).
+    type: boolean
+    default: true
+  check:
+    description: Run paper_checks and show its verdicts in the report.
+    type: boolean
+    default: true
+required: [scale, seeds, figures, train, check]

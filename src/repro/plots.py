@@ -1,0 +1,316 @@
+"""Figure CSV -> figures/figN.pdf: the paper's panels, axes and legends, drawn with seaborn.
+
+Every training curve is the mean over seeds (a seaborn line) with a +-1 standard deviation
+band, read from `results/<scale>/figN.csv` (see `repro.aggregate`). `LAYOUTS` says, per
+figure, which panels there are, which metric each shows and which experiments it draws
+under which legend label; it follows the paper's captions (paper.md, Figures 1 and 3-8).
+Figure 2 (throughput) is drawn from the benchmark table `results/bench/sps.csv` instead.
+
+Each PDF gets a JSON sidecar listing its panels and curves, so that tests and the report
+can tell what was drawn (and what was missing) without parsing the PDF.
+
+    python -m repro.plots --figure fig6 --scale smoke --csv results/smoke/fig6.csv \
+        --out figures/fig6.pdf --curves figures/fig6.json
+    python -m repro.plots --figure fig2 --bench results/bench/sps.csv --out figures/fig2.pdf \
+        --curves figures/fig2.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import glob
+import json
+import math
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+import seaborn as sns  # noqa: E402
+
+from repro.experiments import EXPERIMENTS, FIGURES  # noqa: E402
+
+METRIC_LABELS = {
+    "success": "success rate",
+    "easy_success": "easy success rate",
+    "reward": "reward",
+    "critic_accuracy": "critic accuracy",
+    "shortcut_accuracy": "shortcut accuracy",
+    "distance_ratio": "distance ratio",
+}
+
+BENCH_COLUMNS = ["device", "backend", "agent", "num_cubes", "control", "pd_steps", "num_envs",
+                 "decisions_per_s", "raw_steps_per_s", "peak_mem_mb"]
+"""Columns of results/bench/sps.csv (written by `python -m repro bench`)."""
+
+
+@dataclass(frozen=True)
+class Panel:
+    """One axes: a metric against environment steps for a few experiments."""
+
+    title: str
+    metric: str
+    experiments: tuple[str, ...]
+    log_y: bool = False
+
+
+@dataclass(frozen=True)
+class Layout:
+    """A figure: its panels on a grid, legend labels and which curves are dashed."""
+
+    panels: tuple[Panel, ...]
+    ncols: int
+    labels: dict[str, str] = field(default_factory=dict)
+    """Legend label per experiment, where it differs from the registry's `label`."""
+    dashed: frozenset[str] = frozenset()
+    """Reference curves drawn dashed (PPO against the CRL variants)."""
+
+    def label(self, experiment: str) -> str:
+        return self.labels.get(experiment) or EXPERIMENTS[experiment].label or experiment
+
+
+def _control_label(experiment: str) -> str:
+    exp = EXPERIMENTS[experiment]
+    return "raw" if exp.control == "raw" else f"PD-{exp.pd_steps}"
+
+
+def _horizon(tag: str) -> str:
+    return "short horizon (PD-5)" if tag == "pd5" else "long horizon (raw)"
+
+
+def _layouts() -> dict[str, Layout]:
+    fig1 = tuple(
+        Panel(f"{n} cubes, {_horizon(tag)}", "success",
+              tuple(f"{a}_{n}c_{tag}" for a in ("ppo", "crl", "stablecrl")))
+        for tag in ("pd5", "raw") for n in (3, 4, 5)
+    )
+    fig3 = tuple(
+        Panel(f"{agent.upper()}: {METRIC_LABELS[metric]}", metric,
+              tuple(f"{agent}_4c_{c}" for c in ("raw", "pd1", "pd5")))
+        for metric in ("easy_success", "reward") for agent in ("ppo", "crl")
+    )
+    fig4_exps = tuple(f"crl_4c_{c}" for c in ("raw", "pd1", "pd5"))
+    fig4 = (Panel("distance ratio", "distance_ratio", fig4_exps, log_y=True),
+            Panel("shortcut accuracy", "shortcut_accuracy", fig4_exps),
+            Panel("critic accuracy", "critic_accuracy", fig4_exps))
+    fig5 = tuple(Panel(f"4 cubes, PD-5: {METRIC_LABELS[m]}", m, tuple(FIGURES["fig5"]))
+                 for m in ("reward", "easy_success"))
+    fig6 = (Panel("4 cubes, PD-5", "easy_success", tuple(FIGURES["fig6"])),)
+    fig7 = tuple(Panel(f"4 cubes, PD-5: {METRIC_LABELS[m]}", m, tuple(FIGURES["fig7"]))
+                 for m in ("success", "easy_success"))
+    fig8 = []
+    for n, tag in ((4, "pd5"), (4, "raw"), (5, "pd5"), (5, "raw"), (6, "pd5")):
+        exps = [f"stablecrl_{n}c_{tag}", f"stablecrl_scaled_{n}c_{tag}"]
+        if (n, tag) == (5, "raw"):
+            exps += ["ppo_5c_raw", "crl_5c_raw"]
+        fig8.append(Panel(f"{n} cubes, {_horizon(tag)}", "success", tuple(exps)))
+    return {
+        "fig1": Layout(fig1, ncols=3, dashed=frozenset(e for p in fig1 for e in p.experiments
+                                                       if e.startswith("ppo_"))),
+        "fig3": Layout(fig3, ncols=2, labels={e: _control_label(e) for p in fig3 for e in p.experiments}),
+        "fig4": Layout(fig4, ncols=3, labels={e: _control_label(e) for e in fig4_exps}),
+        "fig5": Layout(fig5, ncols=2, labels={"crl_4c_pd5": "CRL 4 x 1024 (MLP)"}),
+        "fig6": Layout(fig6, ncols=1, labels={"crl_4c_pd5": "r = 1"}, dashed=frozenset({"ppo_4c_pd5"})),
+        "fig7": Layout(fig7, ncols=2, labels={"crl_4c_pd5": "CRL",
+                                              "crl_4c_pd5_r12": "repetition factor 12 alone",
+                                              "stablecrl_4c_pd5": "StableCRL (both)"}),
+        "fig8": Layout(tuple(fig8), ncols=3, dashed=frozenset({"ppo_5c_raw"})),
+    }
+
+
+LAYOUTS: dict[str, Layout] = _layouts()
+
+# Every experiment a figure plots appears in its layout, and nothing else does.
+for _fig, _layout in LAYOUTS.items():
+    assert {e for p in _layout.panels for e in p.experiments} == set(FIGURES[_fig]), _fig
+
+
+def _style():
+    sns.set_theme(style="whitegrid", context="paper", font_scale=1.1)
+
+
+def _palette(layout: Layout) -> dict[str, tuple]:
+    labels = list(dict.fromkeys(layout.label(e) for p in layout.panels for e in p.experiments))
+    return dict(zip(labels, sns.color_palette("colorblind", len(labels))))
+
+
+def _grid(n_panels: int, ncols: int, panel_size=(4.2, 3.2)):
+    nrows = math.ceil(n_panels / ncols)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(panel_size[0] * ncols, panel_size[1] * nrows + 0.9),
+                             squeeze=False)
+    for ax in axes.flat[n_panels:]:
+        ax.set_visible(False)
+    return fig, list(axes.flat[:n_panels])
+
+
+def _legend(fig, axes):
+    handles: dict[str, object] = {}
+    for ax in axes:
+        for handle, label in zip(*ax.get_legend_handles_labels()):
+            handles.setdefault(label, handle)
+        if ax.get_legend() is not None:
+            ax.get_legend().remove()
+    if handles:
+        fig.legend(list(handles.values()), list(handles), loc="lower center",
+                   ncol=min(len(handles), 6), frameon=False, bbox_to_anchor=(0.5, 0.0))
+
+
+def draw_training_figure(figure: str, table: pd.DataFrame, scale: str = "") -> tuple[plt.Figure, dict]:
+    """Draw a training figure from its CSV; returns the figure and a record of its curves."""
+    layout = LAYOUTS[figure]
+    palette = _palette(layout)
+    _style()
+    fig, axes = _grid(len(layout.panels), layout.ncols)
+    record = {"figure": figure, "scale": scale, "panels": [], "curves": 0, "missing": []}
+    seed_counts: list[int] = []
+    for ax, panel in zip(axes, layout.panels):
+        drawn = []
+        for experiment in panel.experiments:
+            label = layout.label(experiment)
+            curve = table[(table["experiment"] == experiment) & (table["metric"] == panel.metric)]
+            curve = curve.sort_values("env_steps")
+            if curve.empty:
+                record["missing"].append({"panel": panel.title, "experiment": experiment})
+                continue
+            style = "--" if experiment in layout.dashed else "-"
+            sns.lineplot(data=curve, x="env_steps", y="mean", ax=ax, label=label,
+                         color=palette[label], linestyle=style, errorbar=None)
+            ax.fill_between(curve["env_steps"], curve["mean"] - curve["std"],
+                            curve["mean"] + curve["std"], color=palette[label], alpha=0.2,
+                            linewidth=0)
+            seed_counts += list(curve["n_seeds"])
+            drawn.append({"experiment": experiment, "label": label, "dashed": style == "--",
+                          "points": int(len(curve)), "n_seeds": int(curve["n_seeds"].max())})
+        if not drawn:
+            ax.text(0.5, 0.5, "no runs yet", transform=ax.transAxes, ha="center", va="center")
+        ax.set_title(panel.title)
+        ax.set_xlabel("environment steps")
+        ax.set_ylabel(METRIC_LABELS.get(panel.metric, panel.metric))
+        ax.ticklabel_format(axis="x", style="sci", scilimits=(0, 0))
+        if panel.log_y and drawn:
+            ax.set_yscale("log")
+        record["panels"].append({"title": panel.title, "metric": panel.metric, "curves": drawn})
+        record["curves"] += len(drawn)
+    _legend(fig, axes)
+    seeds = f"{min(seed_counts)}-{max(seed_counts)}" if seed_counts else "0"
+    if seed_counts and min(seed_counts) == max(seed_counts):
+        seeds = str(seed_counts[0])
+    fig.suptitle(f"{figure} (scale: {scale or '?'}; mean +- 1 std over {seeds} seeds)", fontsize=10)
+    fig.tight_layout(rect=(0, 0.08, 1, 0.97))
+    return fig, record
+
+
+# ---------------------------------------------------------------- Figure 2
+
+
+def draw_throughput_figure(bench: pd.DataFrame, renders: list[str]) -> tuple[plt.Figure, dict]:
+    """Figure 2: rendered scenes (left, when present) and training SPS against N (right).
+
+    SPS is agent decisions per second during training (the `sps` of metrics.csv), one line
+    per (agent, backend): PPO and CRL, MJX (ours) solid and host-stepped MuJoCo (the
+    original BuilderBench architecture) dashed. Where several rows share a point (e.g.
+    several num_envs), the fastest is drawn; a row without a rate (out of memory) is an x.
+    """
+    lacking = [c for c in BENCH_COLUMNS if c not in bench.columns]
+    if lacking:
+        raise ValueError(f"results/bench/sps.csv lacks columns {lacking}; expected {BENCH_COLUMNS}")
+    _style()
+    rows = bench[bench["agent"].isin(["ppo", "crl"])].copy()
+    rows["control_label"] = [("raw" if c == "raw" else f"PD-{int(n)}")
+                             for c, n in zip(rows["control"], rows["pd_steps"])]
+    controls = list(dict.fromkeys(rows["control_label"]))
+    n_left = 1 if renders else 0
+    fig, axes = _grid(n_left + max(len(controls), 1), n_left + max(len(controls), 1),
+                      panel_size=(4.6, 3.6))
+    record = {"figure": "fig2", "panels": [], "curves": 0, "renders": renders}
+    if renders:
+        left = axes[0]
+        images = [plt.imread(p) for p in renders[:4]]
+        left.imshow(np.concatenate([im[..., :3] for im in _same_height(images)], axis=1))
+        left.set_axis_off()
+        left.set_title("scenes")
+    palette = dict(zip(["ppo", "crl"], sns.color_palette("colorblind", 2)))
+    for ax, control in zip(axes[n_left:], controls):
+        sub = rows[rows["control_label"] == control]
+        drawn = []
+        for (agent, backend), group in sub.groupby(["agent", "backend"], sort=True):
+            rate = group.groupby("num_cubes")["decisions_per_s"].max().sort_index()
+            ok = rate.dropna()
+            label = f"{agent.upper()}, {'MJX' if backend == 'mjx' else 'host MuJoCo'}"
+            style = "-" if backend == "mjx" else "--"
+            if not ok.empty:
+                sns.lineplot(x=ok.index.to_numpy(), y=ok.to_numpy(), ax=ax, label=label,
+                             color=palette.get(agent), linestyle=style, marker="o", errorbar=None)
+            failed = rate.index[rate.isna()].to_numpy()
+            if len(failed):
+                ax.scatter(failed, [ok.min() if not ok.empty else 1.0] * len(failed), marker="x",
+                           color=palette.get(agent), label=f"{label}: out of memory")
+            drawn.append({"agent": agent, "backend": backend, "points": int(len(ok)),
+                          "out_of_memory": [int(n) for n in failed]})
+        ax.set_yscale("log")
+        ax.set_xlabel("number of cubes N")
+        ax.set_ylabel("training steps per second")
+        ax.set_title(f"training throughput ({control})")
+        record["panels"].append({"title": control, "curves": drawn})
+        record["curves"] += sum(1 for d in drawn if d["points"])
+    _legend(fig, axes[n_left:])
+    devices = ", ".join(sorted(set(map(str, bench["device"]))))
+    fig.suptitle(f"fig2 (device: {devices})", fontsize=10)
+    fig.tight_layout(rect=(0, 0.1, 1, 0.96))
+    return fig, record
+
+
+def _same_height(images):
+    height = min(im.shape[0] for im in images)
+    return [im[:height] for im in images]
+
+
+# ---------------------------------------------------------------- CLI
+
+
+def _save(fig, record, out: str, curves: str | None):
+    Path(out).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out)
+    plt.close(fig)
+    if curves:
+        from repro.io import atomic_write_json
+
+        atomic_write_json(curves, record)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m repro.plots", description=__doc__.split("\n")[0])
+    parser.add_argument("--figure", required=True, choices=["fig2", *LAYOUTS])
+    parser.add_argument("--csv", help="figure CSV (training figures)")
+    parser.add_argument("--scale", default="", help="scale shown in the title")
+    parser.add_argument("--bench", help="benchmark table (fig2)")
+    parser.add_argument("--renders", default="results/bench/render_*.png",
+                        help="glob of rendered scenes for fig2's left panel (optional)")
+    parser.add_argument("--out", required=True, help="PDF to write")
+    parser.add_argument("--curves", help="JSON sidecar recording the panels and curves drawn")
+    args = parser.parse_args(argv)
+
+    if args.figure == "fig2":
+        if not args.bench or not Path(args.bench).is_file():
+            print(f"Figure 2 is drawn from {args.bench or 'results/bench/sps.csv'}, which does not "
+                  "exist yet. It is written by `python -m repro bench` (the throughput benchmark, "
+                  "run on a GPU); run that first, or leave fig2 out of the targets. Nothing was "
+                  "drawn.", file=sys.stderr)
+            return 2
+        fig, record = draw_throughput_figure(pd.read_csv(args.bench), sorted(glob.glob(args.renders)))
+    else:
+        if not args.csv:
+            parser.error("--csv is required for training figures")
+        fig, record = draw_training_figure(args.figure, pd.read_csv(args.csv), args.scale)
+    _save(fig, record, args.out, args.curves)
+    print(f"{args.out}: {record['curves']} curves", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

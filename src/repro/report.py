@@ -1,0 +1,132 @@
+"""What the HTML report (`snakemake --report report.html`) says beside the figures.
+
+`CAPTIONS` holds, per figure, the claim of the paper that the figure tests (paper.md's
+caption, in short) and how to read it; the report's caption template
+(report/figure.rst) shows it. `provenance` turns the run.json of every run into one table
+(experiment, seed, commit, device, wall time, versions), with a row for every run the
+figures need but that is missing, so the report says what it was built from.
+
+    python -m repro.report provenance --scale smoke --out results/smoke/provenance.csv \
+        --figures fig6 [--seeds N]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import pandas as pd
+
+from repro.aggregate import planned_runs, run_dir
+from repro.experiments import ALL_FIGURES
+
+CAPTIONS: dict[str, str] = {
+    "fig1": "Claim (paper Figure 1): StableCRL solves long-horizon block stacking without "
+            "explicit horizon reduction, and is much stronger than CRL. Success rate of PPO "
+            "(dashed), CRL and StableCRL on 3, 4 and 5 cubes, short horizon (PD-5, top) and "
+            "long horizon (raw actions, bottom).",
+    "fig2": "Claim (paper Figure 2): the MJX environment trains far faster than the "
+            "host-stepped BuilderBench architecture (about 16x for PPO on 3 cubes, 8.7x for "
+            "CRL on 8 cubes in the paper). Training steps per second against the number of "
+            "cubes, for PPO and CRL on both backends; left, rendered scenes when present.",
+    "fig3": "Claim (paper Figure 3): BuilderBench is a horizon problem. Easy success rate "
+            "(top) and reward (bottom) of PPO and CRL on 4 cubes with raw actions, PD-1 and "
+            "PD-5: re-parameterising actions (PD-1) raises reward, and reducing the horizon "
+            "(PD-5) raises success, for both agents.",
+    "fig4": "Claim (paper Figure 4): horizon reduction implicitly regularises the CRL critic. "
+            "With raw actions the contrastive problem is trivial (distance ratio near 150, "
+            "shortcut accuracy near 100%); PD-1 and PD-5 lower the distance ratio (to about 9 "
+            "and 2), the shortcut accuracy and the critic accuracy.",
+    "fig5": "Claim (paper Figure 5): naive scaling of CRL fails. Reward and easy success of "
+            "CRL on 4 cubes, PD-5, with the default 4 x 1024 tower, a 16 x 256 residual "
+            "network (same parameters) and a 32 x 1024 residual network: neither larger "
+            "network does better.",
+    "fig6": "Claim (paper Figure 6): in-trajectory negatives help, and gains saturate at a "
+            "repetition factor of 12. Easy success rate on 4 cubes, PD-5, for r in "
+            "{1, 2, 6, 12, 48}, PPO dashed: r = 1, 2 stay under 20%, r = 6 improves much, "
+            "r = 12 more, r = 48 adds little.",
+    "fig7": "Claim (paper Figure 7): of StableCRL's two changes, the repetition factor "
+            "(r = 12) matters most alone, entropy 0.01 alone is not particularly effective, "
+            "and both together are best. Success and easy success on 4 cubes, PD-5.",
+    "fig8": "Claim (paper Figure 8): scaling StableCRL to 32 x 1024 residual towers "
+            "(StableCRL-Scaled) helps on the hardest tasks: it alone makes progress on "
+            "5 cubes with raw actions and beats StableCRL on 6 cubes PD-5, at the cost of "
+            "variance (lower means on some easier tasks). Success rate per task.",
+}
+
+PROVENANCE_COLUMNS = ["experiment", "seed", "status", "git_commit", "device", "wall_time_s",
+                      "env_steps", "final_success", "versions", "path"]
+
+
+def caption(figure: str) -> str:
+    """The claim a figure tests, for the report."""
+    if figure not in CAPTIONS:
+        raise ValueError(f"unknown figure {figure!r}; allowed: {', '.join(ALL_FIGURES)}")
+    return CAPTIONS[figure]
+
+
+def _first(record: dict, *keys, default=""):
+    for key in keys:
+        value = record
+        for part in key.split("."):
+            value = value.get(part) if isinstance(value, dict) else None
+        if value not in (None, ""):
+            return value
+    return default
+
+
+def provenance_row(scale: str, experiment: str, seed: int, root: str = "results") -> dict:
+    """One row of the provenance table from a run folder (status `missing` if absent)."""
+    folder = Path(run_dir(scale, experiment, seed, root))
+    row = dict.fromkeys(PROVENANCE_COLUMNS, "")
+    row.update(experiment=experiment, seed=seed, path=str(folder))
+    run_json, metrics = folder / "run.json", folder / "metrics.csv"
+    if not (run_json.is_file() and metrics.is_file()):
+        row["status"] = "missing"
+        return row
+    record = json.loads(run_json.read_text())
+    versions = _first(record, "versions", "package_versions")
+    if isinstance(versions, dict):
+        versions = " ".join(f"{k}={v}" for k, v in sorted(versions.items()))
+    table = pd.read_csv(metrics)
+    row.update(
+        status="done",
+        git_commit=str(_first(record, "git_commit", "commit", "git.commit"))[:12],
+        device=_first(record, "device", "devices"),
+        wall_time_s=_first(record, "wall_time_s", "wall_time"),
+        env_steps=int(table["env_steps"].iloc[-1]) if len(table) else "",
+        final_success=float(table["success"].iloc[-1]) if "success" in table and len(table) else "",
+        versions=versions,
+    )
+    return row
+
+
+def provenance(figures, scale: str, seeds: int | None = None, root: str = "results") -> pd.DataFrame:
+    """Provenance of every run the figures need, done or missing."""
+    rows = [provenance_row(scale, e, s, root) for e, s in planned_runs(figures, scale, seeds)]
+    return pd.DataFrame(rows, columns=PROVENANCE_COLUMNS)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m repro.report")
+    sub = parser.add_subparsers(dest="command", required=True)
+    prov = sub.add_parser("provenance", help="table of the runs behind the figures")
+    prov.add_argument("--scale", required=True)
+    prov.add_argument("--figures", nargs="+", required=True, choices=ALL_FIGURES)
+    prov.add_argument("--seeds", type=int, default=None)
+    prov.add_argument("--root", default="results")
+    prov.add_argument("--out", required=True)
+    args = parser.parse_args(argv)
+
+    table = provenance(args.figures, args.scale, args.seeds, args.root)
+    from repro.io import atomic_write_text
+
+    atomic_write_text(args.out, table.to_csv(index=False))
+    missing = int((table["status"] == "missing").sum())
+    print(f"{args.out}: {len(table) - missing} runs done, {missing} missing")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
