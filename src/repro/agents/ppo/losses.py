@@ -1,0 +1,141 @@
+"""PPO's pure losses: generalised advantage estimation and the clipped surrogate objective.
+
+- GAE: Schulman et al. (2016), "High-dimensional continuous control using generalized
+  advantage estimation", with the time limit treated as truncation (the value of the last
+  observation is bootstrapped, Pardo et al. 2018) and only a non-finite physics state as a
+  true termination.
+- Loss: Schulman et al. (2017) clipped surrogate + value_cost * squared value error -
+  entropy_cost * entropy, with per-minibatch advantage normalisation (BuilderBench's PPO
+  defaults, ../shared/DESIGN.md "The agents").
+
+Hyperparameters are keyword arguments; nothing here reads a config.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from repro.agents.ppo import networks as ppo_networks
+
+
+class Advantages(NamedTuple):
+    advantages: jax.Array
+    """(T, ...) GAE advantages A_t."""
+    value_targets: jax.Array
+    """(T, ...) lambda-returns A_t + V(s_t), the value function's regression target."""
+
+
+def gae(
+    rewards: jax.Array,
+    values: jax.Array,
+    next_values: jax.Array,
+    terminations: jax.Array,
+    episode_ends: jax.Array,
+    *,
+    discount: float,
+    gae_lambda: float,
+) -> Advantages:
+    """Generalised advantage estimates of a time-major rollout segment.
+
+    All inputs are (T, ...) with time first.
+      rewards       r_t
+      values        V(s_t)
+      next_values   V(s'_t), the value of the observation the step led to (before any
+                    reset), so a truncated episode still bootstraps its last step
+      terminations  1 where s'_t is terminal (V(s'_t) counts as 0)
+      episode_ends  1 where the episode ended at t (terminated or truncated): the
+                    advantage recursion does not cross into the next episode
+    delta_t = r_t + discount (1 - term_t) V(s'_t) - V(s_t)
+    A_t     = delta_t + discount gae_lambda (1 - end_t) A_{t+1},  A_T = 0
+    """
+    not_terminal = 1.0 - terminations
+    deltas = rewards + discount * not_terminal * next_values - values
+    carry_on = discount * gae_lambda * (1.0 - episode_ends)
+
+    def backward_step(next_advantage, step):
+        delta, keep = step
+        advantage = delta + keep * next_advantage
+        return advantage, advantage
+
+    _, advantages = jax.lax.scan(
+        backward_step, jnp.zeros_like(deltas[0]), (deltas, carry_on), reverse=True
+    )
+    return Advantages(advantages=advantages, value_targets=advantages + values)
+
+
+class Minibatch(NamedTuple):
+    """Transitions of one SGD step, flattened to (B, ...)."""
+
+    inputs: jax.Array
+    """(B, obs + goal) normalised network input."""
+    pre_tanh_actions: jax.Array
+    """(B, action_size) u, with the action tanh(u) taken in the rollout."""
+    old_log_probs: jax.Array
+    """(B,) log pi_old(tanh(u) | s) under the rollout policy."""
+    advantages: jax.Array
+    """(B,) GAE advantages."""
+    value_targets: jax.Array
+    """(B,) lambda-returns."""
+
+
+class LossMetrics(NamedTuple):
+    """The loss's parts and diagnostics; names are metrics.csv columns."""
+
+    total_loss: jax.Array
+    policy_loss: jax.Array
+    value_loss: jax.Array
+    entropy: jax.Array
+    approx_kl: jax.Array
+    clip_fraction: jax.Array
+
+
+def ppo_loss(
+    params: ppo_networks.PPOParams,
+    batch: Minibatch,
+    key: jax.Array,
+    *,
+    networks: ppo_networks.PPONetworks,
+    clip_epsilon: float,
+    value_cost: float,
+    entropy_cost: float,
+    normalize_advantage: bool = True,
+) -> tuple[jax.Array, LossMetrics]:
+    """Clipped-surrogate PPO loss of one minibatch; `key` draws the entropy estimate's sample.
+
+    ratio       = exp(log pi(a|s) - log pi_old(a|s))
+    policy_loss = -mean(min(ratio A, clip(ratio, 1 - eps, 1 + eps) A))
+    value_loss  = mean((V(s) - target)^2)
+    loss        = policy_loss + value_cost value_loss - entropy_cost mean(entropy)
+    with A standardised over the minibatch when `normalize_advantage`.
+    """
+    dist = networks.policy_dist(params, batch.inputs)
+    log_probs = ppo_networks.log_prob(dist, batch.pre_tanh_actions)
+    log_ratio = log_probs - batch.old_log_probs
+    ratio = jnp.exp(log_ratio)
+
+    advantages = batch.advantages
+    if normalize_advantage:
+        advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
+    unclipped = ratio * advantages
+    clipped = jnp.clip(ratio, 1.0 - clip_epsilon, 1.0 + clip_epsilon) * advantages
+    policy_loss = -jnp.mean(jnp.minimum(unclipped, clipped))
+
+    values = networks.value_fn(params, batch.inputs)
+    value_loss = jnp.mean((values - batch.value_targets) ** 2)
+
+    mean_entropy = jnp.mean(ppo_networks.entropy(dist, key))
+    total = policy_loss + value_cost * value_loss - entropy_cost * mean_entropy
+
+    metrics = LossMetrics(
+        total_loss=total,
+        policy_loss=policy_loss,
+        value_loss=value_loss,
+        entropy=mean_entropy,
+        # (ratio - 1) - log ratio: the low-variance KL(old || new) estimator (Schulman 2020).
+        approx_kl=jnp.mean((ratio - 1.0) - log_ratio),
+        clip_fraction=jnp.mean((jnp.abs(ratio - 1.0) > clip_epsilon).astype(jnp.float32)),
+    )
+    return total, metrics

@@ -1,0 +1,252 @@
+"""PPO on the stacking task as pure, jitted chunks of iterations (paper Section 4: the
+reward-based reference; BuilderBench defaults in ../shared/DESIGN.md).
+
+One iteration:
+1. roll out `num_envs` environments for `unroll_length` decisions with the stochastic
+   tanh-Gaussian policy, resetting finished episodes inside the scan (no host round-trip);
+2. fold the rollout's inputs concat(obs, goal) into the running normaliser;
+3. with the new normaliser, recompute the rollout's log-probabilities and values and the
+   GAE advantages (a time-limit end bootstraps from the value of the episode's last
+   observation; a non-finite physics state is terminal);
+4. `num_epochs` passes of `num_minibatches` shuffled minibatches of Adam steps on the
+   clipped-surrogate loss (losses.ppo_loss).
+
+`make_agent(cfg)` returns a `repro.agents.base.Agent`: `train_chunk` scans
+`iterations_per_chunk` iterations; `init`, `train_chunk` and `evaluate` are pure, so seeds
+can be vmapped; the seed (the key given to `init`) is the only randomness.
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import NamedTuple
+
+import flax.struct
+import jax
+import jax.numpy as jnp
+import optax
+
+from repro import evaluation
+from repro.agents.base import Agent
+from repro.agents.ppo import losses
+from repro.agents.ppo import networks as ppo_networks
+from repro.agents.ppo.config import PPOConfig
+
+METRIC_NAMES = (
+    "total_loss", "policy_loss", "value_loss", "entropy", "approx_kl", "clip_fraction",
+    "train_reward", "nonfinite_episodes",
+)
+"""Chunk metrics (metrics.csv columns after the shared ones): the LossMetrics averaged over
+the chunk's SGD steps, the mean rollout reward per decision, and the number of episodes
+ended by a non-finite physics state in the chunk."""
+
+
+@flax.struct.dataclass
+class TrainState:
+    """Everything a PPO run carries from one iteration to the next."""
+
+    params: ppo_networks.PPOParams
+    opt_state: optax.OptState
+    normalizer: ppo_networks.RunningStatistics
+    env_state: object
+    """Batched repro.stacking State of the num_envs rollout environments."""
+    key: jax.Array
+    iteration: jax.Array
+    """Iterations done (int32 scalar)."""
+
+
+class Transition(NamedTuple):
+    """One decision of the rollout, batched over environments (time-major once stacked)."""
+
+    obs: jax.Array
+    goal: jax.Array
+    pre_tanh_action: jax.Array
+    reward: jax.Array
+    next_obs: jax.Array
+    """Observation the decision led to, before any reset (bootstraps a truncated episode)."""
+    termination: jax.Array
+    """1 when the episode ended in a non-finite physics state (terminal: no bootstrap)."""
+    episode_end: jax.Array
+    """1 when the episode ended at this decision (time limit or non-finite)."""
+
+
+class _RolloutCarry(NamedTuple):
+    env_state: object
+    key: jax.Array
+
+
+@functools.lru_cache(maxsize=16)
+def make_env(num_cubes: int, control: str, pd_steps: int, episode_steps: int | None):
+    """The plain stacking env of a config (cached: building the MJX model takes a second)."""
+    from repro import stacking
+
+    overrides = {} if episode_steps is None else {"episode_steps": episode_steps}
+    return stacking.make(num_cubes, control=control, pd_steps=pd_steps, **overrides)
+
+
+def _env_for(cfg: PPOConfig):
+    return make_env(cfg.num_cubes, cfg.control, cfg.pd_steps, cfg.episode_steps)
+
+
+def _optimizer(cfg: PPOConfig) -> optax.GradientTransformation:
+    adam = optax.adam(cfg.learning_rate)
+    if cfg.max_grad_norm is None:
+        return adam
+    return optax.chain(optax.clip_by_global_norm(cfg.max_grad_norm), adam)
+
+
+@functools.lru_cache(maxsize=8)
+def make_agent(cfg: PPOConfig, env=None) -> Agent:
+    """The PPO agent of `cfg`; `env` (a plain env of the stacking interface) replaces the
+    stacking env built from cfg's task (tests use a tiny stand-in).
+
+    Cached per (cfg, env), so repeated runs of one config in a process share compilations.
+    """
+    env = _env_for(cfg) if env is None else env
+    nets = ppo_networks.make_networks(cfg, env.action_size)
+    optimizer = _optimizer(cfg)
+    input_size = env.observation_size + env.goal_size
+    batched_reset = jax.vmap(env.reset)
+    batched_step = jax.vmap(env.step)
+    loss_fn = functools.partial(
+        losses.ppo_loss,
+        networks=nets,
+        clip_epsilon=cfg.clip_epsilon,
+        value_cost=cfg.value_cost,
+        entropy_cost=cfg.entropy_cost,
+        normalize_advantage=cfg.normalize_advantage,
+    )
+    grad_fn = jax.grad(loss_fn, has_aux=True)
+
+    def inputs_of(normalizer, obs, goal):
+        x = ppo_networks.network_input(obs, goal)
+        return ppo_networks.normalize(normalizer, x, cfg.normalize_observations)
+
+    def init(key: jax.Array) -> TrainState:
+        params_key, env_key, train_key = jax.random.split(key, 3)
+        params = nets.init(params_key, input_size)
+        return TrainState(
+            params=params,
+            opt_state=optimizer.init(params),
+            normalizer=ppo_networks.init_statistics(input_size),
+            env_state=batched_reset(jax.random.split(env_key, cfg.num_envs)),
+            key=train_key,
+            iteration=jnp.zeros((), jnp.int32),
+        )
+
+    # ------------------------------------------------------------ COLLECT TRAJECTORIES
+    def rollout(params, normalizer, env_state, key):
+        def env_step(carry: _RolloutCarry, _):
+            key, action_key, reset_key = jax.random.split(carry.key, 3)
+            state = carry.env_state
+            dist = nets.policy_dist(params, inputs_of(normalizer, state.obs, state.goal))
+            u = ppo_networks.sample_pre_tanh(dist, action_key)
+            stepped = batched_step(state, jnp.tanh(u))
+            fresh = batched_reset(jax.random.split(reset_key, cfg.num_envs))
+            ended = stepped.done > 0
+            next_state = jax.tree.map(
+                lambda a, b: jnp.where(ended.reshape(ended.shape + (1,) * (a.ndim - 1)), a, b),
+                fresh, stepped,
+            )
+            transition = Transition(
+                obs=state.obs,
+                goal=state.goal,
+                pre_tanh_action=u,
+                reward=stepped.reward * cfg.reward_scaling,
+                next_obs=stepped.obs,
+                termination=stepped.info["nonfinite"],
+                episode_end=stepped.done,
+            )
+            return _RolloutCarry(env_state=next_state, key=key), transition
+
+        carry, transitions = jax.lax.scan(
+            env_step, _RolloutCarry(env_state=env_state, key=key), None, length=cfg.unroll_length
+        )
+        return carry.env_state, transitions
+
+    # ------------------------------------------------------------ ADVANTAGES
+    def prepare_batch(params, normalizer, tr: Transition) -> losses.Minibatch:
+        inputs = inputs_of(normalizer, tr.obs, tr.goal)
+        next_inputs = inputs_of(normalizer, tr.next_obs, tr.goal)
+        values = nets.value_fn(params, inputs)
+        next_values = nets.value_fn(params, next_inputs)
+        adv = losses.gae(
+            tr.reward, values, next_values, tr.termination, tr.episode_end,
+            discount=cfg.discount, gae_lambda=cfg.gae_lambda,
+        )
+        # Recomputed under the updated normaliser, so the first SGD step's ratio is exactly 1.
+        old_log_probs = ppo_networks.log_prob(nets.policy_dist(params, inputs), tr.pre_tanh_action)
+        batch = losses.Minibatch(
+            inputs=inputs,
+            pre_tanh_actions=tr.pre_tanh_action,
+            old_log_probs=old_log_probs,
+            advantages=adv.advantages,
+            value_targets=adv.value_targets,
+        )
+        flat = lambda x: x.reshape((-1,) + x.shape[2:])  # noqa: E731  (T, N, ...) -> (T N, ...)
+        return jax.tree.map(lambda x: jax.lax.stop_gradient(flat(x)), batch)
+
+    # ------------------------------------------------------------ UPDATE NETWORKS
+    def sgd_step(carry, step):
+        params, opt_state = carry
+        minibatch, key = step
+        grads, metrics = grad_fn(params, minibatch, key)
+        updates, opt_state = optimizer.update(grads, opt_state, params)
+        return (optax.apply_updates(params, updates), opt_state), metrics
+
+    def sgd_epoch(carry, key):
+        params, opt_state, batch = carry
+        perm_key, loss_key = jax.random.split(key)
+        perm = jax.random.permutation(perm_key, cfg.steps_per_iteration)
+        shuffled = jax.tree.map(
+            lambda x: x[perm].reshape((cfg.num_minibatches, cfg.minibatch_size) + x.shape[1:]),
+            batch,
+        )
+        step_keys = jax.random.split(loss_key, cfg.num_minibatches)
+        (params, opt_state), metrics = jax.lax.scan(sgd_step, (params, opt_state), (shuffled, step_keys))
+        return (params, opt_state, batch), metrics
+
+    def train_iteration(state: TrainState, _):
+        key, rollout_key, sgd_key = jax.random.split(state.key, 3)
+        env_state, tr = rollout(state.params, state.normalizer, state.env_state, rollout_key)
+        normalizer = state.normalizer
+        if cfg.normalize_observations:
+            normalizer = ppo_networks.update_statistics(
+                normalizer, ppo_networks.network_input(tr.obs, tr.goal)
+            )
+        batch = prepare_batch(state.params, normalizer, tr)
+        (params, opt_state, _), loss_metrics = jax.lax.scan(
+            sgd_epoch, (state.params, state.opt_state, batch), jax.random.split(sgd_key, cfg.num_epochs)
+        )
+        metrics = {name: jnp.mean(value) for name, value in loss_metrics._asdict().items()}
+        metrics["train_reward"] = jnp.mean(tr.reward) / cfg.reward_scaling
+        metrics["nonfinite_episodes"] = jnp.sum(tr.termination)
+        new_state = TrainState(
+            params=params, opt_state=opt_state, normalizer=normalizer, env_state=env_state,
+            key=key, iteration=state.iteration + 1,
+        )
+        return new_state, metrics
+
+    def train_chunk(state: TrainState) -> tuple[TrainState, dict]:
+        state, metrics = jax.lax.scan(train_iteration, state, None, length=cfg.iterations_per_chunk)
+        summary = {name: jnp.mean(v) for name, v in metrics.items()}
+        summary["nonfinite_episodes"] = jnp.sum(metrics["nonfinite_episodes"])
+        return state, summary
+
+    # ------------------------------------------------------------ EVALUATE
+    def evaluate(state: TrainState, key: jax.Array) -> dict:
+        def act(obs, goal):
+            dist = nets.policy_dist(state.params, inputs_of(state.normalizer, obs, goal))
+            return ppo_networks.deterministic_action(dist)
+
+        return evaluation.evaluate(env, act, key, cfg.eval_episodes)
+
+    steps_per_chunk = cfg.iterations_per_chunk * cfg.steps_per_iteration
+    return Agent(
+        init=jax.jit(init),
+        train_chunk=jax.jit(train_chunk, donate_argnums=0),
+        evaluate=jax.jit(evaluate),
+        steps_per_chunk=steps_per_chunk,
+        raw_steps_per_chunk=steps_per_chunk * env.raw_steps_per_decision,
+        num_chunks=cfg.num_chunks,
+    )

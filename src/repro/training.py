@@ -1,0 +1,326 @@
+"""The host driver of a training run, shared by every agent (docs/interfaces.md, "Driver").
+
+`run(config, seed, out_dir)` builds the agent of a resolved config
+(`repro.experiments.resolve`), evaluates it before training and after every chunk, and
+after each evaluation rewrites, atomically (`repro.io`),
+
+- `metrics.csv`: one row per evaluation; columns `env_steps` (agent decisions, the paper's
+  2e8 unit), `raw_steps` (0.02 s control steps), `reward`, `success`, `easy_success`
+  (repro.evaluation), `sps` (agent decisions per second of the chunk before the row;
+  compilation and evaluation excluded; empty on the row before training), then the agent's
+  chunk metrics in the order the agent returns them (empty before training);
+- `run.json`: the resolved config, seed, scale, git commit, package versions, device,
+  compile and wall times, and `status` ("running" until the last row, then "complete").
+
+A run is resumable: every `checkpoint_every` evaluations the training state, the rows so
+far and the elapsed time go to `out_dir/checkpoint.ckpt` through `repro.checkpoint`; a
+restarted run with the same config and seed continues from there, and because every
+evaluation key is derived from (seed, evaluation index) the finished files are the same as
+an uninterrupted run's, timing columns aside. The checkpoint is removed once the run is
+complete (run folders are committed; checkpoints are large).
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import datetime
+import importlib
+import io
+import math
+import os
+import platform
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Callable
+
+import jax
+import numpy as np
+
+from repro import experiments
+from repro import io as repro_io
+from repro.agents.base import Agent  # noqa: F401  (re-exported: docs/interfaces.md names it here)
+
+SHARED_COLUMNS = ("env_steps", "raw_steps", "reward", "success", "easy_success", "sps")
+"""The first columns of every metrics.csv, in order; the agent's chunk metrics follow."""
+TIMING_COLUMNS = ("sps",)
+"""Columns that depend on the machine's speed: excluded when runs are compared for equality."""
+CHECKPOINT_NAME = "checkpoint.ckpt"
+AGENT_MODULES = {"ppo": "repro.agents.ppo.train", "crl": "repro.agents.crl.train"}
+"""Agent name (Experiment.agent) -> module with make_agent(cfg) -> Agent."""
+VERSIONED_PACKAGES = ("repro", "jax", "jaxlib", "flax", "optax", "mujoco", "mujoco-mjx", "numpy")
+
+
+def print_to_stderr(line: str) -> None:
+    print(line, file=sys.stderr, flush=True)
+
+
+# ---------------------------------------------------------------- configuration
+
+
+def _tuples(value):
+    """JSON turns tuples into lists; frozen configs want them back (hashable)."""
+    if isinstance(value, list):
+        return tuple(_tuples(v) for v in value)
+    return value
+
+
+def resolve_agent_config(config: dict):
+    """The agent's frozen config dataclass from a resolved config dict.
+
+    `config` has the keys of `repro.experiments.resolve`: `experiment` and `scale` (their
+    dataclass fields) and `agent` (fields of the agent's config, any subset: the rest come
+    from the agent's `config_for`). Unknown fields raise a TypeError naming them.
+    """
+    exp = experiments.Experiment(**config["experiment"])
+    scale = experiments.Scale(**config["scale"])
+    base = experiments.agent_config(exp, scale)
+    overrides = {k: _tuples(v) for k, v in (config.get("agent") or {}).items()}
+    return dataclasses.replace(base, **overrides)
+
+
+def make_agent(config: dict) -> tuple[Agent, object]:
+    """Dispatch on the experiment's agent: (Agent, the agent's config dataclass)."""
+    name = config["experiment"]["agent"]
+    if name not in AGENT_MODULES:
+        raise ValueError(f"unknown agent {name!r}; allowed: {', '.join(AGENT_MODULES)}")
+    agent_cfg = resolve_agent_config(config)
+    module = importlib.import_module(AGENT_MODULES[name])
+    return module.make_agent(agent_cfg), agent_cfg
+
+
+def configure_compilation_cache() -> str | None:
+    """Use a persistent XLA compilation cache when REPRO_JAX_CACHE (or JAX's own
+    JAX_COMPILATION_CACHE_DIR) names a folder; return the folder or None."""
+    path = os.environ.get("REPRO_JAX_CACHE") or os.environ.get("JAX_COMPILATION_CACHE_DIR")
+    if path:
+        Path(path).mkdir(parents=True, exist_ok=True)
+        jax.config.update("jax_compilation_cache_dir", path)
+    return path or None
+
+
+# ---------------------------------------------------------------- provenance
+
+
+def git_commit() -> dict:
+    """Commit of the source tree this package runs from, and whether tracked files differ."""
+    here = Path(__file__).resolve().parent
+
+    def git(*args) -> str | None:
+        try:
+            out = subprocess.run(["git", *args], cwd=here, capture_output=True, text=True, timeout=10)
+        except (OSError, subprocess.SubprocessError):
+            return None
+        return out.stdout.strip() if out.returncode == 0 else None
+
+    commit = git("rev-parse", "HEAD")
+    status = git("status", "--porcelain", "--untracked-files=no") if commit else None
+    return {"commit": commit, "dirty": bool(status) if status is not None else None}
+
+
+def package_versions() -> dict:
+    from importlib import metadata
+
+    versions = {"python": platform.python_version()}
+    for name in VERSIONED_PACKAGES:
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            versions[name] = None
+    return versions
+
+
+def device_info() -> dict:
+    devices = jax.devices()
+    return {
+        "platform": devices[0].platform,
+        "device_kind": devices[0].device_kind,
+        "count": len(devices),
+        "host": platform.node(),
+    }
+
+
+# ---------------------------------------------------------------- files
+
+
+def _cell(value) -> str:
+    if value is None:
+        return ""
+    if isinstance(value, (int, np.integer)):
+        return str(int(value))
+    value = float(value)
+    return "" if math.isnan(value) else repr(value)
+
+
+def metrics_csv(rows: list[dict], columns: list[str]) -> str:
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow(columns)
+    for row in rows:
+        writer.writerow([_cell(row.get(c)) for c in columns])
+    return buf.getvalue()
+
+
+def _format_eta(seconds: float) -> str:
+    if not math.isfinite(seconds):
+        return "?"
+    seconds = int(round(seconds))
+    hours, rest = divmod(seconds, 3600)
+    return f"{hours}:{rest // 60:02d}:{rest % 60:02d}" if hours else f"{rest // 60}:{rest % 60:02d}"
+
+
+def _checkpoint_module():
+    """repro.checkpoint, or None where it is not installed (resume is then off)."""
+    try:
+        return importlib.import_module("repro.checkpoint")
+    except ImportError:
+        return None
+
+
+# ---------------------------------------------------------------- the run
+
+
+def run(
+    config: dict,
+    seed: int,
+    out_dir: str | os.PathLike,
+    progress: Callable[[str], None] | None = print_to_stderr,
+    checkpoint_every: int = 1,
+) -> list[dict]:
+    """Train one seed of a resolved config; write out_dir/{metrics.csv, run.json}.
+
+    config:           `repro.experiments.resolve(name, scale)` (or the same dict read back
+                      from a run.json's `config`); its `agent` entry may override agent fields.
+    seed:             integer >= 0, the run's only randomness.
+    progress:         called with one line per evaluation (None: silent).
+    checkpoint_every: evaluations between checkpoints; 0 turns checkpoints and resume off.
+    Returns the rows of metrics.csv as dicts.
+    """
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
+    seed = int(seed)
+    wall_start = time.perf_counter()
+    started = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
+    cache_dir = configure_compilation_cache()
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    say = progress or (lambda line: None)
+
+    agent, agent_cfg = make_agent(config)
+    resolved = {
+        "experiment": dict(config["experiment"]),
+        "scale": dict(config["scale"]),
+        "agent": dataclasses.asdict(agent_cfg),
+    }
+    label = f"{resolved['experiment']['name']} seed {seed}"
+    root = jax.random.PRNGKey(seed)
+    init_key, eval_root = jax.random.fold_in(root, 0), jax.random.fold_in(root, 1)
+    num_evals = agent.num_chunks + 1
+
+    # ---- resume
+    ckpt = _checkpoint_module() if checkpoint_every else None
+    ckpt_path = out_dir / CHECKPOINT_NAME
+    ckpt_hash = ckpt.config_hash({"config": resolved, "seed": seed}) if ckpt is not None else None
+    state = agent.init(init_key)
+    rows: list[dict] = []
+    done_chunks, wall_before, resumed_from = 0, 0.0, None
+    if ckpt is not None and ckpt_path.exists():
+        loaded = ckpt.load(ckpt_path, state, config_hash=ckpt_hash)
+        if loaded is not None:
+            state, meta = loaded
+            rows, done_chunks = list(meta["rows"]), int(meta["chunks"])
+            wall_before, resumed_from = float(meta["wall_s"]), done_chunks
+            say(f"[{label}] resumed after chunk {done_chunks} of {agent.num_chunks}")
+
+    # ---- compile (timed apart, so SPS excludes it)
+    train_chunk = agent.train_chunk if hasattr(agent.train_chunk, "lower") else jax.jit(agent.train_chunk)
+    evaluate = agent.evaluate if hasattr(agent.evaluate, "lower") else jax.jit(agent.evaluate)
+    t = time.perf_counter()
+    chunk_metric_names = list(jax.eval_shape(train_chunk, state)[1])
+    if done_chunks < agent.num_chunks:
+        train_chunk.lower(state).compile()
+    compile_s = time.perf_counter() - t
+    columns = list(SHARED_COLUMNS) + [n for n in chunk_metric_names if n not in SHARED_COLUMNS]
+
+    chunk_times: list[float] = []
+    eval_times: list[float] = []
+
+    def write_files(status: str) -> None:
+        repro_io.atomic_write_text(out_dir / "metrics.csv", metrics_csv(rows, columns))
+        repro_io.atomic_write_json(out_dir / "run.json", {
+            "config": resolved,
+            "experiment": resolved["experiment"]["name"],
+            "agent": resolved["experiment"]["agent"],
+            "scale": resolved["scale"]["name"],
+            "seed": seed,
+            "status": status,
+            "evaluations": len(rows),
+            "num_evals": num_evals,
+            "git": git_commit(),
+            "versions": package_versions(),
+            "device": device_info(),
+            "compile_s": compile_s,
+            "wall_s": wall_before + time.perf_counter() - wall_start,
+            "train_s": sum(chunk_times),
+            "eval_s": sum(eval_times),
+            "started": started,
+            "resumed_from_chunk": resumed_from,
+            "compilation_cache": cache_dir,
+            "columns": columns,
+        })
+
+    def evaluate_row(chunks_done: int, chunk_metrics: dict | None, sps: float | None) -> dict:
+        t = time.perf_counter()
+        result = jax.device_get(evaluate(state, jax.random.fold_in(eval_root, chunks_done)))
+        eval_times.append(time.perf_counter() - t)
+        row = {
+            "env_steps": chunks_done * agent.steps_per_chunk,
+            "raw_steps": chunks_done * agent.raw_steps_per_chunk,
+            "reward": float(result["reward"]),
+            "success": float(result["success"]),
+            "easy_success": float(result["easy_success"]),
+            "sps": sps,
+        }
+        for name in chunk_metric_names:
+            row[name] = None if chunk_metrics is None else float(chunk_metrics[name])
+        return row
+
+    def report(row: dict) -> None:
+        remaining = agent.num_chunks - (len(rows) - 1)
+        per_chunk = (np.mean(chunk_times) if chunk_times else math.nan) + (
+            np.mean(eval_times[1:]) if len(eval_times) > 1 else 0.0
+        )
+        sps = "-" if row["sps"] is None else f"{row['sps']:,.0f}"
+        say(
+            f"[{label}] eval {len(rows)}/{num_evals} steps {row['env_steps']:,} "
+            f"reward {row['reward']:.2f} success {row['success']:.3f} "
+            f"easy {row['easy_success']:.3f} sps {sps} eta {_format_eta(remaining * per_chunk)}"
+        )
+
+    if not rows:
+        rows.append(evaluate_row(0, None, None))
+        write_files("running" if agent.num_chunks else "complete")
+        report(rows[-1])
+
+    for chunk in range(done_chunks, agent.num_chunks):
+        # ---- train one chunk (the state is donated: only the returned one is used)
+        t = time.perf_counter()
+        state, chunk_metrics = train_chunk(state)
+        chunk_metrics = jax.device_get(chunk_metrics)
+        chunk_times.append(time.perf_counter() - t)
+        rows.append(evaluate_row(chunk + 1, chunk_metrics, agent.steps_per_chunk / chunk_times[-1]))
+        last = chunk + 1 == agent.num_chunks
+        write_files("complete" if last else "running")
+        report(rows[-1])
+        # ---- checkpoint
+        if ckpt is not None and not last and (chunk + 1) % checkpoint_every == 0:
+            ckpt.save(ckpt_path, state, {
+                "config_hash": ckpt_hash, "seed": seed, "chunks": chunk + 1, "rows": rows,
+                "wall_s": wall_before + time.perf_counter() - wall_start,
+            })
+
+    if ckpt_path.exists():
+        ckpt_path.unlink()
+    return rows
