@@ -69,8 +69,10 @@ class Results:
                 return found
             if found.problem:
                 problems.append(found.problem)
+        if len(problems) == 1 and self._seed_tables(experiment) is None:
+            return Lookup(None, f"no results for {experiment} (no run folders, no figure CSV rows)")
         if len(problems) == 1:
-            problems.append(f"no figure CSV in {self.scale_dir} has {metric} for {experiment}")
+            problems.append(f"no figure CSV has {metric} for {experiment}")
         return Lookup(None, "; ".join(p for p in problems if p))
 
     # -- run folders -------------------------------------------------------------------
