@@ -1,9 +1,10 @@
 $schema: "https://json-schema.org/draft/2020-12/schema"
 description: >-
   Configuration of the StableCRL pipeline (config/config.yaml). Keys not listed here
-  are refused, so that a misspelt key does not silently fall back to its default.
+  (propertyNames) are refused, so that a misspelt key does not silently fall back to its default.
 type: object
-additionalProperties: false
+propertyNames:
+  enum: [scale, seeds, figures, train, check]
 properties:
   scale:
     description: Budget of every training run (repro.experiments.SCALES).

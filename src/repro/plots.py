@@ -141,6 +141,8 @@ def _palette(layout: Layout) -> dict[str, tuple]:
 
 def _grid(n_panels: int, ncols: int, panel_size=(4.2, 3.2)):
     nrows = math.ceil(n_panels / ncols)
+    if ncols == 1:
+        panel_size = (6.0, 4.0)
     fig, axes = plt.subplots(nrows, ncols, figsize=(panel_size[0] * ncols, panel_size[1] * nrows + 0.9),
                              squeeze=False)
     for ax in axes.flat[n_panels:]:
@@ -148,16 +150,21 @@ def _grid(n_panels: int, ncols: int, panel_size=(4.2, 3.2)):
     return fig, list(axes.flat[:n_panels])
 
 
-def _legend(fig, axes):
+def _legend(fig, axes) -> float:
+    """One legend under the panels; returns the fraction of the height it takes."""
     handles: dict[str, object] = {}
     for ax in axes:
         for handle, label in zip(*ax.get_legend_handles_labels()):
             handles.setdefault(label, handle)
         if ax.get_legend() is not None:
             ax.get_legend().remove()
-    if handles:
-        fig.legend(list(handles.values()), list(handles), loc="lower center",
-                   ncol=min(len(handles), 6), frameon=False, bbox_to_anchor=(0.5, 0.0))
+    if not handles:
+        return 0.02
+    ncol = max(1, min(len(handles), int(fig.get_figwidth() // 1.9)))
+    rows = math.ceil(len(handles) / ncol)
+    fig.legend(list(handles.values()), list(handles), loc="lower center", ncol=ncol,
+               frameon=False, bbox_to_anchor=(0.5, 0.0))
+    return (0.28 * rows + 0.15) / fig.get_figheight()
 
 
 def draw_training_figure(figure: str, table: pd.DataFrame, scale: str = "") -> tuple[plt.Figure, dict]:
@@ -196,12 +203,12 @@ def draw_training_figure(figure: str, table: pd.DataFrame, scale: str = "") -> t
             ax.set_yscale("log")
         record["panels"].append({"title": panel.title, "metric": panel.metric, "curves": drawn})
         record["curves"] += len(drawn)
-    _legend(fig, axes)
+    bottom = _legend(fig, axes)
     seeds = f"{min(seed_counts)}-{max(seed_counts)}" if seed_counts else "0"
     if seed_counts and min(seed_counts) == max(seed_counts):
         seeds = str(seed_counts[0])
-    fig.suptitle(f"{figure} (scale: {scale or '?'}; mean +- 1 std over {seeds} seeds)", fontsize=10)
-    fig.tight_layout(rect=(0, 0.08, 1, 0.97))
+    fig.suptitle(f"{figure} (scale: {scale or '?'}; mean \u00b1 1 std over {seeds} seeds)", fontsize=10)
+    fig.tight_layout(rect=(0, bottom, 1, 0.97))
     return fig, record
 
 
@@ -225,8 +232,8 @@ def draw_throughput_figure(bench: pd.DataFrame, renders: list[str]) -> tuple[plt
                              for c, n in zip(rows["control"], rows["pd_steps"])]
     controls = list(dict.fromkeys(rows["control_label"]))
     n_left = 1 if renders else 0
-    fig, axes = _grid(n_left + max(len(controls), 1), n_left + max(len(controls), 1),
-                      panel_size=(4.6, 3.6))
+    n_panels = n_left + max(len(controls), 1)
+    fig, axes = _grid(n_panels, n_panels, panel_size=(6.0, 4.0))
     record = {"figure": "fig2", "panels": [], "curves": 0, "renders": renders}
     if renders:
         left = axes[0]
@@ -258,10 +265,10 @@ def draw_throughput_figure(bench: pd.DataFrame, renders: list[str]) -> tuple[plt
         ax.set_title(f"training throughput ({control})")
         record["panels"].append({"title": control, "curves": drawn})
         record["curves"] += sum(1 for d in drawn if d["points"])
-    _legend(fig, axes[n_left:])
+    bottom = _legend(fig, axes[n_left:])
     devices = ", ".join(sorted(set(map(str, bench["device"]))))
     fig.suptitle(f"fig2 (device: {devices})", fontsize=10)
-    fig.tight_layout(rect=(0, 0.1, 1, 0.96))
+    fig.tight_layout(rect=(0, bottom, 1, 0.96))
     return fig, record
 
 
