@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from scipy import stats
+from scipy.special import stdtr  # Student t CDF; lighter to import than scipy.stats
 
 
 @dataclass(frozen=True)
@@ -115,7 +115,7 @@ def welch(a: Arm, b: Arm | float) -> Welch:
         denom += var_b**2 / (n_b - 1)
     df = (var_a + var_b) ** 2 / denom
     t = diff / se
-    return Welch(diff, t, df, float(stats.t.sf(t, df)), float(stats.t.cdf(t, df)))
+    return Welch(diff, t, df, float(stdtr(df, -t)), float(stdtr(df, t)))
 
 
 def _fmt(x: float) -> str:

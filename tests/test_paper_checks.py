@@ -465,3 +465,19 @@ def test_arm_description_is_readable():
     arm = Arm("crl_4c_pd5", "reward", 0.61234, 0.0123, 3, "runs")
     assert arm.describe() == "crl_4c_pd5 reward 0.612 ± 0.012 (n=3)"
     assert not math.isnan(arm.mean)
+
+
+def test_pytest_paper_checks_fails_on_a_reversed_claim_and_prints_the_table(tmp_path):
+    """`pytest paper_checks` (the user's check) passes held claims and fails a reversed one."""
+    claim = next(c for c in CLAIMS if c.id == "fig7_both_gt_r12")
+    write_runs(tmp_path, reverse(claim, paper_world()))
+    write_bench(tmp_path)
+    done = subprocess.run(
+        [sys.executable, "-m", "pytest", "paper_checks", "-q", "-p", "no:cacheprovider",
+         "--scale", "gpu", "--results-dir", str(tmp_path)],
+        cwd=ROOT, capture_output=True, text=True, timeout=120,
+    )
+    assert done.returncode == 1, done.stdout[-2000:]
+    assert f"1 failed, {len(CLAIMS) - 1} passed" in done.stdout
+    assert "test_claim[fig7_both_gt_r12]" in done.stdout
+    assert "paper claims" in done.stdout and "**FAIL**" in done.stdout
