@@ -444,12 +444,21 @@ def _judge_speedup(claim: Claim, results: Results, bench: Path | None) -> Verdic
     worst = min(ratios)
     ok = worst[0] >= rule.min_speedup
     compared = "; ".join(
-        f"{c}{'' if c == 'raw' else '-' + str(n)} on {d}: mjx {_fmt(m)} vs host {_fmt(h)} raw steps/s = {r:.1f}x"
+        f"{_control(c, n)} on {d}: mjx {_fmt(m)} vs host {_fmt(h)} raw steps/s = {r:.1f}x"
         for r, d, c, n, m, h in ratios
     )
     reason = (f"smallest speedup {worst[0]:.1f}x {'>=' if ok else '<'} {rule.min_speedup:g}x "
               f"over {len(ratios)} setting(s)")
     return Verdict(claim, "PASS" if ok else "FAIL", reason, scale.name, ratio=worst[0], compared=compared)
+
+
+def _control(control, pd_steps) -> str:
+    if control == "pd":
+        try:
+            return f"PD-{int(pd_steps)}"
+        except (TypeError, ValueError):
+            return "PD"
+    return str(control)
 
 
 def judge_all(results_dir: str | Path, scale: str | Scale, rule: Rule = RULE,

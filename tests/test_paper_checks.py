@@ -387,6 +387,7 @@ def test_speedup_fails_when_the_host_is_nearly_as_fast(tmp_path):
     got = verdicts_by_id(judge_all(tmp_path, "gpu", claims=SPEED_CLAIMS))
     assert got["fig2_ppo_3c_speedup"].verdict == "FAIL"
     assert got["fig2_ppo_3c_speedup"].ratio == pytest.approx(4.5)
+    assert "PD-5" in got["fig2_ppo_3c_speedup"].compared and "4.5x" in got["fig2_ppo_3c_speedup"].compared
     assert got["fig2_crl_8c_speedup"].verdict == "FAIL"
 
 
