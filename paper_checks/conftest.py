@@ -21,11 +21,18 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def pytest_addoption(parser):
     group = parser.getgroup("paper_checks")
-    group.addoption("--scale", default=os.environ.get("PAPER_CHECKS_SCALE", "gpu"), choices=sorted(SCALES),
-                    help="scale whose results are judged (default $PAPER_CHECKS_SCALE or gpu)")
-    group.addoption("--results-dir", default=os.environ.get("PAPER_CHECKS_RESULTS", str(ROOT / "results")),
-                    help="results folder (default $PAPER_CHECKS_RESULTS or <repo>/results)")
-    group.addoption("--bench", default=None, help="throughput table (default RESULTS_DIR/bench/sps.csv)")
+    options = [
+        ("--scale", dict(default=os.environ.get("PAPER_CHECKS_SCALE", "gpu"), choices=sorted(SCALES),
+                         help="scale whose results are judged (default $PAPER_CHECKS_SCALE or gpu)")),
+        ("--results-dir", dict(default=os.environ.get("PAPER_CHECKS_RESULTS", str(ROOT / "results")),
+                               help="results folder (default $PAPER_CHECKS_RESULTS or <repo>/results)")),
+        ("--bench", dict(default=None, help="throughput table (default RESULTS_DIR/bench/sps.csv)")),
+    ]
+    for name, kwargs in options:
+        try:
+            group.addoption(name, **kwargs)
+        except ValueError:
+            pass  # another conftest already defines it (pytest paper_checks tests/...): share it
 
 
 _VERDICTS: dict = {}
