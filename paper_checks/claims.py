@@ -349,18 +349,18 @@ def _judge_seeds(claim: Claim, results: Results) -> Verdict:
 
     kind = claim.kind
     if kind in ("greater", "progress"):
-        p, sign, ok = test.p_greater, ">", test.p_greater < rule.alpha
+        p, ok = test.p_greater, test.p_greater < rule.alpha
     elif kind in ("less", "under"):
-        p, sign, ok = test.p_less, "<", test.p_less < rule.alpha
+        p, ok = test.p_less, test.p_less < rule.alpha
     elif kind in ("not_greater", "none"):
-        p, sign, ok = test.p_greater, "not >", not test.p_greater < rule.alpha
-    else:  # comparable
+        p, ok = test.p_greater, not test.p_greater < rule.alpha
+    else:  # comparable: neither direction is significant
         p = min(test.p_greater, test.p_less)
-        sign, ok = "~", not p < rule.alpha
-    compared = f"{a.describe()} {sign} {other_text}"
+        ok = not p < rule.alpha
+    compared = f"{a.describe()} {_SIGN[kind]} {other_text}"
 
     if kind in ("greater", "progress", "less", "under"):
-        direction = test.diff > 0 if sign == ">" else test.diff < 0
+        direction = test.diff > 0 if kind in ("greater", "progress") else test.diff < 0
         if ok:
             reason = f"one-sided Welch p = {p:.3g} < {rule.alpha}"
         elif not direction:
