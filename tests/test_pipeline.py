@@ -1,0 +1,234 @@
+"""The Snakemake pipeline: planned jobs equal the registry's grid, lint, config validation,
+committed runs reused without retraining, and an end-to-end smoke figure.
+
+Every test runs snakemake in a temporary copy of the workflow files (the package itself is
+installed), so that no test sees, locks or writes the repository's own results/. The
+copies share the repository's .jax_cache/ so that compiled programs carry over between
+test runs.
+
+Wall time on the project's 2-core CPU machine: the dry runs and lint about a minute in
+all; the reuse tests about 15 s; the end-to-end smoke figure (12 training jobs, --cores 2)
+is measured in docs/pipeline.md.
+"""
+
+import importlib.util
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from repro.aggregate import COLUMNS, planned_runs
+from repro.experiments import ALL_FIGURES, EXPERIMENTS, FIGURES, SCALES, experiments_for, seeds_for
+
+REPO = Path(__file__).resolve().parents[1]
+WORKFLOW_FILES = ["Snakefile", "rules", "config", "report", "envs", "slurm", "paper_checks"]
+SNAKEMAKE = str(Path(sys.executable).with_name("snakemake"))
+TRAIN_JOB = re.compile(r"rule train:.*?wildcards: scale=(\w+), experiment=(\w+), seed=(\d+)", re.S)
+
+
+def copy_workflow(dest: Path) -> Path:
+    dest.mkdir(parents=True, exist_ok=True)
+    for name in WORKFLOW_FILES:
+        src = REPO / name
+        if src.is_dir():
+            shutil.copytree(src, dest / name, ignore=shutil.ignore_patterns("__pycache__"))
+        elif src.exists():
+            shutil.copy2(src, dest / name)
+    cache = REPO / ".jax_cache"
+    cache.mkdir(exist_ok=True)
+    (dest / ".jax_cache").symlink_to(cache)
+    return dest
+
+
+def snakemake(workdir: Path, *args: str, timeout: int = 600) -> subprocess.CompletedProcess:
+    env = {**os.environ, "PYTHONPATH": str(workdir)}  # `python -m paper_checks` as from the root
+    return subprocess.run([SNAKEMAKE, *args], cwd=workdir, capture_output=True, text=True,
+                          timeout=timeout, env=env)
+
+
+def planned_train_jobs(output: str) -> list[tuple[str, str, int]]:
+    return sorted((s, e, int(k)) for s, e, k in TRAIN_JOB.findall(output))
+
+
+@pytest.fixture(scope="module")
+def workdir(tmp_path_factory) -> Path:
+    return copy_workflow(tmp_path_factory.mktemp("workflow"))
+
+
+# ---------------------------------------------------------------- the DAG
+
+
+@pytest.mark.parametrize("scale", list(SCALES))
+@pytest.mark.parametrize("figure", ALL_FIGURES)
+def test_dry_run_plans_the_registry_grid(workdir, figure, scale):
+    result = snakemake(workdir, "-n", f"figures/{figure}.pdf", "--config", f"scale={scale}")
+    assert result.returncode == 0, result.stderr + result.stdout
+    grid = sorted((scale, e, s) for e in experiments_for(figure) for s in seeds_for(e, scale))
+    assert planned_train_jobs(result.stdout) == grid
+    if figure == "fig2":
+        assert "rule fig2:" in result.stdout
+    else:
+        assert "rule aggregate:" in result.stdout and "rule plot:" in result.stdout
+
+
+def test_slurm_profile_plans_the_whole_paper(workdir):
+    result = snakemake(workdir, "-n", "--profile", "slurm", "--config", "scale=paper")
+    assert result.returncode == 0, result.stderr + result.stdout
+    jobs = planned_train_jobs(result.stdout)
+    assert jobs == sorted(("paper", e, s) for e, s in planned_runs(list(FIGURES), "paper"))
+    assert len(jobs) == len(set(jobs)) == 134  # a run shared by several figures is one job
+    paper = SCALES["paper"]
+    train_blocks = [b for b in result.stdout.split("\n\n") if "rule train:" in b]
+    assert all(f"runtime={paper.runtime_minutes}" in b and f"mem_mb={paper.mem_mb}" in b
+               and "gpu=1" in b for b in train_blocks)
+    for name in ("check", "provenance"):
+        assert f"rule {name}:" in result.stdout
+
+
+def test_lint_is_clean(workdir):
+    result = snakemake(workdir, "--lint")
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "Lints for" not in result.stdout + result.stderr
+
+
+@pytest.mark.parametrize("override, key, allowed", [
+    ("scale=huge", "scale", ["smoke", "gpu", "paper"]),
+    ("scael=smoke", "scael", ["scale", "seeds", "figures", "train", "check"]),
+    ("figures=[fig6,fig9]", "figures", ["fig1", "fig8"]),
+    ("seeds=0", "seeds", ["minimum of 1"]),
+    ("train=maybe", "train", ["boolean"]),
+    ("train=false", "train", ["boolean", "capitalised"]),
+])
+def test_bad_config_is_refused_before_any_job(tmp_path, override, key, allowed):
+    work = copy_workflow(tmp_path / "w")
+    result = snakemake(work, "--cores", "1", "figures/fig6.pdf", "--config", override)
+    message = result.stdout + result.stderr
+    assert result.returncode != 0
+    assert "Error validating config file" in message
+    assert key in message and all(a in message for a in allowed), message
+    assert not (work / "results").exists() and not (work / "logs").exists()
+
+
+# ---------------------------------------------------------------- committed runs
+
+
+def fake_run(workdir: Path, scale: str, experiment: str, seed: int, mtime: float) -> None:
+    """A run folder as committed from a GPU run (metrics.csv and run.json)."""
+    folder = workdir / "results" / scale / "runs" / experiment / f"seed{seed}"
+    folder.mkdir(parents=True, exist_ok=True)
+    rows = {"env_steps": [0, 2000, 4000], "raw_steps": [0, 10000, 20000], "reward": [0.1, 0.4, 0.9],
+            "success": [0.0, 0.1, 0.3], "easy_success": [0.0, 0.3, 0.6 + 0.1 * seed],
+            "sps": [0.0, 900.0, 950.0]}
+    if EXPERIMENTS[experiment].agent == "crl":
+        rows.update(critic_accuracy=[0.1, 0.5, 0.7], shortcut_accuracy=[0.2, 0.6, 0.9],
+                    distance_ratio=[1.0, 2.0, 3.0])
+    pd.DataFrame(rows).to_csv(folder / "metrics.csv", index=False)
+    (folder / "run.json").write_text(json.dumps({"seed": seed, "git_commit": "0123456789abcdef",
+                                                 "device": "NVIDIA H100", "wall_time_s": 600.0}))
+    for name in ("metrics.csv", "run.json"):
+        os.utime(folder / name, (mtime, mtime))
+
+
+def test_committed_runs_are_done_whatever_their_dates(tmp_path):
+    """A fresh clone gives files arbitrary dates; no date or code change retrains a run."""
+    work = copy_workflow(tmp_path / "w")
+    old, new = time.time() - 10 * 86400, time.time() + 60
+    for i, (experiment, seed) in enumerate(planned_runs(["fig6"], "smoke")):
+        fake_run(work, "smoke", experiment, seed, old if i % 2 else new)
+    for code in ("Snakefile", "rules/train.smk", "config/config.yaml"):
+        os.utime(work / code, None)  # code newer than half of the runs
+    result = snakemake(work, "-n", "figures/fig6.pdf")
+    assert result.returncode == 0, result.stderr
+    assert planned_train_jobs(result.stdout) == []
+    assert "rule aggregate:" in result.stdout and "rule plot:" in result.stdout
+
+
+def test_train_false_builds_figure_and_report_from_the_runs_present(tmp_path):
+    work = copy_workflow(tmp_path / "w")
+    present = [("crl_4c_pd5", 0), ("crl_4c_pd5", 1), ("crl_4c_pd5_r12", 0), ("ppo_4c_pd5", 0)]
+    for experiment, seed in present:
+        fake_run(work, "smoke", experiment, seed, time.time())
+    config = ["--config", "train=False", "figures=[fig6]", "check=False"]
+
+    dry = snakemake(work, "-n", *config)
+    assert dry.returncode == 0, dry.stderr
+    assert planned_train_jobs(dry.stdout) == []
+    assert "8 of 12 runs missing" in dry.stderr and "crl_4c_pd5_r48 (seeds 0, 1)" in dry.stderr
+
+    built = snakemake(work, "--cores", "1", *config)
+    assert built.returncode == 0, built.stderr
+    table = pd.read_csv(work / "results/smoke/fig6.csv")
+    assert list(table.columns) == COLUMNS
+    assert set(table.experiment) == {"crl_4c_pd5", "crl_4c_pd5_r12", "ppo_4c_pd5"}
+    final = table[(table.experiment == "crl_4c_pd5") & (table.metric == "easy_success")
+                  & (table.env_steps == 4000)]
+    assert final["mean"].item() == pytest.approx(0.65) and final["n_seeds"].item() == 2
+    assert (work / "figures/fig6.pdf").read_bytes()[:5] == b"%PDF-"
+    curves = json.loads((work / "figures/fig6.json").read_text())
+    assert curves["curves"] == 3 and len(curves["missing"]) == 3
+    provenance = pd.read_csv(work / "results/smoke/provenance.csv")
+    assert (provenance.status == "missing").sum() == 8 and (provenance.status == "done").sum() == 4
+
+    report = snakemake(work, "--report", "report.html", *config)
+    assert report.returncode == 0, report.stderr
+    html = (work / "report.html").read_text(errors="replace")
+    assert "repetition factor" in html  # the figure caption states its claim
+
+
+def test_fig2_fails_clearly_until_the_benchmark_exists(tmp_path):
+    work = copy_workflow(tmp_path / "w")
+    result = snakemake(work, "--cores", "1", "figures/fig2.pdf")
+    assert result.returncode != 0
+    assert "python -m repro bench" in result.stdout + result.stderr
+    assert not (work / "figures/fig2.pdf").exists()
+    default = snakemake(work, "-n")
+    assert "fig2 left out" in default.stderr and "rule fig2:" not in default.stdout
+
+
+# ---------------------------------------------------------------- end to end
+
+
+def _training_available() -> bool:
+    needed = ("repro.cli", "repro.training", "repro.agents.ppo.train", "repro.agents.crl.train")
+    return all(importlib.util.find_spec(m) is not None for m in needed)
+
+
+@pytest.mark.skipif(not _training_available(), reason="needs `python -m repro train` for PPO and CRL")
+def test_smoke_fig6_end_to_end(tmp_path):
+    """Twelve real smoke training jobs (6 experiments x 2 seeds), then the CSV and the PDF."""
+    work = copy_workflow(tmp_path / "w")
+    start = time.time()
+    result = snakemake(work, "figures/fig6.pdf", "--cores", "2", "--config", "scale=smoke",
+                       timeout=1200)
+    elapsed = time.time() - start
+    assert result.returncode == 0, result.stderr[-4000:]
+    print(f"smoke fig6 end to end: {elapsed:.0f} s")
+
+    for experiment, seed in planned_runs(["fig6"], "smoke"):
+        folder = work / "results/smoke/runs" / experiment / f"seed{seed}"
+        metrics = pd.read_csv(folder / "metrics.csv")
+        expected = {"env_steps", "raw_steps", "reward", "success", "easy_success", "sps"}
+        if EXPERIMENTS[experiment].agent == "crl":
+            expected |= {"critic_accuracy", "shortcut_accuracy", "distance_ratio"}
+        assert expected <= set(metrics.columns), (experiment, list(metrics.columns))
+        assert len(metrics) == SCALES["smoke"].num_evals
+        assert json.loads((folder / "run.json").read_text())
+        assert (work / f"logs/smoke/train/{experiment}/seed{seed}.log").exists()
+
+    table = pd.read_csv(work / "results/smoke/fig6.csv")
+    assert list(table.columns) == COLUMNS
+    easy = table[table.metric == "easy_success"]
+    assert set(easy.experiment) == set(FIGURES["fig6"]) and (easy.n_seeds == 2).all()
+    assert (work / "figures/fig6.pdf").read_bytes()[:5] == b"%PDF-"
+    curves = json.loads((work / "figures/fig6.json").read_text())
+    assert curves["curves"] == 6 and curves["missing"] == []
+
+    again = snakemake(work, "figures/fig6.pdf", "--cores", "2", "--config", "scale=smoke")
+    assert again.returncode == 0 and "Nothing to be done" in again.stdout + again.stderr
