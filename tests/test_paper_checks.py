@@ -112,12 +112,14 @@ def write_runs(root: Path, world, experiments=None, seeds=2, scale=SCALE, steps=
             (folder / "metrics.csv").write_text("\n".join(lines) + "\n")
 
 
-def write_figures(root: Path, world, figures=None, seeds=2, scale=SCALE):
+def write_figures(root: Path, world, figures=None, seeds=2, scale=SCALE, experiments=None):
     """results/<scale>/figN.csv only (no run folders), aggregated as the pipeline does."""
     (root / scale.name).mkdir(parents=True, exist_ok=True)
     for fig in figures or FIGURES:
         lines = ["experiment,env_steps,metric,mean,std,n_seeds"]
         for name in FIGURES[fig]:
+            if experiments is not None and name not in experiments:
+                continue
             for metric, final in world[name].items():
                 per_seed = [curve(final * seed_factor(s, seeds)) for s in range(seeds)]
                 for i, step in enumerate(STEPS):
@@ -280,8 +282,9 @@ def test_each_claim_fails_when_reversed(tmp_path, claim):
 @pytest.mark.parametrize("claim", SEED_CLAIMS, ids=lambda c: c.id)
 def test_figure_csv_fallback_passes_and_fails(tmp_path, claim):
     held, reversed_ = tmp_path / "held", tmp_path / "reversed"
-    write_figures(held, paper_world(), figures=[claim.figure])
-    write_figures(reversed_, reverse(claim, paper_world()), figures=[claim.figure])
+    write_figures(held, paper_world(), figures=[claim.figure], experiments=claim.experiments)
+    write_figures(reversed_, reverse(claim, paper_world()), figures=[claim.figure],
+                  experiments=claim.experiments)
     (ok,) = judge_all(held, "gpu", claims=[claim])
     (bad,) = judge_all(reversed_, "gpu", claims=[claim])
     assert ok.verdict == "PASS", ok.reason
