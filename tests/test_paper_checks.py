@@ -485,3 +485,19 @@ def test_pytest_paper_checks_fails_on_a_reversed_claim_and_prints_the_table(tmp_
     assert f"1 failed, {len(CLAIMS) - 1} passed" in done.stdout
     assert "test_claim[fig7_both_gt_r12]" in done.stdout
     assert "paper claims" in done.stdout and "**FAIL**" in done.stdout
+
+
+def test_the_pipelines_own_figure_csvs_give_the_same_verdicts(world_dir, tmp_path):
+    """Contract with repro.aggregate: its figN.csv alone yields the run folders' verdicts."""
+    aggregate = pytest.importorskip("repro.aggregate")
+    scale_dir = tmp_path / SCALE.name
+    scale_dir.mkdir(parents=True)
+    paths = sorted(str(p) for p in (world_dir / SCALE.name / "runs").glob("*/seed*/metrics.csv"))
+    for fig in FIGURES:
+        aggregate.figure_table(fig, paths).to_csv(scale_dir / f"{fig}.csv", index=False)
+    from_runs = verdicts_by_id(judge_all(world_dir, "gpu", claims=SEED_CLAIMS))
+    for v in judge_all(tmp_path, "gpu", claims=SEED_CLAIMS):
+        assert v.source == f"{v.claim.figure}.csv"
+        assert v.verdict == from_runs[v.claim.id].verdict == "PASS", v.reason
+        assert v.a.mean == pytest.approx(from_runs[v.claim.id].a.mean)
+        assert v.a.std == pytest.approx(from_runs[v.claim.id].a.std)
