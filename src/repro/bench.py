@@ -1,0 +1,163 @@
+"""Throughput benchmarks: the physics ceiling (`bench-env`) and training SPS (`bench`).
+
+Every number is measured after a warm-up call (compilation excluded) and synchronised with
+`block_until_ready`. Decisions (agent steps) and raw 0.02 s control steps are counted
+separately: under PD-n one decision is n raw steps. The device is named in every row.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import os
+import platform
+import sys
+import time
+
+import jax
+import jax.numpy as jnp
+
+from repro import stacking
+from repro.io import atomic_write_text
+
+ENV_FIELDS = [
+    "device", "backend", "agent", "num_cubes", "control", "pd_steps", "num_envs",
+    "solver_iterations", "ls_iterations", "decisions_per_s", "raw_steps_per_s",
+    "physics_steps_per_s", "compile_s", "peak_mem_mb", "jax", "mujoco", "platform",
+]
+
+
+def device_name() -> str:
+    d = jax.devices()[0]
+    return f"{d.platform}:{getattr(d, 'device_kind', d.platform)}"
+
+
+def peak_memory_mb() -> float | None:
+    try:
+        stats = jax.devices()[0].memory_stats() or {}
+    except Exception:  # CPU backends have no memory stats
+        return None
+    peak = stats.get("peak_bytes_in_use")
+    return None if peak is None else peak / 2**20
+
+
+def versions() -> dict:
+    import mujoco
+
+    return {"jax": jax.__version__, "mujoco": mujoco.__version__, "platform": platform.platform()}
+
+
+def physics_rollout(env, num_envs: int, num_decisions: int):
+    """A jitted (key) -> final state: `num_decisions` random decisions of `num_envs` envs."""
+    step = jax.vmap(env.step)
+
+    @jax.jit
+    def run(key):
+        k_reset, k_act = jax.random.split(key)
+        state = jax.vmap(env.reset)(jax.random.split(k_reset, num_envs))
+
+        def body(s, k):
+            a = jax.random.uniform(k, (num_envs, env.action_size), minval=-1.0, maxval=1.0)
+            return step(s, a), None
+
+        state, _ = jax.lax.scan(body, state, jax.random.split(k_act, num_decisions))
+        return state.obs
+
+    return run
+
+
+def time_call(fn, *args, repeats: int = 3) -> tuple[float, float]:
+    """(compile + first call seconds, best steady-state seconds over `repeats`)."""
+    t0 = time.perf_counter()
+    jax.block_until_ready(fn(*args))
+    first = time.perf_counter() - t0
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        jax.block_until_ready(fn(*args))
+        best = min(best, time.perf_counter() - t0)
+    return first, best
+
+
+def bench_env_row(num_cubes, control, num_envs, num_decisions, solver) -> dict:
+    env = stacking.make(num_cubes, control, 5, solver=solver)
+    run = physics_rollout(env, num_envs, num_decisions)
+    compile_s, secs = time_call(run, jax.random.PRNGKey(0))
+    decisions = num_envs * num_decisions / secs
+    raw = decisions * env.raw_steps_per_decision
+    return {
+        "device": device_name(), "backend": "mjx", "agent": "physics", "num_cubes": num_cubes,
+        "control": control, "pd_steps": env.pd_steps if control == "pd" else 1,
+        "num_envs": num_envs, "solver_iterations": solver.iterations,
+        "ls_iterations": solver.ls_iterations, "decisions_per_s": round(decisions),
+        "raw_steps_per_s": round(raw), "physics_steps_per_s": round(raw * 4),
+        "compile_s": round(compile_s, 1), "peak_mem_mb": peak_memory_mb(), **versions(),
+    }
+
+
+def write_csv(path: str, rows: list[dict], fields: list[str]) -> None:
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=fields, extrasaction="ignore")
+    w.writeheader()
+    w.writerows(rows)
+    atomic_write_text(path, buf.getvalue())
+
+
+def print_table(rows: list[dict], cols: list[str]) -> None:
+    widths = [max(len(c), *(len(str(r.get(c))) for r in rows)) for c in cols]
+    print("  ".join(c.rjust(w) for c, w in zip(cols, widths)))
+    for r in rows:
+        print("  ".join(str(r.get(c)).rjust(w) for c, w in zip(cols, widths)))
+
+
+def _ints(text: str) -> list[int]:
+    return [int(x) for x in text.split(",") if x]
+
+
+def add_env_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--cubes", type=_ints, default=[1, 3, 5, 8, 9], help="comma-separated N")
+    p.add_argument("--batch", type=_ints, default=None,
+                   help="comma-separated batch sizes (default: 256,1024 on CPU; 4096,16384 on GPU)")
+    p.add_argument("--decisions", type=int, default=None,
+                   help="decisions per timed rollout (default 20 on CPU, 100 on GPU)")
+    p.add_argument("--controls", default="raw,pd", help="comma-separated: raw, pd (PD-5)")
+    p.add_argument("--solver", default="4/8",
+                   help="comma-separated solver iterations/line-search iterations, e.g. 4/8,1/4")
+    p.add_argument("--out", default="results/bench/env_sps.csv")
+
+
+def main_env(args: argparse.Namespace) -> int:
+    """`python -m repro bench-env`: the physics-only ceiling, a table and a CSV."""
+    gpu = jax.devices()[0].platform != "cpu"
+    batches = args.batch or ([4096, 16384] if gpu else [256, 1024])
+    decisions = args.decisions or (100 if gpu else 20)
+    controls = [c for c in args.controls.split(",") if c]
+    for c in controls:
+        if c not in stacking.CONTROLS:
+            raise SystemExit(f"unknown control {c!r}; allowed: {stacking.CONTROLS}")
+    solvers = []
+    for s in args.solver.split(","):
+        it, ls = (int(x) for x in s.split("/"))
+        solvers.append(stacking.SolverOptions(iterations=it, ls_iterations=ls))
+    rows = []
+    for solver in solvers:
+        for n in args.cubes:
+            for control in controls:
+                for b in batches:
+                    row = bench_env_row(n, control, b, decisions, solver)
+                    rows.append(row)
+                    print(f"N={n} {control} batch={b} solver={solver.iterations}/"
+                          f"{solver.ls_iterations}: {row['raw_steps_per_s']:,} raw steps/s",
+                          file=sys.stderr, flush=True)
+                    write_csv(args.out, rows, ENV_FIELDS)
+    print_table(rows, ["device", "num_cubes", "control", "num_envs", "solver_iterations",
+                       "decisions_per_s", "raw_steps_per_s", "compile_s"])
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    p = argparse.ArgumentParser()
+    add_env_args(p)
+    raise SystemExit(main_env(p.parse_args()))
