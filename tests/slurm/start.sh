@@ -3,7 +3,8 @@
 #
 # Installs Debian's slurm-wlm and munge if they are missing, writes /etc/slurm/slurm.conf
 # and gres.conf for this host, starts munged, slurmctld and slurmd, and waits until
-# `sinfo` shows the node idle. Idempotent: a cluster that is already up is left alone.
+# `sinfo` shows the node idle. Idempotent: daemons already running under the same
+# configuration are left alone; a changed configuration restarts them.
 # tests/slurm/stop.sh stops what this script started (recorded under $STATE_DIR).
 #
 # The node is CPU-only but advertises one GPU (Gres=gpu:1 backed by /dev/null), so the
@@ -12,7 +13,13 @@
 # status with squeue (slurm-status-command), and MinJobAge=600 keeps finished jobs visible
 # to squeue long enough for the executor to see how they ended.
 #
-# Environment: SLURM_PARTITION (default "ci"), SLURM_WAIT_S (default 90).
+# The node also advertises at least 16 CPUs (SlurmdParameters=config_overrides), so the
+# shipped profile's CPU request (set-threads: train) is schedulable on a small machine:
+# the test layer must not have to rewrite the user's resource requests.
+#
+# Environment: SLURM_PARTITION (default "ci"), SLURM_WAIT_S (default 90),
+# SLURM_NODE_CPUS (default: the larger of 16 and the real count),
+# SLURM_NODE_MEMORY_MB (default: the real memory).
 set -euo pipefail
 
 PARTITION=${SLURM_PARTITION:-ci}
@@ -33,11 +40,6 @@ node_state() { sinfo -h -N -n "$NODE" -o %T 2>/dev/null | head -n1; }
 node_is_idle() { [ "$(node_state)" = idle ]; }
 
 NODE=$(hostname -s)
-
-if command -v sinfo >/dev/null && [[ "$(node_state)" =~ ^(idle|mixed|allocated)$ ]]; then
-    say "cluster already up: node $NODE $(node_state)"
-    exit 0
-fi
 
 # --- install -------------------------------------------------------------------------
 if ! command -v slurmctld >/dev/null || ! command -v slurmd >/dev/null \
@@ -74,14 +76,19 @@ if ! munge -n 2>/dev/null | unmunge >/dev/null 2>&1; then
 fi
 
 # --- configuration -------------------------------------------------------------------
-# Cores and memory as slurmd detects them, so the node registers without a mismatch.
-read -r CPUS SOCKETS CORES THREADS MEMORY < <(
+# Memory as slurmd detects it; CPUs at least 16 (one socket, one thread per core).
+read -r REAL_CPUS REAL_MEMORY < <(
     slurmd -C | awk '/^NodeName/ {
         for (i = 1; i <= NF; i++) { split($i, kv, "="); v[kv[1]] = kv[2] }
-        print v["CPUs"], v["SocketsPerBoard"], v["CoresPerSocket"], v["ThreadsPerCore"], v["RealMemory"]
+        print v["CPUs"], v["RealMemory"]
     }')
+CPUS=${SLURM_NODE_CPUS:-$(( REAL_CPUS > 16 ? REAL_CPUS : 16 ))}
+MEMORY=${SLURM_NODE_MEMORY_MB:-$REAL_MEMORY}
 
-as_root tee "$CONF_DIR/slurm.conf" >/dev/null <<EOF
+NEW_CONF=$(mktemp)
+NEW_GRES=$(mktemp)
+trap 'rm -f "$NEW_CONF" "$NEW_GRES"' EXIT
+cat >"$NEW_CONF" <<EOF
 # Written by tests/slurm/start.sh: a one-node test cluster on $NODE.
 ClusterName=repro-ci
 SlurmctldHost=$NODE(127.0.0.1)
@@ -94,6 +101,8 @@ ProctrackType=proctrack/linuxproc
 TaskPlugin=task/none
 SelectType=select/cons_tres
 SelectTypeParameters=CR_Core
+# Trust the node line below over what slurmd detects (it advertises more CPUs than exist).
+SlurmdParameters=config_overrides
 GresTypes=gpu
 SchedulerType=sched/backfill
 ReturnToService=2
@@ -109,10 +118,10 @@ SlurmctldPidFile=/run/slurm/slurmctld.pid
 SlurmdPidFile=/run/slurm/slurmd.pid
 SlurmctldLogFile=$LOG_DIR/slurmctld.log
 SlurmdLogFile=$LOG_DIR/slurmd.log
-NodeName=$NODE NodeAddr=127.0.0.1 CPUs=$CPUS Sockets=$SOCKETS CoresPerSocket=$CORES ThreadsPerCore=$THREADS RealMemory=$MEMORY Gres=gpu:1 State=UNKNOWN
+NodeName=$NODE NodeAddr=127.0.0.1 CPUs=$CPUS Sockets=1 CoresPerSocket=$CPUS ThreadsPerCore=1 RealMemory=$MEMORY Gres=gpu:1 State=UNKNOWN
 PartitionName=$PARTITION Nodes=$NODE Default=YES MaxTime=INFINITE State=UP
 EOF
-as_root tee "$CONF_DIR/gres.conf" >/dev/null <<EOF
+cat >"$NEW_GRES" <<EOF
 # A CPU-only node that advertises one GPU, so GPU requests are scheduled (tests only).
 Name=gpu File=/dev/null
 EOF
@@ -120,12 +129,28 @@ EOF
 # --- daemons -------------------------------------------------------------------------
 alive() { [ -s "$1" ] && as_root kill -0 "$(cat "$1")" 2>/dev/null; }
 
+stop_daemon() {  # stop_daemon NAME: SIGTERM by pid file, wait up to 15 s
+    local pidfile=/run/slurm/$1.pid pid
+    alive "$pidfile" || return 0
+    pid=$(cat "$pidfile")
+    say "stopping $1 (configuration changed)"
+    as_root kill -TERM "$pid"
+    for _ in $(seq 150); do as_root kill -0 "$pid" 2>/dev/null || return 0; sleep 0.1; done
+    as_root kill -KILL "$pid" 2>/dev/null || true
+}
+
+if ! cmp -s "$NEW_CONF" "$CONF_DIR/slurm.conf" || ! cmp -s "$NEW_GRES" "$CONF_DIR/gres.conf"; then
+    stop_daemon slurmd
+    stop_daemon slurmctld
+    as_root cp "$NEW_CONF" "$CONF_DIR/slurm.conf"
+    as_root cp "$NEW_GRES" "$CONF_DIR/gres.conf"
+    as_root chmod 0644 "$CONF_DIR/slurm.conf" "$CONF_DIR/gres.conf"
+fi
+
 if ! alive /run/slurm/slurmctld.pid; then
     say "starting slurmctld"
     as_root slurmctld -c   # -c: forget jobs of an earlier test cluster
     as_root touch "$STATE_DIR/slurmctld"
-else
-    as_root scontrol reconfigure
 fi
 if ! alive /run/slurm/slurmd.pid; then
     say "starting slurmd"
@@ -146,4 +171,4 @@ until node_is_idle; do
     esac
     sleep 1
 done
-say "node $NODE idle in partition $PARTITION ($((SECONDS - t0)) s after the daemons started)"
+say "node $NODE idle in partition $PARTITION (CPUs=$CPUS, RealMemory=$MEMORY MB, gpu:1)"
