@@ -1,0 +1,289 @@
+"""Tests of CRL / StableCRL: losses against numpy, diagnostics on constructed batches,
+configs of the registry, and a CPU learning test (issue 4, item 8).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from repro import experiments
+from repro.agents.crl import losses
+from repro.agents.crl import train as crl_train
+from repro.agents.crl.config import CRLConfig, config_for
+from repro.stacking import State
+
+
+# ------------------------------------------------------------------ losses
+
+def _np_logits(sa, g):
+    return -np.sqrt(((sa[:, None, :] - g[None, :, :]) ** 2).sum(-1))
+
+
+def _np_logsumexp(x):
+    m = x.max(1, keepdims=True)
+    return (m + np.log(np.exp(x - m).sum(1, keepdims=True)))[:, 0]
+
+
+def test_infonce_matches_numpy():
+    rng = np.random.default_rng(0)
+    sa = rng.normal(size=(7, 5)).astype(np.float64)
+    g = rng.normal(size=(7, 5)).astype(np.float64)
+    logits = np.asarray(losses.energy_logits(jnp.asarray(sa, jnp.float32), jnp.asarray(g, jnp.float32)))
+    ref_logits = _np_logits(sa, g)
+    np.testing.assert_allclose(logits, ref_logits, rtol=1e-5, atol=1e-5)
+    # Forward InfoNCE: -mean_i [l_ii - log sum_j exp l_ij], written as a softmax cross-entropy.
+    softmax = np.exp(ref_logits) / np.exp(ref_logits).sum(1, keepdims=True)
+    infonce = -np.mean(np.log(np.diag(softmax)))
+    lse = _np_logsumexp(ref_logits)
+    for cost in (0.0, 0.1, 1.0):
+        loss, aux = losses.critic_loss(jnp.asarray(ref_logits, jnp.float32), logsumexp_cost=cost)
+        np.testing.assert_allclose(float(loss), infonce + cost * np.mean(lse ** 2), rtol=1e-5)
+        np.testing.assert_allclose(float(aux["infonce"]), infonce, rtol=1e-5)
+        np.testing.assert_allclose(float(aux["logsumexp"]), lse.mean(), rtol=1e-5)
+
+
+def test_infonce_gradient_pulls_positives_together():
+    """Gradient descent on the critic loss makes every positive the row's largest logit."""
+    rng = np.random.default_rng(1)
+    sa = jnp.asarray(rng.normal(size=(6, 3)), jnp.float32)
+    g = jnp.asarray(rng.normal(size=(6, 3)), jnp.float32)
+
+    def loss(sa):
+        return losses.critic_loss(losses.energy_logits(sa, g), logsumexp_cost=0.1)[0]
+
+    sa = jax.jit(lambda sa: jax.lax.fori_loop(0, 300, lambda _, x: x - 0.1 * jax.grad(loss)(x),
+                                              sa))(sa)
+    acc = losses.critic_diagnostics(losses.energy_logits(sa, g), g, g)["critic_accuracy"]
+    assert float(acc) == 1.0
+
+
+def test_actor_loss_matches_formula():
+    log_prob = jnp.array([-1.0, 0.5, 2.0])
+    q = jnp.array([-3.0, -1.0, -0.5])
+    for alpha in (0.1, 0.01):
+        expected = np.mean(alpha * np.asarray(log_prob) - np.asarray(q))
+        np.testing.assert_allclose(float(losses.actor_loss(log_prob, q, entropy_cost=alpha)),
+                                   expected, rtol=1e-6)
+
+
+# ------------------------------------------------------------------ diagnostics
+
+def test_diagnostics_when_the_shortcut_is_perfect():
+    """Goals a small step from their own state: -||s - g|| ranks every positive first."""
+    rng = np.random.default_rng(2)
+    states = rng.uniform(-1, 1, size=(32, 3))
+    goals = states + 1e-3 * rng.normal(size=states.shape)
+    # Representations: positives at distance 1, negatives at distance 3 (ratio 3), one row wrong.
+    b = 32
+    dist = np.full((b, b), 3.0)
+    np.fill_diagonal(dist, 1.0)
+    dist[5, 9] = 0.5  # row 5's best goal is column 9: critic accuracy 31/32
+    d = losses.critic_diagnostics(jnp.asarray(-dist, jnp.float32), jnp.asarray(states, jnp.float32),
+                                  jnp.asarray(goals, jnp.float32))
+    assert float(d["shortcut_accuracy"]) == 1.0
+    np.testing.assert_allclose(float(d["critic_accuracy"]), 31 / 32)
+    neg = (3.0 * (b * b - b - 1) + 0.5) / (b * b - b)
+    np.testing.assert_allclose(float(d["distance_ratio"]), neg / 1.0, rtol=1e-6)
+
+
+def test_diagnostics_when_the_shortcut_is_at_chance():
+    """Each goal lies next to the *next* row's state except for one fixed point in B rows:
+    the shortcut is right on exactly 1 / B of the rows, the chance rate of a B-way choice."""
+    b = 16
+    states = np.stack([np.arange(b) * 1.0, np.zeros(b), np.zeros(b)], 1)
+    perm = np.array([0] + list(range(2, b)) + [1])  # row 0 fixed; rows 1 .. B-1 one cycle
+    # Goal j sits on state perm[j]: the nearest goal to state i is the j with perm[j] = i.
+    goals = states[perm] + 0.01
+    np.testing.assert_equal(sorted(perm), np.arange(b))
+    fixed_points = int(np.sum(perm == np.arange(b)))
+    assert fixed_points == 1
+    dist = np.ones((b, b))  # the critic: every goal at the same distance -> ratio 1
+    d = losses.critic_diagnostics(jnp.asarray(-dist, jnp.float32), jnp.asarray(states, jnp.float32),
+                                  jnp.asarray(goals, jnp.float32))
+    np.testing.assert_allclose(float(d["shortcut_accuracy"]), 1 / b)
+    np.testing.assert_allclose(float(d["distance_ratio"]), 1.0, rtol=1e-6)
+
+
+def test_diagnostics_shortcut_on_independent_goals_is_near_chance():
+    rng = np.random.default_rng(3)
+    b = 512
+    s = jnp.asarray(rng.normal(size=(b, 6)), jnp.float32)
+    g = jnp.asarray(rng.normal(size=(b, 6)), jnp.float32)
+    acc = float(losses.critic_diagnostics(-jnp.ones((b, b)), s, g)["shortcut_accuracy"])
+    assert acc < 6 / b  # chance is 1 / b; 6 / b is about 4 sd above it
+
+
+# ------------------------------------------------------------------ configs
+
+CRL_EXPERIMENTS = [n for n, e in experiments.EXPERIMENTS.items() if e.agent == "crl"]
+
+
+@pytest.mark.parametrize("scale", list(experiments.SCALES))
+def test_config_for_every_crl_experiment(scale):
+    sc = experiments.get_scale(scale)
+    for name in CRL_EXPERIMENTS:
+        exp = experiments.get_experiment(name)
+        cfg = config_for(exp, sc)
+        assert cfg.repetition_factor == exp.repetition_factor
+        assert cfg.batch_rows % cfg.repetition_factor == 0
+        assert cfg.batch_rows > cfg.batch_size - cfg.repetition_factor
+        assert cfg.num_trajectories >= 2
+        assert cfg.entropy_cost == (exp.entropy_cost if exp.entropy_cost is not None else 0.1)
+        if sc.max_width is not None:
+            assert cfg.width <= sc.max_width and cfg.depth <= sc.max_depth
+        elif exp.depth is not None:
+            assert (cfg.depth, cfg.width) == (exp.depth, exp.width)
+        assert cfg.min_replay_size < cfg.iterations_per_chunk * cfg.unroll_length, \
+            "the first chunk must reach the learning phase"
+        assert CRLConfig.from_dict(dataclasses.asdict(cfg)) == cfg
+
+
+def test_stablecrl_is_a_config_of_crl():
+    paper = experiments.get_scale("paper")
+    crl = config_for(experiments.get_experiment("crl_4c_pd5"), paper)
+    stable = config_for(experiments.get_experiment("stablecrl_4c_pd5"), paper)
+    diff = {f.name for f in dataclasses.fields(CRLConfig)
+            if getattr(crl, f.name) != getattr(stable, f.name)}
+    assert diff == {"experiment", "repetition_factor", "entropy_cost"}
+    assert (stable.repetition_factor, stable.entropy_cost) == (12, 0.01)
+    assert stable.batch_rows == 1020 and crl.batch_rows == 1024
+    scaled = config_for(experiments.get_experiment("stablecrl_scaled_4c_pd5"), paper)
+    assert (scaled.architecture, scaled.depth, scaled.width) == ("residual", 32, 1024)
+    # BuilderBench CRL defaults.
+    assert (crl.num_envs, crl.unroll_length, crl.batch_size, crl.gradient_steps_per_iteration) == (
+        1024, 64, 1024, 64)
+    assert (crl.actor_learning_rate, crl.critic_learning_rate, crl.rep_size) == (3e-4, 3e-4, 64)
+    assert (crl.buffer_capacity, crl.min_replay_size, crl.discount) == (10_000, 1_000, 0.99)
+
+
+def test_config_rejects_batch_smaller_than_r():
+    with pytest.raises(ValueError):
+        CRLConfig(batch_size=8, repetition_factor=12)
+    with pytest.raises(ValueError):
+        config_for(experiments.get_experiment("ppo_3c_pd5"), experiments.get_scale("smoke"))
+
+
+# ------------------------------------------------------------------ training loop (stand-in env)
+
+class PointEnv:
+    """A stand-in with the stacking interface whose jit compiles in a second: one "cube"
+    that moves halfway to the commanded waypoint at each decision; episodes of 8 decisions."""
+
+    num_cubes, observation_size, goal_size, action_size = 1, 14, 3, 5
+    episode_length, raw_steps_per_decision = 8, 1
+
+    def achieved_goal(self, obs):
+        return obs[..., :3]
+
+    def _obs(self, pos):
+        return jnp.concatenate([pos, jnp.zeros(11)])
+
+    def _metrics(self, pos, goal):
+        d = jnp.linalg.norm(pos - goal)
+        return {"success": (d < 0.02).astype(jnp.float32),
+                "easy_success": (d < 0.05).astype(jnp.float32), "distance": d}
+
+    def reset(self, key):
+        k_pos, k_goal = jax.random.split(key)
+        pos = jax.random.uniform(k_pos, (3,), minval=-0.2, maxval=0.2)
+        goal = jax.random.uniform(k_goal, (3,), minval=-0.2, maxval=0.2)
+        zero = jnp.zeros(())
+        info = {"steps": jnp.zeros((), jnp.int32), "truncation": zero, "nonfinite": zero,
+                "selected": jnp.zeros((), jnp.int32)}
+        return State(data={"pos": pos}, obs=self._obs(pos), goal=goal, reward=zero, done=zero,
+                     metrics=self._metrics(pos, goal), info=info)
+
+    def step(self, state, action):
+        pos = state.data["pos"]
+        pos = pos + 0.5 * (0.2 * jnp.clip(action[:3], -1, 1) - pos)
+        steps = state.info["steps"] + 1
+        done = (steps >= self.episode_length).astype(jnp.float32)
+        d = jnp.linalg.norm(pos - state.goal)
+        info = {**state.info, "steps": steps, "truncation": done}
+        return state.replace(data={"pos": pos}, obs=self._obs(pos), reward=1 - jnp.tanh(5 * d),
+                             done=done, metrics=self._metrics(pos, state.goal), info=info)
+
+
+POINT_CFG = CRLConfig(
+    num_cubes=1, env_steps=3 * 8 * 12 * 2, num_evals=3, eval_episodes=16, num_envs=8,
+    unroll_length=12, buffer_capacity=40, min_replay_size=12, batch_size=30,
+    gradient_steps_per_iteration=3, width=16, depth=2, repetition_factor=4,
+)
+
+
+@pytest.fixture(scope="module")
+def point_agent():
+    return crl_train.make_agent(POINT_CFG, PointEnv())
+
+
+def test_train_chunk_metrics_buffer_and_counters(point_agent):
+    cfg = POINT_CFG
+    assert cfg.iterations_per_chunk == 3 and point_agent.steps_per_chunk == 3 * 8 * 12
+    state = point_agent.init(jax.random.key(0))
+    state, metrics = point_agent.train_chunk(state)
+    assert set(metrics) == set(crl_train.METRIC_NAMES)
+    assert all(np.isfinite(float(v)) for v in metrics.values())
+    assert 0.0 <= float(metrics["critic_accuracy"]) <= 1.0
+    assert int(state.iteration) == 3 and int(state.buffer.size) == 36
+    assert int(state.gradient_steps) == 3 * 3  # min_replay_size 12 is reached by iteration 1
+    state, _ = point_agent.train_chunk(state)
+    assert int(state.buffer.size) == 40 and int(state.gradient_steps) == 18
+    # AutoReset's episode ids line up with the stored observations: each complete episode
+    # of 8 decisions holds exactly 8 stored states (its final observation is replaced by
+    # the next episode's first), and ids grow by one at each boundary.
+    ids = np.asarray(state.buffer.episode)[np.asarray(
+        crl_train.replay.physical_slot(state.buffer, jnp.arange(40)))]
+    for col in ids.T:
+        assert set(np.diff(col)) <= {0, 1}
+        lengths = np.bincount(col - col.min())
+        np.testing.assert_array_equal(lengths[1:-1], 8)
+    ev = point_agent.evaluate(state, jax.random.key(1))
+    assert set(ev) == {"reward", "success", "easy_success"}
+
+
+def test_seeds_vmap_and_determinism(point_agent):
+    keys = jax.random.split(jax.random.key(7), 2)
+    batched = jax.vmap(point_agent.init)(keys)
+    batched, metrics = jax.jit(jax.vmap(point_agent.train_chunk))(batched)
+    alone, alone_metrics = point_agent.train_chunk(point_agent.init(keys[1]))
+    again, _ = point_agent.train_chunk(point_agent.init(keys[1]))
+    leaves = lambda t: jax.tree.leaves(t.params)  # noqa: E731
+    for a, b in zip(leaves(alone), leaves(again)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))  # same seed, same run
+    for a, b in zip(leaves(alone), leaves(batched)):
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b)[1], rtol=1e-4, atol=1e-5)
+    first = [np.asarray(x)[0] for x in leaves(batched)]
+    assert any(not np.allclose(f, np.asarray(x)) for f, x in zip(first, leaves(alone)))
+    np.testing.assert_allclose(float(metrics["critic_loss"][1]),
+                               float(alone_metrics["critic_loss"]), rtol=1e-4)
+
+
+# ------------------------------------------------------------------ CPU learning test
+
+LEARN_CFG = CRLConfig(
+    experiment="learning_test_1c_pd5", num_cubes=1, control="pd", pd_steps=5,
+    episode_steps=100,  # shortened for this test only: 20 decisions (the task has 30)
+    env_steps=16_000, num_evals=2, eval_episodes=32,
+    num_envs=32, unroll_length=20, buffer_capacity=400, min_replay_size=20,
+    batch_size=256, gradient_steps_per_iteration=16, width=64, depth=2,
+)
+
+
+def test_crl_learns_one_cube_pd5():
+    """CRL on 1 cube with PD-5 (20-decision episodes) after 16k decisions: its deterministic
+    policy ends much closer to the goals than the untrained one (about 23 -> 65 reward of
+    100 in our runs; the assert asks for +15 and +0.25 easy success)."""
+    agent = crl_train.make_agent(LEARN_CFG)
+    state = agent.init(jax.random.key(0))
+    eval_key = jax.random.key(1)
+    before = {k: float(v) for k, v in agent.evaluate(state, eval_key).items()}
+    state, metrics = agent.train_chunk(state)
+    after = {k: float(v) for k, v in agent.evaluate(state, eval_key).items()}
+    assert after["reward"] > before["reward"] + 15, (before, after)
+    assert after["easy_success"] > before["easy_success"] + 0.25, (before, after)
+    assert float(metrics["critic_accuracy"]) > 1.0 / LEARN_CFG.batch_rows
