@@ -1,0 +1,254 @@
+"""PPO: GAE, the loss, the normaliser and the config against independent references; the
+agent's interface on a stand-in env; and a learning test on the real one-cube PD-5 task."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from repro import experiments
+from repro.agents.ppo import losses
+from repro.agents.ppo import networks as ppo_networks
+from repro.agents.ppo.config import PPOConfig, config_for
+
+# ---------------------------------------------------------------- GAE
+
+
+def gae_loop(rewards, values, next_values, terminations, ends, discount, lam):
+    """Textbook GAE, one environment and one step at a time, backwards."""
+    T, N = rewards.shape
+    adv = np.zeros((T, N))
+    for n in range(N):
+        running = 0.0
+        for t in reversed(range(T)):
+            if ends[t, n]:
+                running = 0.0  # nothing after the episode's end flows back into it
+            bootstrap = 0.0 if terminations[t, n] else next_values[t, n]
+            delta = rewards[t, n] + discount * bootstrap - values[t, n]
+            running = delta + discount * lam * running
+            adv[t, n] = running
+    return adv
+
+
+def test_gae_matches_python_loop():
+    rng = np.random.default_rng(0)
+    T, N = 11, 4
+    rewards, values, next_values = (rng.normal(size=(T, N)) for _ in range(3))
+    ends = rng.random((T, N)) < 0.25
+    terminations = ends & (rng.random((T, N)) < 0.5)
+    assert ends.any() and terminations.any() and (ends & ~terminations).any()
+    got = losses.gae(
+        jnp.asarray(rewards, jnp.float32), jnp.asarray(values, jnp.float32),
+        jnp.asarray(next_values, jnp.float32), jnp.asarray(terminations, jnp.float32),
+        jnp.asarray(ends, jnp.float32), discount=0.97, gae_lambda=0.9,
+    )
+    want = gae_loop(rewards, values, next_values, terminations, ends, 0.97, 0.9)
+    np.testing.assert_allclose(np.asarray(got.advantages), want, rtol=1e-5, atol=1e-5)
+    np.testing.assert_allclose(np.asarray(got.value_targets), want + values, rtol=1e-5, atol=1e-5)
+
+
+def test_gae_lambda_one_is_the_discounted_return():
+    """lambda = 1 without episode ends: the target is the discounted return to the end of the
+    segment plus the discounted bootstrap value (a closed form, not the loop)."""
+    rng = np.random.default_rng(1)
+    T, gamma = 6, 0.9
+    rewards, values = rng.normal(size=(T, 1)), rng.normal(size=(T + 1, 1))
+    zeros = jnp.zeros((T, 1))
+    got = losses.gae(jnp.asarray(rewards), jnp.asarray(values[:-1]), jnp.asarray(values[1:]),
+                     zeros, zeros, discount=gamma, gae_lambda=1.0)
+    for t in range(T):
+        ret = sum(gamma ** (k - t) * rewards[k, 0] for k in range(t, T)) + gamma ** (T - t) * values[T, 0]
+        assert math.isclose(float(got.value_targets[t, 0]), ret, rel_tol=1e-5, abs_tol=1e-5)
+
+
+# ---------------------------------------------------------------- the loss
+
+
+def _numpy_mlp(params, x):
+    """Forward pass of a repro.nets.MLP without LayerNorm, from its parameter tree."""
+    layers = params["params"]
+    names = sorted(layers, key=lambda n: int(n.split("_")[-1]))
+    for i, name in enumerate(names):
+        x = x @ np.asarray(layers[name]["kernel"]) + np.asarray(layers[name]["bias"])
+        if i < len(names) - 1:
+            x = x / (1.0 + np.exp(-x))  # swish
+    return x
+
+
+def test_ppo_loss_matches_numpy():
+    cfg = PPOConfig(width=5, depth=2, min_std=0.01)
+    nets = ppo_networks.make_networks(cfg, action_size=3)
+    B, D = 12, 4
+    params = nets.init(jax.random.PRNGKey(0), D)
+    rng = np.random.default_rng(2)
+    inputs = rng.normal(size=(B, D)).astype(np.float32)
+    u = rng.normal(size=(B, 3)).astype(np.float32)
+    # Old log-probs off by up to +-0.6 from the new ones: ratios on both sides of the clip.
+    out = _numpy_mlp(params.policy, inputs.astype(np.float64))
+    loc, raw = out[:, :3], out[:, 3:]
+    scale = np.log1p(np.exp(raw)) + 0.01
+    gauss = -0.5 * ((u - loc) / scale) ** 2 - np.log(scale) - 0.5 * np.log(2 * np.pi)
+    logp = np.sum(gauss - np.log(1.0 - np.tanh(u) ** 2), axis=-1)
+    old = logp + rng.uniform(-0.6, 0.6, size=B)
+    adv = rng.normal(size=B) * 3 + 1
+    targets = rng.normal(size=B) * 2
+    batch = losses.Minibatch(*(jnp.asarray(a, jnp.float32) for a in (inputs, u, old, adv, targets)))
+    key = jax.random.PRNGKey(7)
+    hp = dict(clip_epsilon=0.2, value_cost=0.25, entropy_cost=0.05)
+    total, m = losses.ppo_loss(params, batch, key, networks=nets, normalize_advantage=True, **hp)
+
+    ratio = np.exp(logp - old)
+    assert (ratio > 1.2).any() and (ratio < 0.8).any() and (np.abs(ratio - 1) < 0.2).any()
+    a = (adv - adv.mean()) / (adv.std() + 1e-8)
+    policy_loss = -np.mean(np.minimum(ratio * a, np.clip(ratio, 0.8, 1.2) * a))
+    v = _numpy_mlp(params.value, inputs.astype(np.float64))[:, 0]
+    value_loss = np.mean((v - targets) ** 2)
+    eps = np.asarray(jax.random.normal(key, (B, 3)))  # the entropy estimate's one sample
+    sample = loc + scale * eps
+    ent = np.sum(0.5 + 0.5 * np.log(2 * np.pi) + np.log(scale) + np.log(1 - np.tanh(sample) ** 2), -1)
+    want_total = policy_loss + 0.25 * value_loss - 0.05 * ent.mean()
+
+    close = lambda got, want: np.testing.assert_allclose(float(got), want, rtol=2e-4, atol=2e-5)  # noqa: E731
+    close(m.policy_loss, policy_loss)
+    close(m.value_loss, value_loss)
+    close(m.entropy, ent.mean())
+    close(total, want_total)
+    close(m.total_loss, want_total)
+    close(m.approx_kl, np.mean(ratio - 1 - np.log(ratio)))
+    close(m.clip_fraction, np.mean(np.abs(ratio - 1) > 0.2))
+
+    # Without normalisation the raw advantages enter the surrogate.
+    _, m_raw = losses.ppo_loss(params, batch, key, networks=nets, normalize_advantage=False, **hp)
+    close(m_raw.policy_loss, -np.mean(np.minimum(ratio * adv, np.clip(ratio, 0.8, 1.2) * adv)))
+
+
+def test_log_prob_is_a_density_of_the_squashed_action():
+    """The tanh-Gaussian density integrates to 1 over (-1, 1) (1-D, Riemann sum)."""
+    dist = ppo_networks.GaussianParams(loc=jnp.array([[0.4]]), scale=jnp.array([[0.7]]))
+    a = np.linspace(-1 + 1e-6, 1 - 1e-6, 200_001)
+    u = np.arctanh(a)[:, None]
+    dens = np.exp(np.asarray(ppo_networks.log_prob(dist, jnp.asarray(u, jnp.float32))))
+    assert abs(np.sum(dens) * (a[1] - a[0]) - 1.0) < 1e-3
+
+
+# ---------------------------------------------------------------- normaliser
+
+
+def test_running_statistics_match_numpy():
+    rng = np.random.default_rng(3)
+    batches = [rng.normal(loc=3.0, scale=s, size=(n, 4)) for s, n in ((0.5, 7), (2.0, 30), (1.0, 1))]
+    stats = ppo_networks.init_statistics(4)
+    for b in batches:
+        stats = ppo_networks.update_statistics(stats, jnp.asarray(b, jnp.float32))
+    everything = np.concatenate(batches)
+    assert float(stats.count) == len(everything)
+    np.testing.assert_allclose(np.asarray(stats.mean), everything.mean(0), rtol=1e-5)
+    np.testing.assert_allclose(np.asarray(stats.sum_sq) / len(everything), everything.var(0), rtol=1e-4)
+    x = everything[:3].astype(np.float32)
+    want = (x - everything.mean(0)) / np.sqrt(everything.var(0) + ppo_networks.STD_EPSILON)
+    np.testing.assert_allclose(np.asarray(ppo_networks.normalize(stats, jnp.asarray(x, jnp.float32))),
+                               want, rtol=1e-4, atol=1e-5)
+    assert np.array_equal(np.asarray(ppo_networks.normalize(ppo_networks.init_statistics(4), x)), x)
+
+
+# ---------------------------------------------------------------- config
+
+
+def test_paper_config_is_the_builderbench_default():
+    cfg = config_for(experiments.get_experiment("ppo_4c_pd5"), experiments.get_scale("paper"))
+    assert (cfg.num_envs, cfg.unroll_length, cfg.num_minibatches, cfg.num_epochs) == (2048, 160, 32, 8)
+    assert (cfg.learning_rate, cfg.entropy_cost, cfg.discount, cfg.gae_lambda) == (1e-4, 0.02, 0.99, 0.95)
+    assert (cfg.clip_epsilon, cfg.value_cost, cfg.depth, cfg.width) == (0.3, 0.25, 4, 256)
+    assert cfg.normalize_observations and cfg.normalize_advantage and cfg.architecture == "mlp"
+    assert (cfg.num_cubes, cfg.control, cfg.pd_steps, cfg.episode_steps) == (4, "pd", 5, None)
+    # 2e8 decisions in 40 chunks of whole iterations of 2048 x 160, rounded up.
+    assert cfg.iterations_per_chunk == math.ceil(2e8 / (2048 * 160 * 40))
+    assert cfg.num_chunks * cfg.iterations_per_chunk * cfg.steps_per_iteration >= 2e8
+
+
+def test_config_for_applies_overrides_and_scale_caps():
+    exp = dataclasses.replace(experiments.get_experiment("ppo_3c_raw"), width=512, depth=8,
+                              entropy_cost=0.005, architecture="residual")
+    cfg = config_for(exp, experiments.get_scale("gpu"))
+    assert (cfg.width, cfg.depth, cfg.entropy_cost, cfg.architecture) == (512, 8, 0.005, "residual")
+    assert (cfg.control, cfg.num_cubes, cfg.env_steps, cfg.eval_episodes) == ("raw", 3, 20_000_000, 128)
+    smoke = config_for(exp, experiments.get_scale("smoke"))
+    assert (smoke.width, smoke.depth) == (32, 4)  # capped by the smoke scale
+    assert smoke.num_envs < 2048 and smoke.unroll_length < 160 and smoke.episode_steps == 60
+    assert smoke.num_epochs == 8 and smoke.entropy_cost == 0.005  # the algorithm is unchanged
+    with pytest.raises(ValueError, match="not PPO"):
+        config_for(experiments.get_experiment("crl_4c_pd5"), experiments.get_scale("smoke"))
+    with pytest.raises(ValueError, match="divisible"):
+        PPOConfig(num_envs=10, unroll_length=3, num_minibatches=4)
+
+
+def test_every_ppo_experiment_resolves():
+    for name, exp in experiments.EXPERIMENTS.items():
+        if exp.agent == "ppo":
+            for scale in experiments.SCALES:
+                cfg = PPOConfig.from_dict(experiments.resolve(name, scale)["agent"])
+                assert cfg.experiment == name and cfg.steps_per_iteration % cfg.num_minibatches == 0
+
+
+# ---------------------------------------------------------------- the agent (stand-in env)
+
+
+@pytest.fixture(scope="module")
+def point_agent(point_env):
+    from repro.agents.ppo.train import make_agent
+
+    cfg = PPOConfig(num_envs=8, unroll_length=4, num_minibatches=2, num_epochs=2, width=8, depth=1,
+                    env_steps=64, num_evals=3, eval_episodes=4)
+    return cfg, make_agent(cfg, env=point_env)
+
+
+def test_agent_interface(point_agent, point_env):
+    cfg, agent = point_agent
+    assert agent.steps_per_chunk == cfg.iterations_per_chunk * 8 * 4 == 32
+    assert agent.raw_steps_per_chunk == 32 * point_env.raw_steps_per_decision
+    assert agent.num_chunks == 2
+    state = agent.init(jax.random.PRNGKey(0))
+    before = jax.tree.map(np.asarray, state.params)
+    state, metrics = agent.train_chunk(state)
+    assert int(state.iteration) == cfg.iterations_per_chunk
+    assert set(metrics) == {"total_loss", "policy_loss", "value_loss", "entropy", "approx_kl",
+                            "clip_fraction", "train_reward", "nonfinite_episodes"}
+    assert all(np.ndim(v) == 0 and np.isfinite(v) for v in metrics.values())
+    changed = jax.tree.map(lambda a, b: not np.array_equal(a, np.asarray(b)), before, state.params)
+    assert all(jax.tree.leaves(changed))
+    result = agent.evaluate(state, jax.random.PRNGKey(1))
+    assert set(result) == {"reward", "success", "easy_success"}
+    assert float(state.normalizer.count) == cfg.iterations_per_chunk * 32
+
+
+def test_seeds_vmap_and_repeat(point_agent):
+    """Seeds are a vmap axis: the vmapped run equals the runs one by one, seed by seed."""
+    _, agent = point_agent
+    keys = jax.random.split(jax.random.PRNGKey(5), 2)
+    batched, batched_metrics = jax.vmap(agent.train_chunk)(jax.vmap(agent.init)(keys))
+    for i in range(2):
+        single, single_metrics = agent.train_chunk(agent.init(keys[i]))
+        for a, b in zip(jax.tree.leaves(single.params), jax.tree.leaves(batched.params)):
+            np.testing.assert_allclose(np.asarray(a), np.asarray(b)[i], rtol=1e-4, atol=1e-5)
+    a0, a1 = (jax.tree.leaves(batched.params)[0][i] for i in range(2))
+    assert not np.allclose(a0, a1)
+
+
+# ---------------------------------------------------------------- learning (real env)
+
+
+def test_ppo_learns_one_cube_pd5(tiny_ppo_run):
+    """On one cube with PD-5, PPO lifts the mean evaluation reward by at least 30% over the
+    untrained policy within 48k decisions (a short 50-raw-step episode and small batches:
+    see tiny_ppo_config in conftest.py). An agent that does not learn fails here: the
+    untrained policy scores about 15 and the trained one about 22."""
+    _, rows = tiny_ppo_run
+    untrained = rows[0]["reward"]
+    trained = np.mean([r["reward"] for r in rows[-2:]])
+    assert trained >= 1.3 * untrained, [r["reward"] for r in rows]
+    assert rows[-1]["easy_success"] > rows[0]["easy_success"]
