@@ -127,8 +127,22 @@ def add_env_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", default="results/bench/env_sps.csv")
 
 
-def main_env(args: argparse.Namespace) -> int:
-    """`python -m repro bench-env`: the physics-only ceiling, a table and a CSV."""
+def env_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="python -m repro bench-env",
+                                description="physics-only throughput of the stacking env")
+    add_env_args(p)
+    return p
+
+
+def main_env(args) -> int:
+    """`python -m repro bench-env`: the physics-only ceiling, a table and a CSV.
+
+    `args` is the CLI's namespace (its `bench_args` are parsed here) or a list of strings.
+    """
+    if isinstance(args, list):
+        args = env_parser().parse_args(args)
+    elif hasattr(args, "bench_args"):
+        args = env_parser().parse_args(args.bench_args)
     gpu = jax.devices()[0].platform != "cpu"
     batches = args.batch or ([4096, 16384] if gpu else [256, 1024])
     decisions = args.decisions or (100 if gpu else 20)
@@ -158,6 +172,4 @@ def main_env(args: argparse.Namespace) -> int:
 
 
 if __name__ == "__main__":
-    p = argparse.ArgumentParser()
-    add_env_args(p)
-    raise SystemExit(main_env(p.parse_args()))
+    raise SystemExit(main_env(sys.argv[1:]))

@@ -150,7 +150,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    # argparse's REMAINDER does not take leading options (`bench-env --cubes 3`), so the
+    # benchmark commands receive whatever the main parser does not know.
+    args, extra = parser.parse_known_args(argv)
+    if extra and not hasattr(args, "bench_args"):
+        parser.error(f"unrecognized arguments: {' '.join(extra)}")
+    if hasattr(args, "bench_args"):
+        args.bench_args = extra + list(args.bench_args)
     return args.handler(args, args.subparser)
 
 
