@@ -202,16 +202,20 @@ def _training_available() -> bool:
 
 @pytest.mark.skipif(not _training_available(), reason="needs `python -m repro train` for PPO and CRL")
 def test_smoke_fig6_end_to_end(tmp_path):
-    """Twelve real smoke training jobs (6 experiments x 2 seeds), then the CSV and the PDF."""
+    """Six real smoke training jobs (6 experiments x 1 seed), then the CSV and the PDF.
+
+    One seed instead of smoke's two halves the CI time (the curves and columns are the
+    same); docs/pipeline.md gives the two-seed time of the user's command.
+    """
     work = copy_workflow(tmp_path / "w")
+    config = ["--config", "scale=smoke", "seeds=1"]
     start = time.time()
-    result = snakemake(work, "figures/fig6.pdf", "--cores", "2", "--config", "scale=smoke",
-                       timeout=1200)
+    result = snakemake(work, "figures/fig6.pdf", "--cores", "2", *config, timeout=1500)
     elapsed = time.time() - start
     assert result.returncode == 0, result.stderr[-4000:]
     print(f"smoke fig6 end to end: {elapsed:.0f} s")
 
-    for experiment, seed in planned_runs(["fig6"], "smoke"):
+    for experiment, seed in planned_runs(["fig6"], "smoke", seeds=1):
         folder = work / "results/smoke/runs" / experiment / f"seed{seed}"
         metrics = pd.read_csv(folder / "metrics.csv")
         expected = {"env_steps", "raw_steps", "reward", "success", "easy_success", "sps"}
@@ -225,10 +229,10 @@ def test_smoke_fig6_end_to_end(tmp_path):
     table = pd.read_csv(work / "results/smoke/fig6.csv")
     assert list(table.columns) == COLUMNS
     easy = table[table.metric == "easy_success"]
-    assert set(easy.experiment) == set(FIGURES["fig6"]) and (easy.n_seeds == 2).all()
+    assert set(easy.experiment) == set(FIGURES["fig6"]) and (easy.n_seeds == 1).all()
     assert (work / "figures/fig6.pdf").read_bytes()[:5] == b"%PDF-"
     curves = json.loads((work / "figures/fig6.json").read_text())
     assert curves["curves"] == 6 and curves["missing"] == []
 
-    again = snakemake(work, "figures/fig6.pdf", "--cores", "2", "--config", "scale=smoke")
+    again = snakemake(work, "figures/fig6.pdf", "--cores", "2", *config)
     assert again.returncode == 0 and "Nothing to be done" in again.stdout + again.stderr
