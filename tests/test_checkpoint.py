@@ -6,7 +6,14 @@ checks that the restarted run writes the same metrics.csv as an uninterrupted on
 
 from __future__ import annotations
 
+import csv
+import json
 import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
 import warnings
 
 import flax.struct
@@ -16,7 +23,7 @@ import numpy as np
 import optax
 import pytest
 
-from repro import checkpoint
+from repro import checkpoint, training
 from repro.checkpoint import CheckpointWarning
 
 
@@ -225,3 +232,91 @@ def test_other_config_is_refused(tmp_path):
 def test_config_hash_is_canonical():
     assert checkpoint.config_hash({"a": 1, "b": [1, 2]}) == checkpoint.config_hash({"b": [1, 2], "a": 1})
     assert checkpoint.config_hash({"a": 1}) != checkpoint.config_hash({"a": 1.5})
+
+
+# --- resume of a real training process -----------------------------------------------------
+#
+# A run killed (SIGKILL, as a preemption or node failure would) after its first checkpoint
+# and started again with the same output folder must end with the same metrics.csv as an
+# uninterrupted run of the same seed: every column bitwise (the CSV holds each float's
+# shortest round-trip repr) except the wall-time column `sps`
+# (repro.training.TIMING_COLUMNS). A checkpoint cut short before the restart is refused
+# with a warning and the run starts over, to the same result.
+
+RESUME_EXPERIMENTS = os.environ.get("REPRO_RESUME_TEST_EXPERIMENTS", "crl_3c_pd5 ppo_3c_pd5").split()
+
+
+def _train_command(experiment: str, out) -> list[str]:
+    return [sys.executable, "-m", "repro", "train", "--experiment", experiment, "--seed", "0",
+            "--scale", "smoke", "--out", str(out)]
+
+
+def _train_env(cache) -> dict:
+    env = dict(os.environ, JAX_PLATFORMS="cpu", JAX_COMPILATION_CACHE_DIR=str(cache))
+    env.pop("REPRO_JAX_CACHE", None)
+    return env
+
+
+def _finish(experiment: str, out, env) -> str:
+    done = subprocess.run(_train_command(experiment, out), env=env, capture_output=True, text=True,
+                          timeout=1800)
+    assert done.returncode == 0, done.stderr[-3000:]
+    return done.stderr
+
+
+def _kill_after_first_checkpoint(experiment: str, out, env) -> None:
+    ckpt = out / training.CHECKPOINT_NAME
+    proc = subprocess.Popen(_train_command(experiment, out), env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 1800
+    while not ckpt.exists() and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.02)
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGKILL)
+    _, stderr = proc.communicate()
+    assert proc.returncode == -signal.SIGKILL, (
+        f"the run was to be killed after its first checkpoint, but it ended with status "
+        f"{proc.returncode} (checkpoint {'seen' if ckpt.exists() else 'never written'})\n{stderr[-3000:]}"
+    )
+    assert ckpt.exists()
+
+
+def _metrics_rows(out) -> tuple[list[str], list[list[str]]]:
+    with open(out / "metrics.csv", newline="") as f:
+        header, *rows = list(csv.reader(f))
+    return header, rows
+
+
+def _without_timing(header, rows):
+    keep = [i for i, name in enumerate(header) if name not in training.TIMING_COLUMNS]
+    return [header[i] for i in keep], [[row[i] for i in keep] for row in rows]
+
+
+@pytest.mark.parametrize("experiment", RESUME_EXPERIMENTS)
+def test_killed_run_resumes_to_the_same_metrics(tmp_path, experiment):
+    assert training.TIMING_COLUMNS == ("sps",)  # the only column excluded below; widen knowingly
+    env = _train_env(tmp_path / "xla_cache")
+    uninterrupted, resumed, restarted = tmp_path / "whole", tmp_path / "resumed", tmp_path / "corrupt"
+    _finish(experiment, uninterrupted, env)
+
+    _kill_after_first_checkpoint(experiment, resumed, env)
+    header, rows = _metrics_rows(resumed)
+    assert json.loads((resumed / "run.json").read_text())["status"] == "running"
+    expected_header, expected_rows = _metrics_rows(uninterrupted)
+    assert len(rows) < len(expected_rows), "killed too late: nothing left to resume"
+    # The same killed folder, with its checkpoint cut short (a partial write).
+    shutil.copytree(resumed, restarted)
+    ckpt = restarted / training.CHECKPOINT_NAME
+    ckpt.write_bytes(ckpt.read_bytes()[: ckpt.stat().st_size // 2])
+
+    log = _finish(experiment, resumed, env)
+    assert "resumed after chunk" in log, log[-3000:]
+    assert json.loads((resumed / "run.json").read_text())["resumed_from_chunk"] == len(rows) - 1
+    assert _without_timing(*_metrics_rows(resumed)) == _without_timing(expected_header, expected_rows)
+    assert not (resumed / training.CHECKPOINT_NAME).exists()  # removed once the run is complete
+
+    log = _finish(experiment, restarted, env)
+    assert "CheckpointWarning" in log and "not used" in log, log[-3000:]
+    assert "resumed after chunk" not in log
+    assert json.loads((restarted / "run.json").read_text())["resumed_from_chunk"] is None
+    assert _without_timing(*_metrics_rows(restarted)) == _without_timing(expected_header, expected_rows)
