@@ -179,6 +179,24 @@ def _checkpoint_module():
         return None
 
 
+def _uncommitted(tree):
+    """The same arrays, placed as freshly computed ones are (uncommitted to a device).
+
+    repro.checkpoint restores leaves with `device_put(x, sharding)`, which commits them;
+    a jitted function then sees other input shardings than the initial state's and
+    compiles a second time (about a minute for a stacking run on a CPU).
+    """
+    def place(x):
+        if not isinstance(x, jax.Array):
+            return x
+        if jax.dtypes.issubdtype(x.dtype, jax.dtypes.prng_key):
+            data = jax.numpy.asarray(np.asarray(jax.random.key_data(x)))
+            return jax.random.wrap_key_data(data, impl=jax.random.key_impl(x))
+        return jax.numpy.asarray(np.asarray(x))
+
+    return jax.tree.map(place, tree)
+
+
 # ---------------------------------------------------------------- the run
 
 
@@ -230,6 +248,7 @@ def run(
         loaded = ckpt.load(ckpt_path, state, config_hash=ckpt_hash)
         if loaded is not None:
             state, meta = loaded
+            state = _uncommitted(state)
             rows, done_chunks = list(meta["rows"]), int(meta["chunks"])
             wall_before, resumed_from = float(meta["wall_s"]), done_chunks
             say(f"[{label}] resumed after chunk {done_chunks} of {agent.num_chunks}")
@@ -313,13 +332,13 @@ def run(
         rows.append(evaluate_row(chunk + 1, chunk_metrics, agent.steps_per_chunk / chunk_times[-1]))
         last = chunk + 1 == agent.num_chunks
         write_files("complete" if last else "running")
-        report(rows[-1])
-        # ---- checkpoint
+        # ---- checkpoint (before the progress line: a kill while reporting loses nothing)
         if ckpt is not None and not last and (chunk + 1) % checkpoint_every == 0:
             ckpt.save(ckpt_path, state, {
                 "config_hash": ckpt_hash, "seed": seed, "chunks": chunk + 1, "rows": rows,
                 "wall_s": wall_before + time.perf_counter() - wall_start,
             })
+        report(rows[-1])
 
     if ckpt_path.exists():
         ckpt_path.unlink()

@@ -1,0 +1,202 @@
+"""The training driver and `python -m repro`: files, columns, determinism, atomicity,
+resume after a kill, and the command line's errors (exit status 2).
+
+The runs use tiny_ppo_config (conftest.py: one cube, PD-5, a short episode); they share
+its compiled functions with test_ppo.py's learning test, so they cost training time only.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from repro import cli, experiments, training
+
+TIMING = set(training.TIMING_COLUMNS)
+PPO_COLUMNS = ["approx_kl", "clip_fraction", "entropy", "nonfinite_episodes", "policy_loss",
+               "total_loss", "train_reward", "value_loss"]
+
+
+def read_csv(path) -> tuple[list[str], list[dict]]:
+    with open(path, newline="") as f:
+        reader = csv.DictReader(f)
+        return list(reader.fieldnames), list(reader)
+
+
+def without_timing(rows: list[dict]) -> list[dict]:
+    return [{k: v for k, v in row.items() if k not in TIMING} for row in rows]
+
+
+def leftovers(folder: Path) -> list[str]:
+    """Temporary files a write left behind (repro.io writes .<name>.*.tmp)."""
+    return [p.name for p in folder.iterdir() if p.name.endswith(".tmp")]
+
+
+# ---------------------------------------------------------------- command-line errors
+
+
+def run_cli(capsys, *argv) -> tuple[int, str]:
+    try:
+        code = cli.main(list(argv))
+    except SystemExit as exit_:
+        code = exit_.code
+    return code, capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "argv, must_name",
+    [
+        (["--experiment", "nope", "--seed", "0", "--scale", "smoke"], ["ppo_4c_pd5", "stablecrl_4c_pd5"]),
+        (["--experiment", "ppo_4c_pd5", "--seed", "0", "--scale", "huge"], ["smoke", "gpu", "paper"]),
+        (["--experiment", "ppo_4c_pd5", "--seed", "-1", "--scale", "smoke"], ["integer >= 0"]),
+        (["--experiment", "ppo_4c_pd5", "--seed", "one", "--scale", "smoke"], ["integer >= 0"]),
+        (["--experiment", "ppo_4c_pd5", "--scale", "smoke"], ["--seed"]),
+    ],
+    ids=["experiment", "scale", "negative-seed", "text-seed", "missing-seed"],
+)
+def test_bad_arguments_exit_2_naming_allowed_values(capsys, argv, must_name):
+    code, err = run_cli(capsys, "train", *argv)
+    assert code == 2
+    for text in must_name:
+        assert text in err
+
+
+def test_unknown_command_and_missing_bench(capsys):
+    assert run_cli(capsys, "fly")[0] == 2
+    code, err = run_cli(capsys)
+    assert code == 2
+
+
+def test_module_entry_point_list_and_error(tmp_path):
+    """`python -m repro` as a user types it: list, and an error's exit status."""
+    env = {**os.environ, "JAX_PLATFORMS": "cpu"}
+    listing = subprocess.run([sys.executable, "-m", "repro", "list"], capture_output=True,
+                             text=True, env=env, timeout=120)
+    assert listing.returncode == 0, listing.stderr
+    for name in experiments.EXPERIMENTS:
+        assert name in listing.stdout
+    for fig in experiments.FIGURES:
+        line = next(l for l in listing.stdout.splitlines() if l.strip().startswith(f"{fig}:"))
+        assert line.split(":", 1)[1].split() == experiments.FIGURES[fig]
+    bad = subprocess.run([sys.executable, "-m", "repro", "train", "--experiment", "ppo_9c_pd5",
+                          "--seed", "0", "--scale", "smoke", "--out", str(tmp_path / "x")],
+                         capture_output=True, text=True, env=env, timeout=120)
+    assert bad.returncode == 2 and "allowed:" in bad.stderr
+    assert not (tmp_path / "x").exists()
+
+
+def test_train_command_resolves_and_uses_the_path_contract(monkeypatch, tmp_path):
+    calls = []
+    monkeypatch.setattr(training, "run", lambda *a, **k: calls.append((a, k)))
+    monkeypatch.chdir(tmp_path)
+    assert cli.main(["train", "--experiment", "ppo_5c_raw", "--seed", "3", "--scale", "gpu",
+                     "--quiet"]) == 0
+    (config, seed, out), kwargs = calls[0]
+    assert config == experiments.resolve("ppo_5c_raw", "gpu") and seed == 3
+    assert Path(out) == Path("results/gpu/runs/ppo_5c_raw/seed3")
+    assert kwargs["checkpoint_every"] == 1
+
+
+# ---------------------------------------------------------------- real runs
+
+
+def test_cli_round_trip_files_columns_and_determinism(tiny_ppo_config, tiny_ppo_run, monkeypatch,
+                                                      tmp_path, capsys):
+    """`repro train` end to end (the registry lookup returns the tiny config): the files,
+    their columns, run.json's provenance, and the same metrics.csv as the fixture's run of
+    the same seed, every column but `sps` (the only timing column) equal as text."""
+    def tiny_resolve(name, scale):
+        assert (name, scale) == ("ppo_3c_pd5", "smoke")
+        return tiny_ppo_config
+
+    monkeypatch.setattr(experiments, "resolve", tiny_resolve)
+    out = tmp_path / "run"
+    assert cli.main(["train", "--experiment", "ppo_3c_pd5", "--seed", "0", "--scale", "smoke",
+                     "--out", str(out)]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["metrics.csv", "run.json"]  # no checkpoint left
+    columns, rows = read_csv(out / "metrics.csv")
+    assert columns == list(training.SHARED_COLUMNS) + PPO_COLUMNS
+    assert len(rows) == tiny_ppo_config["scale"]["num_evals"]
+    steps = [int(r["env_steps"]) for r in rows]
+    assert steps[0] == 0 and len(set(b - a for a, b in zip(steps, steps[1:]))) == 1
+    assert [int(r["raw_steps"]) for r in rows] == [5 * s for s in steps]  # PD-5
+    assert rows[0]["sps"] == "" and all(float(r["sps"]) > 0 for r in rows[1:])
+    assert all(rows[0][c] == "" for c in PPO_COLUMNS) and all(rows[-1][c] != "" for c in PPO_COLUMNS)
+
+    meta = json.loads((out / "run.json").read_text())
+    assert meta["status"] == "complete" and meta["seed"] == 0 and meta["scale"] == "smoke"
+    assert meta["config"]["experiment"]["num_cubes"] == 1
+    assert meta["config"]["agent"]["num_envs"] == 64 and meta["config"]["agent"]["clip_epsilon"] == 0.3
+    assert meta["git"]["commit"] is None or len(meta["git"]["commit"]) == 40
+    assert meta["versions"]["jax"] and meta["versions"]["mujoco-mjx"]
+    assert meta["device"]["platform"] == "cpu"
+    assert meta["wall_s"] > meta["train_s"] > 0 and meta["compile_s"] >= 0
+    err = capsys.readouterr().err
+    assert err.count("[ppo_1c_pd5_tiny seed 0] eval") == len(rows) and "eta" in err and "sps" in err
+
+    reference_dir, _ = tiny_ppo_run
+    _, reference_rows = read_csv(reference_dir / "metrics.csv")
+    assert without_timing(rows) == without_timing(reference_rows)
+
+
+class Killed(Exception):
+    """Stands in for SIGKILL between two evaluations."""
+
+
+def test_kill_leaves_whole_files_and_resume_finishes_the_same_run(tiny_ppo_config, tiny_ppo_run,
+                                                                  tmp_path, monkeypatch):
+    out = tmp_path / "run"
+    lines = []
+
+    def killer(line):
+        lines.append(line)
+        if len(lines) == 2:  # after the evaluation that follows the first chunk
+            raise Killed
+
+    with pytest.raises(Killed):
+        training.run(tiny_ppo_config, 0, out, progress=killer)
+    columns, rows = read_csv(out / "metrics.csv")
+    assert len(rows) == 2 and columns[: len(training.SHARED_COLUMNS)] == list(training.SHARED_COLUMNS)
+    assert json.loads((out / "run.json").read_text())["status"] == "running"
+    assert not leftovers(out)
+
+    # The checkpoint of the first chunk was written before the progress line.
+    has_checkpoints = training._checkpoint_module() is not None
+    assert (out / training.CHECKPOINT_NAME).exists() == has_checkpoints
+
+    # A kill inside a write (the rename never happens) leaves the previous file whole.
+    import repro.io
+
+    before = (out / "metrics.csv").read_text()
+    real_replace = os.replace
+
+    def failing_replace(src, dst):
+        raise Killed
+
+    monkeypatch.setattr(repro.io.os, "replace", failing_replace)
+    with pytest.raises(Killed):
+        training.run(tiny_ppo_config, 0, out, progress=None)
+    assert (out / "metrics.csv").read_text() == before and not leftovers(out)
+    monkeypatch.setattr(repro.io.os, "replace", real_replace)
+
+    resumed = []
+    training.run(tiny_ppo_config, 0, out, progress=resumed.append)
+    if has_checkpoints:
+        assert "resumed after chunk 1" in resumed[0]
+    assert not (out / training.CHECKPOINT_NAME).exists()
+    reference_dir, _ = tiny_ppo_run
+    assert without_timing(read_csv(out / "metrics.csv")[1]) == without_timing(
+        read_csv(reference_dir / "metrics.csv")[1])
+
+
+def test_bad_seed_is_refused_by_the_driver(tiny_ppo_config, tmp_path):
+    for seed in (-1, 1.5, "0", True):
+        with pytest.raises(ValueError, match="integer >= 0"):
+            training.run(tiny_ppo_config, seed, tmp_path / "never")
+    assert not (tmp_path / "never").exists()
