@@ -56,9 +56,10 @@ localrules:
 # Say up front what is done and what is not (fresh clones with committed runs).
 MISSING = runs.missing_runs(config["figures"], SCALE, SEEDS)
 if MISSING:
+    PLANNED = runs.planned_runs(config["figures"], SCALE, SEEDS)
     print(
-        f"results/{SCALE}: {len(MISSING)} of {len(runs.planned_runs(config['figures'], SCALE, SEEDS))} "
-        f"runs missing ({'they will be trained' if config['train'] else 'train=false: figures use the runs present'}):\n"
+        f"results/{SCALE}: {len(MISSING)} of {len(PLANNED)} runs of the configured figures "
+        f"are missing ({'a target trains those it needs' if config['train'] else 'train=False: figures use the runs present'}):\n"
         + runs.describe_missing(MISSING),
         file=sys.stderr,
     )

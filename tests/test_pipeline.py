@@ -48,7 +48,10 @@ def copy_workflow(dest: Path) -> Path:
 
 
 def snakemake(workdir: Path, *args: str, timeout: int = 600) -> subprocess.CompletedProcess:
-    env = {**os.environ, "PYTHONPATH": str(workdir)}  # `python -m paper_checks` as from the root
+    # The rules call `python`: the interpreter running the tests, and `python -m
+    # paper_checks` from the copy's root.
+    env = {**os.environ, "PYTHONPATH": str(workdir),
+           "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}"}
     return subprocess.run([SNAKEMAKE, *args], cwd=workdir, capture_output=True, text=True,
                           timeout=timeout, env=env)
 
@@ -160,7 +163,7 @@ def test_train_false_builds_figure_and_report_from_the_runs_present(tmp_path):
     dry = snakemake(work, "-n", *config)
     assert dry.returncode == 0, dry.stderr
     assert planned_train_jobs(dry.stdout) == []
-    assert "8 of 12 runs missing" in dry.stderr and "crl_4c_pd5_r48 (seeds 0, 1)" in dry.stderr
+    assert "8 of 12 runs of the configured figures are missing" in dry.stderr and "crl_4c_pd5_r48 (seeds 0, 1)" in dry.stderr
 
     built = snakemake(work, "--cores", "1", *config)
     assert built.returncode == 0, built.stderr
@@ -202,15 +205,15 @@ def _training_available() -> bool:
 
 @pytest.mark.skipif(not _training_available(), reason="needs `python -m repro train` for PPO and CRL")
 def test_smoke_fig6_end_to_end(tmp_path):
-    """Six real smoke training jobs (6 experiments x 1 seed), then the CSV and the PDF.
+    """Six real smoke training jobs (6 experiments x 1 seed), then CSV, PDF, claims, report.
 
     One seed instead of smoke's two halves the CI time (the curves and columns are the
     same); docs/pipeline.md gives the two-seed time of the user's command.
     """
     work = copy_workflow(tmp_path / "w")
-    config = ["--config", "scale=smoke", "seeds=1"]
+    config = ["--config", "scale=smoke", "seeds=1", "figures=[fig6]"]
     start = time.time()
-    result = snakemake(work, "figures/fig6.pdf", "--cores", "2", *config, timeout=1500)
+    result = snakemake(work, "--cores", "2", *config, timeout=1500)
     elapsed = time.time() - start
     assert result.returncode == 0, result.stderr[-4000:]
     print(f"smoke fig6 end to end: {elapsed:.0f} s")
@@ -233,6 +236,11 @@ def test_smoke_fig6_end_to_end(tmp_path):
     assert (work / "figures/fig6.pdf").read_bytes()[:5] == b"%PDF-"
     curves = json.loads((work / "figures/fig6.json").read_text())
     assert curves["curves"] == 6 and curves["missing"] == []
+    provenance = pd.read_csv(work / "results/smoke/provenance.csv")
+    assert (provenance.status == "done").all() and len(provenance) == 6
+    assert (work / "results/smoke/claims.csv").exists()
 
-    again = snakemake(work, "figures/fig6.pdf", "--cores", "2", *config)
+    report = snakemake(work, "--report", "report.html", *config)
+    assert report.returncode == 0, report.stderr[-2000:]
+    again = snakemake(work, "--cores", "2", *config)
     assert again.returncode == 0 and "Nothing to be done" in again.stdout + again.stderr
