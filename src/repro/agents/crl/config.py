@@ -7,8 +7,9 @@ StableCRL is this config with `repetition_factor` 12 and `entropy_cost` 0.01 (pa
 where an experiment's overrides and a scale's budget touch the defaults, and every reduction
 a scale makes is written there.
 
-Defaults and where they come from (BuilderBench `crl.py` and the paper authors' StableCRL
-`stable_crl.py`, Args dataclass and training loop):
+Defaults and where they come from: the Args dataclass and training loop of BuilderBench's
+`crl.py` and of the paper authors' `stable_crl.py` (branch `david` of David-Yan1/builderbench
+at 6e8d56d, read through its public mirror github.com/Okyumi/builderbench-stablecrl-dcc):
 num_envs 1024, rollout_length 64 (our unroll_length), batch = num_envs = 1024 pairs, one
 gradient step per rollout step (64 per iteration: (rollout_length * num_envs) // num_envs),
 max_replay_size 10000 and min_replay_size 1000 (time slots per environment), actor and critic
