@@ -20,6 +20,7 @@ from mujoco import mjx
 from repro.stacking import control, matching, scene
 
 CONTROLS = ("raw", "pd")
+BACKENDS = ("mjx", "host")
 SUBSTEPS = round(scene.CONTROL_DT / scene.SIM_DT)  # physics steps per raw control step
 GRID_CELL = 0.08  # m; reset cells: two cubes in different cells never touch
 
@@ -237,11 +238,19 @@ class AutoReset:
 def make(num_cubes: int, control: str = "pd", pd_steps: int = 5, **overrides) -> StackingEnv:
     """The stacking env of DESIGN.md: `control` is "raw" or "pd"; `pd_steps` is n of PD-n.
 
-    overrides: `episode_steps` (raw steps per episode; default 100 + 50 N) and `solver`
-    (`scene.SolverOptions`).
+    overrides: `episode_steps` (raw steps per episode; default 100 + 50 N), `solver`
+    (`scene.SolverOptions`) and `backend` ("mjx", or "host": native MuJoCo on the CPU
+    through a host callback, for the Figure 2 comparison only).
     """
-    allowed = {"episode_steps", "solver"}
+    allowed = {"episode_steps", "solver", "backend"}
     unknown = set(overrides) - allowed
     if unknown:
         raise ValueError(f"unknown option(s) {sorted(unknown)}; allowed: {sorted(allowed)}")
-    return StackingEnv(num_cubes, control=control, pd_steps=pd_steps, **overrides)
+    backend = overrides.pop("backend", "mjx")
+    if backend == "mjx":
+        return StackingEnv(num_cubes, control=control, pd_steps=pd_steps, **overrides)
+    if backend == "host":
+        from repro.stacking.host import HostStackingEnv
+
+        return HostStackingEnv(num_cubes, control=control, pd_steps=pd_steps, **overrides)
+    raise ValueError(f"unknown backend {backend!r}; allowed: {BACKENDS}")
