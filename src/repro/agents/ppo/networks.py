@@ -156,8 +156,9 @@ class PPONetworks(NamedTuple):
 def make_networks(cfg, action_size: int) -> PPONetworks:
     """Policy and value towers of `cfg` (a PPOConfig): architecture, depth, width."""
     return PPONetworks(
-        policy=nets.tower(cfg.architecture, cfg.width, cfg.depth, 2 * action_size, cfg.layer_norm),
-        value=nets.tower(cfg.architecture, cfg.width, cfg.depth, 1, cfg.layer_norm),
+        policy=nets.tower(cfg.architecture, cfg.width, cfg.depth, out_dim=2 * action_size,
+                          layer_norm=cfg.layer_norm),
+        value=nets.tower(cfg.architecture, cfg.width, cfg.depth, out_dim=1, layer_norm=cfg.layer_norm),
         action_size=action_size,
         min_std=cfg.min_std,
     )
