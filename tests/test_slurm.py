@@ -35,6 +35,9 @@ from repro import experiments
 REPO = Path(__file__).resolve().parents[1]
 FIGURE = os.environ.get("REPRO_SLURM_TEST_FIGURE", "fig4")
 SCALE = "smoke"
+# One seed per experiment keeps the figure's jobs few (they share one advertised GPU, so
+# they run one after another); the scale's own count (2) with REPRO_SLURM_TEST_SEEDS=0.
+SEEDS = int(os.environ.get("REPRO_SLURM_TEST_SEEDS", "1"))
 PARTITION = os.environ.get("SLURM_PARTITION", "ci")
 SNAKEMAKE_TIMEOUT_S = int(os.environ.get("REPRO_SLURM_TEST_TIMEOUT_S", "2400"))
 
@@ -156,7 +159,7 @@ def _snakemake(workdir: Path, env: dict[str, str], name: str) -> Invocation:
         "--profile", "slurm",
         "--profile", str(REPO / "tests" / "slurm" / "profile"),
         "--keep-going",
-        "--config", f"scale={SCALE}", f"figures=[{FIGURE}]",
+        "--config", f"scale={SCALE}", f"figures=[{FIGURE}]", f"seeds={SEEDS or 'null'}",
         "--", f"figures/{FIGURE}.pdf",
     ]
     out_path = workdir.parent / f"{workdir.name}.{name}.out"
@@ -218,6 +221,7 @@ class Scenario:
     first: Invocation
     second: Invocation
     mtimes_before_rerun: dict[str, int]
+    failed_rule_logs: str  # the train rule's own log(s) of the failed run, before the rerun
 
 
 @pytest.fixture(scope="module")
@@ -227,7 +231,7 @@ def scenario(cluster, tmp_path_factory) -> Scenario:
     hook_dir = tmp_path_factory.mktemp("fail_hook")
     (hook_dir / "sitecustomize.py").write_text(_FAIL_HOOK)
 
-    seeds = experiments.SCALES[SCALE].seeds or 1
+    seeds = SEEDS or experiments.SCALES[SCALE].seeds
     exps = experiments.experiments_for(FIGURE)
     runs = [_run_folder(e, s) for e in exps for s in range(seeds)]
     failed_experiment, failed_seed = exps[0], seeds - 1
@@ -242,10 +246,17 @@ def scenario(cluster, tmp_path_factory) -> Scenario:
             "first",
         )
         mtimes = {r: _metrics(workdir, r).stat().st_mtime_ns for r in runs if _metrics(workdir, r).exists()}
+        # The rule may send the program's output to its own log, which the rerun rewrites.
+        run_id = f"{failed_experiment}/seed{failed_seed}"
+        rule_logs = "".join(
+            p.read_text(errors="replace") for p in sorted(workdir.glob("logs/**/*.log")) if run_id in p.as_posix()
+        )
         second = _snakemake(workdir, _environment({}), "rerun")
     finally:
         _cancel_ours(workdir)
-    return Scenario(workdir, runs, _run_folder(failed_experiment, failed_seed), first, second, mtimes)
+    return Scenario(
+        workdir, runs, _run_folder(failed_experiment, failed_seed), first, second, mtimes, rule_logs
+    )
 
 
 def _show(inv: Invocation, lines: int = 60) -> str:
@@ -260,10 +271,7 @@ def test_failed_job_is_named_with_its_log(scenario):
         f"{scenario.failed_run} was not submitted through sbatch\n" + _show(first)
     )
     failed_log = logs[scenario.failed_run]
-    # The train rule may send the program's output to its own log: look there too.
-    run_id = scenario.failed_run.split("/runs/", 1)[1]  # "<experiment>/seed<k>"
-    rule_logs = [p for p in scenario.workdir.glob("logs/**/*.log") if run_id in p.as_posix()]
-    texts = [log.read_text(errors="replace") for log in [failed_log, *rule_logs]]
+    texts = [failed_log.read_text(errors="replace"), scenario.failed_rule_logs]
     assert any(FAIL_MARK in t for t in texts), (
         f"the injected failure did not happen in {failed_log}: does the train rule call "
         f"`python -m repro train --experiment E --seed K`?"
@@ -274,7 +282,7 @@ def test_failed_job_is_named_with_its_log(scenario):
     assert str(failed_log) in report, (
         f"the failed job's SLURM log {failed_log} is not named in the error report\n" + _show(first)
     )
-    assert not _metrics(scenario.workdir, scenario.failed_run).exists()
+    assert scenario.failed_run not in scenario.mtimes_before_rerun, "the failed run left a metrics.csv"
 
 
 def test_other_runs_finish_despite_the_failure(scenario):
