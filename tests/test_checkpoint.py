@@ -132,6 +132,28 @@ def test_template_may_be_abstract(tmp_path):
     _assert_bitwise_equal(state, restored)
 
 
+def test_restored_arrays_are_placed_like_the_template(tmp_path):
+    """Uncommitted stays uncommitted (else the driver's jitted loop compiles twice)."""
+    device = jax.devices()[0]
+    state = {
+        "free": jnp.arange(4.0),
+        "free_key": jax.random.key(0),
+        "pinned": jax.device_put(jnp.arange(4.0), device),
+        "pinned_key": jax.device_put(jax.random.key(1), device),
+    }
+    assert not state["free"].committed and state["pinned"].committed
+    checkpoint.save(tmp_path / "c", state, {})
+    restored, _ = checkpoint.load(tmp_path / "c", state)
+    for name, leaf in restored.items():
+        assert leaf.committed == state[name].committed, name
+        assert leaf.sharding == state[name].sharding, name
+    step = jax.jit(lambda s: jax.tree.map(lambda x: x, s))
+    step(state)
+    compiled = step._cache_size()
+    step(restored)
+    assert step._cache_size() == compiled, "a restored state compiled the step again"
+
+
 def test_save_replaces_atomically(tmp_path, monkeypatch):
     path = tmp_path / "c"
     checkpoint.save(path, _state(0), {"evaluations": 1})

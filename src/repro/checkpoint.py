@@ -161,8 +161,7 @@ def _restore_leaf(record: dict, like, payload: memoryview):
         key = jax.random.wrap_key_data(data.copy(), impl=record["key_impl"])
         if key.dtype != like.dtype:
             raise _Unusable(f"{record['path']}: key type {key.dtype}, expected {like.dtype}")
-        sharding = getattr(like, "sharding", None)
-        return jax.device_put(key, sharding) if isinstance(like, jax.Array) else key
+        return _placed_like(key, like)
     like_dtype = getattr(like, "dtype", None)
     like_dtype = np.dtype(like_dtype if like_dtype is not None else np.asarray(like).dtype)
     chunk = payload[record["offset"] : record["offset"] + record["nbytes"]]
@@ -175,9 +174,20 @@ def _restore_leaf(record: dict, like, payload: memoryview):
         return host
     if isinstance(like, np.generic):
         return host[()]
-    if isinstance(like, jax.Array):
-        return jax.device_put(host, like.sharding)
-    return jax.numpy.asarray(host)  # ShapeDtypeStruct and other array-likes: a jax array
+    return _placed_like(jax.device_put(host), like)  # ShapeDtypeStruct etc.: a jax array
+
+
+def _placed_like(array: jax.Array, like) -> jax.Array:
+    """Place `array` as `like` is placed.
+
+    A template committed to a device or sharding (explicit `device_put`, multi-device
+    runs) gets the same sharding; an uncommitted one (what jitted functions return on one
+    device) gets an uncommitted array: a committed one would make every jitted function
+    of the training loop see another input placement and compile a second time.
+    """
+    if isinstance(like, jax.Array) and getattr(like, "committed", False):
+        return jax.device_put(array, like.sharding)
+    return array
 
 
 def _check_matches(record: dict, path_str: str, like) -> None:
