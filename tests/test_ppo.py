@@ -226,16 +226,27 @@ def test_agent_interface(point_agent, point_env):
     assert float(state.normalizer.count) == cfg.iterations_per_chunk * 32
 
 
-def test_seeds_vmap_and_repeat(point_agent):
-    """Seeds are a vmap axis: the vmapped run equals the runs one by one, seed by seed."""
+def test_whole_run_vmaps_over_seeds(point_agent):
+    """training.make_train(agent): the whole run as one function; vmapped over two seeds it
+    equals the host loop of init / train_chunk / evaluate, seed by seed."""
+    from repro import training
+
     _, agent = point_agent
     keys = jax.random.split(jax.random.PRNGKey(5), 2)
-    batched, batched_metrics = jax.vmap(agent.train_chunk)(jax.vmap(agent.init)(keys))
+    final, history = jax.jit(jax.vmap(training.make_train(agent)))(keys)
+    assert history["evaluations"]["reward"].shape == (2, agent.num_chunks + 1)
+    assert history["chunks"]["policy_loss"].shape == (2, agent.num_chunks)
     for i in range(2):
-        single, single_metrics = agent.train_chunk(agent.init(keys[i]))
-        for a, b in zip(jax.tree.leaves(single.params), jax.tree.leaves(batched.params)):
+        init_key, eval_root = training.run_keys(keys[i])
+        state = agent.init(init_key)
+        rewards = [agent.evaluate(state, jax.random.fold_in(eval_root, 0))["reward"]]
+        for chunk in range(1, agent.num_chunks + 1):
+            state, _ = agent.train_chunk(state)
+            rewards.append(agent.evaluate(state, jax.random.fold_in(eval_root, chunk))["reward"])
+        np.testing.assert_allclose(history["evaluations"]["reward"][i], rewards, rtol=1e-4, atol=1e-4)
+        for a, b in zip(jax.tree.leaves(state.params), jax.tree.leaves(final.params)):
             np.testing.assert_allclose(np.asarray(a), np.asarray(b)[i], rtol=1e-4, atol=1e-5)
-    a0, a1 = (jax.tree.leaves(batched.params)[0][i] for i in range(2))
+    a0, a1 = (jax.tree.leaves(final.params)[0][i] for i in range(2))
     assert not np.allclose(a0, a1)
 
 

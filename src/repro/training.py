@@ -179,6 +179,42 @@ def _checkpoint_module():
         return None
 
 
+def run_keys(key: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """(init key, evaluation root) of a run's key; evaluation i uses fold_in(root, i)."""
+    return jax.random.fold_in(key, 0), jax.random.fold_in(key, 1)
+
+
+def make_train(agent: Agent) -> Callable[[jax.Array], tuple[object, dict]]:
+    """The whole run as one pure function `train(key) -> (final state, history)`
+    (STYLE.md: make_train(cfg) -> train(key)): jit it, or vmap it over seeds' keys.
+
+    history["evaluations"][name] has one entry per evaluation (num_chunks + 1, the first
+    before training), history["chunks"][name] one per chunk. The keys are derived as in
+    `run`, so `train(jax.random.PRNGKey(seed))` evaluates the episodes `run(..., seed)` does.
+    No files, no progress and no checkpoints: that is what `run` adds on the host.
+    """
+    def train(key: jax.Array):
+        init_key, eval_root = run_keys(key)
+        state = agent.init(init_key)
+        first = agent.evaluate(state, jax.random.fold_in(eval_root, 0))
+
+        def chunk_then_evaluate(state, index):
+            state, chunk_metrics = agent.train_chunk(state)
+            result = agent.evaluate(state, jax.random.fold_in(eval_root, index))
+            return state, (result, chunk_metrics)
+
+        state, (results, chunks) = jax.lax.scan(
+            chunk_then_evaluate, state, jax.numpy.arange(1, agent.num_chunks + 1)
+        )
+        evaluations = {
+            name: jax.numpy.concatenate([jax.numpy.asarray(first[name])[None], results[name]])
+            for name in first
+        }
+        return state, {"evaluations": evaluations, "chunks": chunks}
+
+    return train
+
+
 def _uncommitted(tree):
     """The same arrays, placed as freshly computed ones are (uncommitted to a device).
 
@@ -233,8 +269,7 @@ def run(
         "agent": dataclasses.asdict(agent_cfg),
     }
     label = f"{resolved['experiment']['name']} seed {seed}"
-    root = jax.random.PRNGKey(seed)
-    init_key, eval_root = jax.random.fold_in(root, 0), jax.random.fold_in(root, 1)
+    init_key, eval_root = run_keys(jax.random.PRNGKey(seed))
     num_evals = agent.num_chunks + 1
 
     # ---- resume
