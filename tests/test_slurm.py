@@ -8,7 +8,10 @@ One scenario, in a temporary copy of the repository, checked by several tests:
 
 1. `snakemake --profile slurm --profile tests/slurm/profile --keep-going figures/<fig>.pdf`
    with one training run made to fail (an injected non-zero exit, see `_FAIL_HOOK`):
-   the other runs finish, and Snakemake names the failed run and its SLURM log.
+   the other runs finish, and Snakemake names the failed run and its SLURM log. Another
+   run is preempted once its first checkpoint exists (`scontrol requeue`, what SLURM's
+   preemption does to a job submitted with --requeue): SLURM starts it again and the
+   training resumes from the checkpoint.
 2. The same command again, without the injected failure: only the missing run is
    trained, every training job of the figure has its SLURM log, and the figure is built.
 
@@ -18,6 +21,7 @@ the test cluster needs (squeue status queries, short polling, kept logs).
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import shutil
@@ -30,7 +34,7 @@ from pathlib import Path
 
 import pytest
 
-from repro import experiments
+from repro import experiments, training
 
 REPO = Path(__file__).resolve().parents[1]
 FIGURE = os.environ.get("REPRO_SLURM_TEST_FIGURE", "fig4")
@@ -134,16 +138,16 @@ _HOPELESS = ("PartitionConfig", "PartitionNodeLimit", "PartitionTimeLimit", "Bad
              "ReqNodeNotAvail", "InvalidAccount", "InvalidQOS")
 
 
-def _our_jobs(workdir: Path) -> list[tuple[str, str, str]]:
-    """(job id, state, reason) of the SLURM jobs submitted from `workdir`."""
+def _our_jobs(workdir: Path, with_comment: bool = False) -> list[tuple]:
+    """(job id, state, reason[, comment]) of the SLURM jobs submitted from `workdir`."""
     listed = subprocess.run(
-        ["squeue", "--states=all", "-h", "-o", "%i|%T|%r|%Z"], capture_output=True, text=True
+        ["squeue", "--states=all", "-h", "-o", "%i|%T|%r|%Z|%k"], capture_output=True, text=True
     ).stdout
     jobs = []
     for line in listed.splitlines():
-        job_id, state, reason, where = line.split("|", 3)
+        job_id, state, reason, where, comment = line.split("|", 4)
         if Path(where) == workdir:
-            jobs.append((job_id, state, reason))
+            jobs.append((job_id, state, reason, comment) if with_comment else (job_id, state, reason))
     return jobs
 
 
@@ -153,7 +157,30 @@ def _cancel_ours(workdir: Path) -> None:
         subprocess.run(["scancel", *live], check=False)
 
 
-def _snakemake(workdir: Path, env: dict[str, str], name: str) -> Invocation:
+class _Preempter:
+    """Requeue the SLURM job of one run once its first checkpoint is on disk.
+
+    `scontrol requeue` is what preemption does to a job submitted with --requeue: the job
+    is killed and queued again, and SLURM later starts the same batch script. SLURM holds
+    a requeued job for about two minutes (BeginTime); `StartTime=now` lifts the hold.
+    """
+
+    def __init__(self, workdir: Path, experiment: str, seed: int):
+        self.workdir, self.wildcards = workdir, f"_{experiment}_{seed}"
+        self.checkpoint = workdir / _run_folder(experiment, seed) / training.CHECKPOINT_NAME
+        self.job_id: str | None = None
+
+    def __call__(self) -> None:
+        if self.job_id is not None or not self.checkpoint.exists():
+            return
+        for job_id, state, _, comment in _our_jobs(self.workdir, with_comment=True):
+            if state == "RUNNING" and comment.endswith(self.wildcards):
+                subprocess.run(["scontrol", "requeue", job_id], check=True)
+                subprocess.run(["scontrol", "update", f"JobId={job_id}", "StartTime=now"], check=False)
+                self.job_id = job_id
+
+
+def _snakemake(workdir: Path, env: dict[str, str], name: str, on_tick=None) -> Invocation:
     command = [
         sys.executable, "-m", "snakemake",
         "--profile", "slurm",
@@ -165,9 +192,14 @@ def _snakemake(workdir: Path, env: dict[str, str], name: str) -> Invocation:
     out_path = workdir.parent / f"{workdir.name}.{name}.out"
     with open(out_path, "w") as out:
         proc = subprocess.Popen(command, cwd=workdir, env=env, stdout=out, stderr=subprocess.STDOUT)
-        started, problem = time.monotonic(), None
+        started, last_check, problem = time.monotonic(), 0.0, None
         while proc.poll() is None:
-            time.sleep(3)
+            time.sleep(0.25)
+            if on_tick is not None:
+                on_tick()
+            if time.monotonic() - last_check < 3:
+                continue
+            last_check = time.monotonic()
             stuck = [(j, r) for j, state, r in _our_jobs(workdir) if state == "PENDING" and r in _HOPELESS]
             if stuck:
                 problem = f"SLURM will never start jobs {stuck}: the request does not fit the test node"
@@ -222,6 +254,8 @@ class Scenario:
     second: Invocation
     mtimes_before_rerun: dict[str, int]
     failed_rule_logs: str  # the train rule's own log(s) of the failed run, before the rerun
+    preempted_run: str
+    preempted_job: str | None  # SLURM job id requeued, None if it ended before its checkpoint was seen
 
 
 @pytest.fixture(scope="module")
@@ -235,6 +269,8 @@ def scenario(cluster, tmp_path_factory) -> Scenario:
     exps = experiments.experiments_for(FIGURE)
     runs = [_run_folder(e, s) for e in exps for s in range(seeds)]
     failed_experiment, failed_seed = exps[0], seeds - 1
+    preempted_experiment = exps[1]
+    preempter = _Preempter(workdir, preempted_experiment, 0)
 
     try:
         first = _snakemake(
@@ -244,6 +280,7 @@ def scenario(cluster, tmp_path_factory) -> Scenario:
                 "REPRO_TEST_FAIL_RUN": f"{failed_experiment} {failed_seed}",
             }),
             "first",
+            on_tick=preempter,
         )
         mtimes = {r: _metrics(workdir, r).stat().st_mtime_ns for r in runs if _metrics(workdir, r).exists()}
         # The rule may send the program's output to its own log, which the rerun rewrites.
@@ -255,8 +292,23 @@ def scenario(cluster, tmp_path_factory) -> Scenario:
     finally:
         _cancel_ours(workdir)
     return Scenario(
-        workdir, runs, _run_folder(failed_experiment, failed_seed), first, second, mtimes, rule_logs
+        workdir, runs, _run_folder(failed_experiment, failed_seed), first, second, mtimes, rule_logs,
+        _run_folder(preempted_experiment, 0), preempter.job_id,
     )
+
+
+def _error_blocks(output: str) -> list[str]:
+    """Snakemake's "Error in rule ...:" reports: the header and its indented lines."""
+    blocks, current = [], None
+    for line in output.splitlines():
+        if line.startswith("Error in rule"):
+            current = [line]
+            blocks.append(current)
+        elif current is not None and line.startswith((" ", "\t")):
+            current.append(line)
+        else:
+            current = None
+    return ["\n".join(b) for b in blocks]
 
 
 def _show(inv: Invocation, lines: int = 60) -> str:
@@ -276,12 +328,13 @@ def test_failed_job_is_named_with_its_log(scenario):
         f"the injected failure did not happen in {failed_log}: does the train rule call "
         f"`python -m repro train --experiment E --seed K`?"
     )
-    assert "Error in rule" in first.output, _show(first)
-    report = first.output[first.output.index("Error in rule"):]  # after the submissions
-    assert scenario.failed_run in report, "the failed run is not named\n" + _show(first)
-    assert str(failed_log) in report, (
-        f"the failed job's SLURM log {failed_log} is not named in the error report\n" + _show(first)
+    reports = [b for b in _error_blocks(first.output) if f"{scenario.failed_run}/" in b]
+    assert reports, "no error report names the failed run\n" + _show(first)
+    assert any(str(failed_log) in b for b in reports), (
+        f"the failed job's SLURM log {failed_log} is not named in its error report:\n{reports[0]}"
     )
+    others = [b for b in _error_blocks(first.output) if f"{scenario.failed_run}/" not in b]
+    assert not others, "other jobs failed too:\n" + "\n".join(others)
     assert scenario.failed_run not in scenario.mtimes_before_rerun, "the failed run left a metrics.csv"
 
 
@@ -307,3 +360,20 @@ def test_every_training_job_went_through_sbatch_and_the_figure_is_built(scenario
         assert _metrics(scenario.workdir, run).is_file(), f"{run}: no metrics.csv"
     figure = scenario.workdir / "figures" / f"{FIGURE}.pdf"
     assert figure.is_file() and figure.stat().st_size > 0, f"{figure} not built\n" + _show(scenario.second)
+
+
+def test_preempted_job_is_requeued_and_resumes_from_its_checkpoint(scenario):
+    assert scenario.preempted_job is not None, (
+        f"{scenario.preempted_run}: its job ended before its first checkpoint could be seen"
+    )
+    run = scenario.preempted_run
+    assert run in scenario.mtimes_before_rerun, (
+        f"{run} did not finish after its requeue (SLURM job {scenario.preempted_job})\n" + _show(scenario.first)
+    )
+    for block in _error_blocks(scenario.first.output):
+        assert f"{run}/" not in block, f"the preempted run was reported failed:\n{block}"
+    info = json.loads((scenario.workdir / run / "run.json").read_text())
+    assert info["status"] == "complete"
+    assert info["resumed_from_chunk"] is not None and info["resumed_from_chunk"] >= 1, (
+        f"{run} started over instead of resuming from its checkpoint: {info['resumed_from_chunk']}"
+    )
