@@ -171,5 +171,117 @@ def main_env(args) -> int:
     return 0
 
 
+
+
+# --------------------------------------------------------------------------- training SPS
+
+TRAIN_FIELDS = [
+    "device", "backend", "agent", "num_cubes", "control", "pd_steps", "num_envs",
+    "unroll_length", "batch_size", "iterations_timed", "decisions_per_s", "raw_steps_per_s",
+    "compile_s", "peak_mem_mb", "status", "jax", "mujoco", "platform",
+]
+
+
+def bench_train_row(agent_name: str, num_cubes: int, backend: str, unroll: int | None,
+                    iterations: int = 1) -> dict:
+    """Steady-state training SPS of one agent with the paper's hyperparameters.
+
+    One chunk of `iterations` training iterations is compiled and run once (warm-up), then
+    timed once more; evaluation is never run. `unroll` overrides the unroll length (the
+    batch of one iteration) where the paper's is too long to time on a short lease.
+    """
+    import dataclasses
+
+    from repro import experiments
+
+    exp = experiments.Experiment(name=f"bench_{agent_name}_{num_cubes}c", agent=agent_name,
+                                 num_cubes=num_cubes, control="pd", pd_steps=5)
+    cfg = experiments.agent_config(exp, experiments.SCALES["paper"])
+    if unroll is not None:
+        cfg = dataclasses.replace(cfg, unroll_length=unroll)
+    if hasattr(cfg, "min_replay_size"):
+        # CRL waits for min_replay_size stored steps before its first gradient step; the
+        # benchmark times steady state, so gradient steps start at once.
+        cfg = dataclasses.replace(cfg, min_replay_size=2)
+    cfg = dataclasses.replace(cfg, env_steps=cfg.steps_per_iteration * iterations, num_evals=2)
+    if agent_name == "ppo":
+        from repro.agents.ppo.train import make_agent
+    else:
+        from repro.agents.crl.train import make_agent
+    env = stacking.make(num_cubes, "pd", 5, backend=backend)
+    row = {
+        "device": device_name(), "backend": backend, "agent": agent_name,
+        "num_cubes": num_cubes, "control": "pd", "pd_steps": 5, "num_envs": cfg.num_envs,
+        "unroll_length": cfg.unroll_length, "batch_size": getattr(cfg, "batch_size", None),
+        "iterations_timed": cfg.iterations_per_chunk, **versions(),
+    }
+    try:
+        agent = make_agent(cfg, env)
+        state = jax.jit(agent.init)(jax.random.PRNGKey(0))
+        t0 = time.perf_counter()
+        state, _ = agent.train_chunk(state)
+        jax.block_until_ready(state)
+        row["compile_s"] = round(time.perf_counter() - t0, 1)
+        t0 = time.perf_counter()
+        state, _ = agent.train_chunk(state)
+        jax.block_until_ready(state)
+        secs = time.perf_counter() - t0
+    except Exception as err:  # out of memory is a result (the paper's CRL at 9 cubes)
+        row.update(status=f"failed: {type(err).__name__}: {str(err).splitlines()[0][:120]}")
+        return row
+    row.update(
+        decisions_per_s=round(agent.steps_per_chunk / secs),
+        raw_steps_per_s=round(agent.raw_steps_per_chunk / secs),
+        peak_mem_mb=peak_memory_mb(), status="ok",
+    )
+    return row
+
+
+def train_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="python -m repro bench",
+                                description="training throughput of PPO and CRL (Figure 2)")
+    p.add_argument("--agents", default="ppo,crl", help="comma-separated: ppo, crl")
+    p.add_argument("--cubes", type=_ints, default=[1, 2, 3, 4, 5, 6, 7, 8, 9])
+    p.add_argument("--backends", default="mjx,host", help="comma-separated: mjx, host")
+    p.add_argument("--unroll", type=int, default=None,
+                   help="override the unroll length (default: the paper's)")
+    p.add_argument("--iterations", type=int, default=1, help="timed iterations per row")
+    p.add_argument("--out", default="results/bench/sps.csv")
+    p.add_argument("--append", action="store_true", help="add rows to an existing CSV")
+    return p
+
+
+def main(args) -> int:
+    """`python -m repro bench`: training SPS per agent, cube count and backend; a CSV."""
+    if isinstance(args, list):
+        args = train_parser().parse_args(args)
+    elif hasattr(args, "bench_args"):
+        args = train_parser().parse_args(args.bench_args)
+    agents = [a for a in args.agents.split(",") if a]
+    backends = [b for b in args.backends.split(",") if b]
+    for a in agents:
+        if a not in ("ppo", "crl"):
+            raise SystemExit(f"unknown agent {a!r}; allowed: ('ppo', 'crl')")
+    for b in backends:
+        if b not in stacking.BACKENDS:
+            raise SystemExit(f"unknown backend {b!r}; allowed: {stacking.BACKENDS}")
+    rows: list[dict] = []
+    if args.append and os.path.exists(args.out):
+        with open(args.out) as f:
+            rows = list(csv.DictReader(f))
+    for backend in backends:
+        for agent in agents:
+            for n in args.cubes:
+                row = bench_train_row(agent, n, backend, args.unroll, args.iterations)
+                rows.append(row)
+                print(f"{agent} N={n} {backend}: {row.get('raw_steps_per_s')} raw steps/s "
+                      f"({row['status']})", file=sys.stderr, flush=True)
+                write_csv(args.out, rows, TRAIN_FIELDS)
+    print_table(rows, ["device", "backend", "agent", "num_cubes", "num_envs", "unroll_length",
+                       "decisions_per_s", "raw_steps_per_s", "peak_mem_mb", "status"])
+    print(f"wrote {args.out}")
+    return 0
+
+
 if __name__ == "__main__":
-    raise SystemExit(main_env(sys.argv[1:]))
+    raise SystemExit(main(sys.argv[1:]))
