@@ -88,6 +88,11 @@ def _leaf_record(path_str: str, leaf) -> tuple[dict, np.ndarray]:
     return record, np.ascontiguousarray(host)
 
 
+def _raw(host: np.ndarray) -> memoryview:
+    """The bytes of a C-contiguous array, without a copy."""
+    return memoryview(host.reshape(-1).view(np.uint8))
+
+
 def save(path: str | os.PathLike, state_pytree, meta: dict | None = None) -> dict:
     """Write `state_pytree` and `meta` to `path` atomically; return the meta as stored.
 
@@ -100,22 +105,33 @@ def save(path: str | os.PathLike, state_pytree, meta: dict | None = None) -> dic
     if "config" in meta and "config_hash" not in meta:
         meta["config_hash"] = config_hash(meta["config"])
     leaves_with_paths, _ = jax.tree_util.tree_flatten_with_path(state_pytree)
-    records, chunks, offset = [], [], 0
+    records, hosts, offset = [], [], 0
+    payload_hash = hashlib.sha256()
     for key_path, leaf in leaves_with_paths:
         record, host = _leaf_record(jax.tree_util.keystr(key_path), leaf)
-        raw = host.tobytes()
-        record["offset"], record["nbytes"] = offset, len(raw)
-        offset += len(raw)
+        record["offset"], record["nbytes"] = offset, host.nbytes
+        offset += host.nbytes
+        payload_hash.update(_raw(host))
         records.append(record)
-        chunks.append(raw)
-    payload = b"".join(chunks)
-    meta["checksum"] = "sha256:" + hashlib.sha256(payload).hexdigest()
+        hosts.append(host)
+    meta["checksum"] = "sha256:" + payload_hash.hexdigest()
     header = json.dumps(
-        {"format": 1, "meta": meta, "leaves": records, "payload_nbytes": len(payload)},
+        {"format": 1, "meta": meta, "leaves": records, "payload_nbytes": offset},
         sort_keys=True,
     ).encode()
-    body = b"".join([MAGIC, _LENGTH.pack(len(header)), header, payload])
-    atomic_write_bytes(path, body + hashlib.sha256(body).digest())
+    # One buffer of the file's size (a replay buffer may be gigabytes: no further copies).
+    prefix = MAGIC + _LENGTH.pack(len(header)) + header
+    data = bytearray(len(prefix) + offset + _DIGEST_BYTES)
+    view = memoryview(data)
+    view[: len(prefix)] = prefix
+    for record, host in zip(records, hosts):
+        start = len(prefix) + record["offset"]
+        view[start : start + record["nbytes"]] = _raw(host)
+    body = view[: len(data) - _DIGEST_BYTES]
+    view[len(data) - _DIGEST_BYTES :] = hashlib.sha256(body).digest()
+    body.release()
+    view.release()
+    atomic_write_bytes(path, data)
     return meta
 
 
@@ -136,16 +152,16 @@ def _read_verified(path) -> tuple[dict, memoryview]:
         raise _Unusable(f"truncated: {len(data)} bytes, fewer than the {minimum} of an empty one")
     if not data.startswith(MAGIC):
         raise _Unusable("not a repro checkpoint (bad magic bytes)")
-    body, digest = data[:-_DIGEST_BYTES], data[-_DIGEST_BYTES:]
+    body, digest = memoryview(data)[:-_DIGEST_BYTES], data[-_DIGEST_BYTES:]  # no copy of the body
     if hashlib.sha256(body).digest() != digest:
         raise _Unusable("checksum mismatch: the file is truncated or corrupt")
     (header_len,) = _LENGTH.unpack_from(body, len(MAGIC))
     start = len(MAGIC) + _LENGTH.size
     try:
-        header = json.loads(body[start : start + header_len].decode())
+        header = json.loads(bytes(body[start : start + header_len]).decode())
     except (UnicodeDecodeError, json.JSONDecodeError) as err:
         raise _Unusable(f"unreadable header ({err})") from None
-    payload = memoryview(body)[start + header_len :]
+    payload = body[start + header_len :]
     if header.get("format") != 1 or len(payload) != header.get("payload_nbytes"):
         raise _Unusable("unknown format or payload length mismatch")
     return header, payload
