@@ -425,6 +425,8 @@ def _judge_speedup(claim: Claim, results: Results, bench: Path | None) -> Verdic
     if not _BENCH_COLUMNS <= set(table.columns):
         return inconclusive(f"{bench} lacks columns {sorted(_BENCH_COLUMNS - set(table.columns))}")
     rows = table[(table["agent"] == claim.agent) & (table["num_cubes"] == claim.num_cubes)]
+    if "status" in rows.columns:  # repro.bench records failures (out of memory) as rows
+        rows = rows[rows["status"].fillna("ok").astype(str) == "ok"]
     rows = rows[pd.to_numeric(rows["raw_steps_per_s"], errors="coerce") > 0]
     if rows.empty:
         return inconclusive(f"no {claim.agent} training rows at {claim.num_cubes} cubes in {bench.name}")

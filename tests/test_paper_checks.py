@@ -129,7 +129,7 @@ def write_figures(root: Path, world, figures=None, seeds=2, scale=SCALE, experim
         (root / scale.name / f"{fig}.csv").write_text("\n".join(lines) + "\n")
 
 
-def write_bench(root: Path, ppo=(900_000.0, 60_000.0), crl=(170_000.0, 15_000.0), device="NVIDIA H100 80GB HBM3"):
+def write_bench(root: Path, ppo=(900_000.0, 60_000.0), crl=(170_000.0, 15_000.0), device="gpu:NVIDIA H100 80GB HBM3"):
     rows = []
     for agent, cubes, (mjx, host) in (("ppo", 3, ppo), ("crl", 8, crl)):
         for backend, sps in (("mjx", mjx), ("host", host)):
@@ -397,7 +397,7 @@ def test_speedup_fails_when_the_host_is_nearly_as_fast(tmp_path):
 def test_speedup_is_inconclusive_without_a_gpu_measurement(tmp_path):
     for v in judge_all(tmp_path, "gpu", claims=SPEED_CLAIMS):
         assert v.verdict == "INCONCLUSIVE" and "no benchmark table" in v.reason
-    write_bench(tmp_path, device="cpu")
+    write_bench(tmp_path, device="cpu:cpu")  # repro.bench names devices platform:kind
     for v in judge_all(tmp_path, "gpu", claims=SPEED_CLAIMS):
         assert v.verdict == "INCONCLUSIVE" and "no GPU setting" in v.reason
 
@@ -501,3 +501,17 @@ def test_the_pipelines_own_figure_csvs_give_the_same_verdicts(world_dir, tmp_pat
         assert v.verdict == from_runs[v.claim.id].verdict == "PASS", v.reason
         assert v.a.mean == pytest.approx(from_runs[v.claim.id].a.mean)
         assert v.a.std == pytest.approx(from_runs[v.claim.id].a.std)
+
+
+def test_speedup_ignores_failed_benchmark_rows(tmp_path):
+    """A row that failed (out of memory) has no throughput; it is not a measurement."""
+    path = write_bench(tmp_path)
+    table = pd.read_csv(path)
+    host = (table.agent == "crl") & (table.backend == "host")
+    table.loc[host, "raw_steps_per_s"] = float("nan")
+    table["status"] = "ok"
+    table.loc[host, "status"] = "failed: XlaRuntimeError: RESOURCE_EXHAUSTED"
+    table.to_csv(path, index=False)
+    got = verdicts_by_id(judge_all(tmp_path, "gpu", claims=SPEED_CLAIMS))
+    assert got["fig2_crl_8c_speedup"].verdict == "INCONCLUSIVE"
+    assert got["fig2_ppo_3c_speedup"].verdict == "PASS"
