@@ -93,13 +93,13 @@ def test_kernel_init_option_keeps_default():
 def test_crl_actor_log_std_range_and_log_prob():
     net = crl_nets.make_networks(architecture="mlp", width=16, depth=2, rep_size=4,
                                  obs_size=6, goal_size=3, action_size=5)
-    params = net.init(jax.random.key(0))
+    params = jax.jit(net.init)(jax.random.key(0))
     obs = 1e3 * jax.random.normal(jax.random.key(1), (64, 6))
-    mean, log_std = net.policy(params, obs, jnp.ones((64, 3)))
+    mean, log_std = jax.jit(net.policy)(params, obs, jnp.ones((64, 3)))
     assert mean.shape == (64, 5)
     assert float(log_std.min()) >= -5.0 and float(log_std.max()) <= 2.0
     mean, log_std = jnp.zeros((4, 5)) + 0.3, jnp.full((4, 5), -0.5)
-    action, log_prob = crl_nets.sample_tanh_gaussian(jax.random.key(2), mean, log_std)
+    action, log_prob = jax.jit(crl_nets.sample_tanh_gaussian)(jax.random.key(2), mean, log_std)
     # Reference: Gaussian density of atanh(a) minus log|da/dx| = log(1 - a^2).
     x = np.arctanh(np.asarray(action, np.float64))
     std = np.exp(-0.5)
