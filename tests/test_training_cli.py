@@ -186,7 +186,10 @@ def test_kill_leaves_whole_files_and_resume_finishes_the_same_run(tiny_ppo_confi
     monkeypatch.setattr(repro.io.os, "replace", real_replace)
 
     resumed = []
+    agent, _ = training.make_agent(tiny_ppo_config)  # the cached agent every run here uses
+    compiled_before = agent.train_chunk._cache_size()
     training.run(tiny_ppo_config, 0, out, progress=resumed.append)
+    assert agent.train_chunk._cache_size() == compiled_before  # a restored state compiles nothing new
     if has_checkpoints:
         assert "resumed after chunk 1" in resumed[0]
     assert not (out / training.CHECKPOINT_NAME).exists()

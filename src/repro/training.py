@@ -215,24 +215,6 @@ def make_train(agent: Agent) -> Callable[[jax.Array], tuple[object, dict]]:
     return train
 
 
-def _uncommitted(tree):
-    """The same arrays, placed as freshly computed ones are (uncommitted to a device).
-
-    repro.checkpoint restores leaves with `device_put(x, sharding)`, which commits them;
-    a jitted function then sees other input shardings than the initial state's and
-    compiles a second time (about a minute for a stacking run on a CPU).
-    """
-    def place(x):
-        if not isinstance(x, jax.Array):
-            return x
-        if jax.dtypes.issubdtype(x.dtype, jax.dtypes.prng_key):
-            data = jax.numpy.asarray(np.asarray(jax.random.key_data(x)))
-            return jax.random.wrap_key_data(data, impl=jax.random.key_impl(x))
-        return jax.numpy.asarray(np.asarray(x))
-
-    return jax.tree.map(place, tree)
-
-
 # ---------------------------------------------------------------- the run
 
 
@@ -283,7 +265,6 @@ def run(
         loaded = ckpt.load(ckpt_path, state, config_hash=ckpt_hash)
         if loaded is not None:
             state, meta = loaded
-            state = _uncommitted(state)
             rows, done_chunks = list(meta["rows"]), int(meta["chunks"])
             wall_before, resumed_from = float(meta["wall_s"]), done_chunks
             say(f"[{label}] resumed after chunk {done_chunks} of {agent.num_chunks}")
