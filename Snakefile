@@ -19,6 +19,13 @@ min_version("9.27")
 configfile: "config/config.yaml"
 
 
+# --config reads a value as text unless it is a number or True/False: take null, true
+# and false as typed in YAML too, so that `--config seeds=null train=false` works.
+YAML_WORDS = {"null": None, "none": None, "true": True, "false": False}
+for key, value in list(config.items()):
+    if isinstance(value, str) and value.lower() in YAML_WORDS:
+        config[key] = YAML_WORDS[value.lower()]
+
 validate(config, "config/schema.yaml")
 
 SCALE = config["scale"]
@@ -59,7 +66,7 @@ if MISSING:
     PLANNED = runs.planned_runs(config["figures"], SCALE, SEEDS)
     print(
         f"results/{SCALE}: {len(MISSING)} of {len(PLANNED)} runs of the configured figures "
-        f"are missing ({'a target trains those it needs' if config['train'] else 'train=False: figures use the runs present'}):\n"
+        f"are missing ({'a target trains those it needs' if config['train'] else 'train=false: figures use the runs present'}):\n"
         + runs.describe_missing(MISSING),
         file=sys.stderr,
     )

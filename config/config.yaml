@@ -19,10 +19,10 @@ seeds: null
 # `snakemake figures/fig2.pdf` fails with a message saying so.
 figures: [fig1, fig2, fig3, fig4, fig5, fig6, fig7, fig8]
 
-# True: train every missing run. False: never train; build figures, claims and the
+# true: train every missing run. false: never train; build figures, claims and the
 # report from the run folders present under results/<scale>/runs/ and list the
 # missing runs (at start-up and in the report's provenance table).
 train: true
 
-# True: run paper_checks on the figure CSVs and show its verdicts in the report.
+# true: run paper_checks on the figure CSVs and show its verdicts in the report.
 check: true

@@ -25,16 +25,11 @@ properties:
     uniqueItems: true
     default: [fig1, fig2, fig3, fig4, fig5, fig6, fig7, fig8]
   train:
-    description: >-
-      Train missing runs (true) or build from the runs present (false). On the command
-      line write True or False, capitalised (--config train=False): Snakemake reads a
-      lower-case true or false as text.
+    description: Train missing runs (true) or build from the runs present (false).
     type: boolean
     default: true
   check:
-    description: >-
-      Run paper_checks and show its verdicts in the report. On the command line write
-      True or False, capitalised (--config check=False).
+    description: Run paper_checks and show its verdicts in the report.
     type: boolean
     default: true
 required: [scale, seeds, figures, train, check]

@@ -107,7 +107,6 @@ def test_lint_is_clean(workdir):
     ("figures=[fig6,fig9]", "figures", ["fig1", "fig8"]),
     ("seeds=0", "seeds", ["minimum of 1"]),
     ("train=maybe", "train", ["boolean"]),
-    ("train=false", "train", ["boolean", "capitalised"]),
 ])
 def test_bad_config_is_refused_before_any_job(tmp_path, override, key, allowed):
     work = copy_workflow(tmp_path / "w")
@@ -158,7 +157,7 @@ def test_train_false_builds_figure_and_report_from_the_runs_present(tmp_path):
     present = [("crl_4c_pd5", 0), ("crl_4c_pd5", 1), ("crl_4c_pd5_r12", 0), ("ppo_4c_pd5", 0)]
     for experiment, seed in present:
         fake_run(work, "smoke", experiment, seed, time.time())
-    config = ["--config", "train=False", "figures=[fig6]", "check=False"]
+    config = ["--config", "train=false", "figures=[fig6]", "check=false", "seeds=null"]
 
     dry = snakemake(work, "-n", *config)
     assert dry.returncode == 0, dry.stderr
