@@ -279,6 +279,7 @@ def run(
     compile_s = time.perf_counter() - t
     columns = list(SHARED_COLUMNS) + [n for n in chunk_metric_names if n not in SHARED_COLUMNS]
 
+    provenance = {"git": git_commit(), "versions": package_versions(), "device": device_info()}
     chunk_times: list[float] = []
     eval_times: list[float] = []
 
@@ -293,9 +294,7 @@ def run(
             "status": status,
             "evaluations": len(rows),
             "num_evals": num_evals,
-            "git": git_commit(),
-            "versions": package_versions(),
-            "device": device_info(),
+            **provenance,
             "compile_s": compile_s,
             "wall_s": wall_before + time.perf_counter() - wall_start,
             "train_s": sum(chunk_times),
