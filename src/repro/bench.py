@@ -285,3 +285,42 @@ def main(args) -> int:
 
 if __name__ == "__main__":
     raise SystemExit(main(sys.argv[1:]))
+
+
+# --------------------------------------------------------------------------- scene images
+
+def render_scene(num_cubes: int, path: str, seed: int = 0, size=(480, 360)) -> None:
+    """Render a reset scene of `num_cubes` cubes (Figure 2, left) to a PNG with MuJoCo's
+    offscreen renderer (set MUJOCO_GL=egl on a GPU, osmesa on a CPU)."""
+    import mujoco
+    import numpy as np
+    from matplotlib import image
+
+    env = stacking.make(num_cubes)
+    state = env.reset(jax.random.PRNGKey(seed))
+    data = mujoco.MjData(env.mj_model)
+    data.qpos[:] = np.asarray(state.data.qpos)
+    mujoco.mj_forward(env.mj_model, data)
+    with mujoco.Renderer(env.mj_model, height=size[1], width=size[0]) as renderer:
+        renderer.update_scene(data, camera="overview")
+        pixels = renderer.render()
+    buf = io.BytesIO()
+    image.imsave(buf, pixels, format="png")
+    from repro.io import atomic_write_bytes
+
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def main_render(args) -> int:
+    """`python -m repro bench-render`: PNGs of the 3- and 8-cube scenes for Figure 2."""
+    p = argparse.ArgumentParser(prog="python -m repro bench-render")
+    p.add_argument("--cubes", type=_ints, default=[3, 8])
+    p.add_argument("--out-dir", default="results/bench")
+    if hasattr(args, "bench_args"):
+        args = args.bench_args
+    opts = p.parse_args(args)
+    for n in opts.cubes:
+        path = os.path.join(opts.out_dir, f"render_{n}cubes.png")
+        render_scene(n, path)
+        print(f"wrote {path}")
+    return 0

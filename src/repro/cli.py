@@ -141,6 +141,7 @@ def build_parser() -> argparse.ArgumentParser:
     for name, function, text in (
         ("bench-env", "main_env", "physics-only throughput of the environment"),
         ("bench", "main", "training throughput (Figure 2)"),
+        ("bench-render", "main_render", "images of the 3- and 8-cube scenes (Figure 2, left)"),
     ):
         bench = sub.add_parser(name, help=text, add_help=False)
         bench.add_argument("bench_args", nargs=argparse.REMAINDER)
