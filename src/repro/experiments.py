@@ -120,13 +120,15 @@ SCALES: dict[str, Scale] = {
         ),
         Scale(
             name="gpu",
-            env_steps=20_000_000,
-            num_evals=11,
+            env_steps=5_000_000,
+            num_evals=6,
             eval_episodes=128,
             seeds=2,
             runtime_minutes=30,
             mem_mb=32000,
-            doc="about ten minutes per run on one H100 (a tenth of the paper's steps)",
+            # Sized to the device leases this package was built with (30 GPU-minutes per
+            # session): a few minutes per 3-cube run on one H100, 2.5% of the paper's steps.
+            doc="a few minutes per run on one H100 (5e6 steps, 2.5% of the paper's)",
         ),
         Scale(
             name="paper",
@@ -165,6 +167,12 @@ def _entries() -> list[Experiment]:
             add(name=f"crl_{n}c_{tag}", agent="crl", num_cubes=n, control=control, label="CRL")
             add(name=f"stablecrl_{n}c_{tag}", num_cubes=n, control=control, label="StableCRL",
                 **_stablecrl())
+
+    # Sanity runs outside the figures: one cube, the easiest task (issue 3's GPU check).
+    add(name="ppo_1c_pd5", agent="ppo", num_cubes=1, label="PPO",
+        why="not in a figure: the one-cube check that PPO learns at all")
+    add(name="crl_1c_pd5", agent="crl", num_cubes=1, label="CRL",
+        why="not in a figure: the one-cube check that CRL learns at all")
 
     # Figure 3/4: PD-1 (re-parameterised action space without horizon reduction).
     why34 = "the paper does not say which cube count Figures 3-4 use; 4 cubes is the count of Figures 5-7"
