@@ -24,7 +24,7 @@ from repro.io import atomic_write_text
 ENV_FIELDS = [
     "device", "backend", "agent", "num_cubes", "control", "pd_steps", "num_envs",
     "solver_iterations", "ls_iterations", "decisions_per_s", "raw_steps_per_s",
-    "physics_steps_per_s", "compile_s", "peak_mem_mb", "jax", "mujoco", "platform",
+    "physics_steps_per_s", "compile_s", "peak_mem_mb", "jax", "mujoco", "platform", "commit",
 ]
 
 
@@ -45,7 +45,10 @@ def peak_memory_mb() -> float | None:
 def versions() -> dict:
     import mujoco
 
-    return {"jax": jax.__version__, "mujoco": mujoco.__version__, "platform": platform.platform()}
+    from repro.training import git_commit
+
+    return {"jax": jax.__version__, "mujoco": mujoco.__version__, "platform": platform.platform(),
+            "commit": git_commit()["commit"]}
 
 
 def physics_rollout(env, num_envs: int, num_decisions: int):
@@ -178,7 +181,7 @@ def main_env(args) -> int:
 TRAIN_FIELDS = [
     "device", "backend", "agent", "num_cubes", "control", "pd_steps", "num_envs",
     "unroll_length", "batch_size", "iterations_timed", "decisions_per_s", "raw_steps_per_s",
-    "compile_s", "peak_mem_mb", "status", "jax", "mujoco", "platform",
+    "compile_s", "peak_mem_mb", "status", "jax", "mujoco", "platform", "commit",
 ]
 
 

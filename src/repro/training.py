@@ -117,6 +117,12 @@ def git_commit() -> dict:
 
     commit = git("rev-parse", "HEAD")
     status = git("status", "--porcelain", "--untracked-files=no") if commit else None
+    if commit is None and os.environ.get("REPRO_GIT_COMMIT"):
+        # A copy of the tree without .git (a remote GPU machine): the launcher names the
+        # commit it shipped and whether the tree differed from it.
+        return {"commit": os.environ["REPRO_GIT_COMMIT"],
+                "dirty": os.environ.get("REPRO_GIT_DIRTY", "unknown") == "1",
+                "source": "REPRO_GIT_COMMIT"}
     return {"commit": commit, "dirty": bool(status) if status is not None else None}
 
 
