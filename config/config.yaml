@@ -4,7 +4,7 @@
 
 # Budget of every training run (repro.experiments.SCALES):
 #   smoke  seconds per run on a CPU; proves the pipeline, not the science (2 seeds)
-#   gpu    about ten minutes per run on one H100, a tenth of the paper's steps (2 seeds)
+#   gpu    a few minutes per run on one H100, 5e6 steps = 2.5% of the paper's (2 seeds)
 #   paper  the paper's protocol: 2e8 steps, 3 seeds (10 for StableCRL-Scaled)
 # Results live in results/<scale>/; figures/figN.pdf shows the scale in its footer.
 scale: smoke

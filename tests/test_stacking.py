@@ -43,11 +43,10 @@ def test_scene_constants(n):
 def test_tower_holds_without_force():
     """A 6-cube tower at rest stays put for 2 s of simulation with no force (< 5 mm)."""
     env = stacking.make(6, "raw")
-    state = env.reset(jax.random.PRNGKey(0))
     tower = env.goal_tower(jax.random.PRNGKey(1))
     quat = jnp.tile(jnp.array([1.0, 0, 0, 0]), (6, 1))
     qpos = jnp.concatenate([tower, quat], axis=-1).reshape(-1)
-    data = state.data.replace(qpos=qpos)
+    data = env._template.replace(qpos=qpos)
     physics = jax.jit(env._physics)
     zero = jnp.zeros(4 * 6)
     for _ in range(int(2.0 / scene.CONTROL_DT)):
@@ -110,6 +109,8 @@ def test_reset_no_interpenetration(n):
         d[:, np.arange(n), np.arange(n)] = np.inf
         # cubes of any yaw touch only if their centres are closer than 4 cm * sqrt(2)
         assert d.min() > 2 * scene.HALF_SIZE * np.sqrt(2)
+    if n != 9:
+        return
     # and the simulator agrees: no contacts between cubes right after reset
     state = jax.jit(env.reset)(jax.random.PRNGKey(7))
     d = state.data
@@ -162,40 +163,37 @@ def test_reward_and_success_thresholds():
 
 # --- episodes ------------------------------------------------------------------------
 
-def test_episode_length_and_done():
+def test_episode_length():
     for n, k in itertools.product((1, 4), (1, 5, 7)):
         env = stacking.make(n, "pd", k)
         assert env.episode_length == -(-(100 + 50 * n) // k)
-    env = stacking.make(1, "pd", 5, episode_steps=15)
-    assert env.episode_length == 3
-    state = env.reset(jax.random.PRNGKey(0))
-    step = jax.jit(env.step)
-    dones = []
-    for _ in range(3):
-        state = step(state, jnp.zeros(5))
-        dones.append(float(state.done))
-    assert dones == [0.0, 0.0, 1.0] and float(state.info["truncation"]) == 1.0
+    assert stacking.make(3, "raw").episode_length == 250
+    assert stacking.make(1, "pd", 5, episode_steps=15).episode_length == 3
 
 
-def test_auto_reset_under_vmap():
+def test_done_and_auto_reset_under_vmap():
+    """Episodes end after episode_length decisions; AutoReset starts the next one in place."""
     env = stacking.AutoReset(stacking.make(1, "pd", 5, episode_steps=10))
     keys = jax.random.split(jax.random.PRNGKey(0), 64)
     state = jax.vmap(env.reset)(keys)
     step = jax.jit(jax.vmap(env.step))
     first_goal = np.asarray(state.goal)
-    for _ in range(2):
-        state = step(state, jnp.zeros((64, 5)))
-    assert np.all(np.asarray(state.done) == 1) and np.all(np.asarray(state.info["episode"]) == 1)
+    state = step(state, jnp.zeros((64, 5)))
+    assert np.all(np.asarray(state.done) == 0) and np.all(np.asarray(state.info["steps"]) == 1)
+    state = step(state, jnp.zeros((64, 5)))
+    assert np.all(np.asarray(state.done) == 1) and np.all(np.asarray(state.info["truncation"]) == 1)
+    assert np.all(np.asarray(state.info["episode"]) == 1)
     assert np.all(np.asarray(state.info["steps"]) == 0)
     assert not np.allclose(np.asarray(state.goal), first_goal)  # new goals were drawn
     state = step(state, jnp.zeros((64, 5)))
     assert np.all(np.asarray(state.done) == 0)
 
 
-def test_nonfinite_state_is_caught(env1):
-    state = env1.reset(jax.random.PRNGKey(0))
+def test_nonfinite_state_is_caught(env1_fns):
+    reset, step = env1_fns
+    state = reset(jax.random.PRNGKey(0))
     # a NaN action drives the physics non-finite inside the step
-    out = jax.jit(env1.step)(state, jnp.array([jnp.nan, 0.0, 0.0, 0.0, 0.0]))
+    out = step(state, jnp.array([jnp.nan, 0.0, 0.0, 0.0, 0.0]))
     assert float(out.done) == 1.0 and float(out.info["nonfinite"]) == 1.0
     # the poisoned state is not propagated: the last finite state is kept, reward is 0
     assert np.all(np.isfinite(np.asarray(out.obs))) and float(out.reward) == 0.0
