@@ -3,12 +3,12 @@
 Two sources, in this order of preference:
 
 1. Run folders `results/<scale>/runs/<experiment>/seed<k>/metrics.csv`: each complete seed
-   gives its own final value (mean of its last `Rule.final_evals` evaluations), and the arm
-   is the mean, sample std and count of those values. This is the rule exactly.
+   gives its own final value (the mean of its final window, `stats.final_window`), and the
+   arm is the mean, sample std and count of those values. This is the rule exactly.
 2. The figure CSV `results/<scale>/figN.csv` (long format: experiment, env_steps, metric,
    mean, std, n_seeds), used when the run folders are absent or hold too few complete
-   seeds. Its mean over the last `final_evals` steps is exactly the mean of the seeds'
-   final values. The per-seed spread of those values is not in the file; it is taken as
+   seeds. Its mean over the final window's steps is exactly the mean of the seeds' final
+   values. The per-seed spread of those values is not in the file; it is taken as
    the mean of the per-step stds over the window, which is the exact value when the seeds
    keep their order over the window and an upper bound otherwise (Minkowski). That makes
    the fallback conservative for "A beats B" claims and lenient for "A is not better than
@@ -29,7 +29,7 @@ import pandas as pd
 
 from repro.experiments import Scale, figures_of
 
-from .stats import RULE, Arm, Rule, seed_final, summarise
+from .stats import RULE, Arm, Rule, final_window, summarise
 
 _SEED_DIR = re.compile(r"^seed(\d+)$")
 
@@ -103,12 +103,11 @@ class Results:
             if why:
                 skipped.append(f"seed{seed} {why}")
                 continue
-            table = table.sort_values("env_steps")
-            window = table[metric].to_numpy()[-self.rule.final_evals :]
+            window = final_window(table["env_steps"], table[metric], self.rule)
             if not all(math.isfinite(v) for v in window):
                 skipped.append(f"seed{seed} has non-finite {metric} in its final evaluations")
                 continue
-            finals.append(seed_final(window, self.rule.final_evals))
+            finals.append(sum(window) / len(window))
         if len(finals) < self.rule.min_seeds:
             detail = f" ({'; '.join(skipped)})" if skipped else ""
             return Lookup(
@@ -161,7 +160,8 @@ class Results:
             return Lookup(
                 None, f"{name}: {experiment} is incomplete ({last:.3g} of {self.scale.env_steps:.3g} steps)"
             )
-        window = rows.tail(self.rule.final_evals)
+        start = (1.0 - self.rule.final_fraction) * last
+        window = rows[rows["env_steps"] >= start].tail(self.rule.final_evals)
         n = int(window["n_seeds"].min())
         if n < self.rule.min_seeds:
             return Lookup(None, f"{name}: {experiment} has {n} seed(s), need {self.rule.min_seeds}")

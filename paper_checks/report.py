@@ -43,8 +43,8 @@ def to_markdown(verdicts: list[Verdict], scale: str, rule: Rule = RULE) -> str:
         "",
         f"{counts['PASS']} PASS, {counts['FAIL']} FAIL, {counts['INCONCLUSIVE']} INCONCLUSIVE "
         f"of {len(verdicts)} claims. Final performance = mean of each seed's last "
-        f"{rule.final_evals} evaluations; one-sided Welch t-test at alpha = {rule.alpha} "
-        f"(docs/statistics.md).",
+        f"{rule.final_evals} evaluations within the last {rule.final_fraction:.0%} of its steps; "
+        f"one-sided Welch t-test at alpha = {rule.alpha} (docs/statistics.md).",
         "",
         "| Figure | Claim | Verdict | Compared | Seeds | Reason | The paper says |",
         "| --- | --- | --- | --- | --- | --- | --- |",

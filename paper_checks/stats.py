@@ -1,11 +1,14 @@
 """The statistical rule every seed comparison of `paper_checks` uses (docs/statistics.md).
 
-Final performance of one seed is the mean of its last `final_evals` (3) evaluations of
-the metric. An arm (an experiment) is summarised by the mean, the sample standard
-deviation (ddof = 1) and the number n of its seeds' final values. Two arms are compared
-with a one-sided Welch t-test at `alpha` = 0.05; a threshold (0 for "makes progress",
-0.2 for "under 20%") is an arm with zero variance, which reduces Welch's test to a
-one-sample t-test with n - 1 degrees of freedom.
+Final performance of one seed is the mean of its final window: its last `final_evals` (3)
+evaluations of the metric, counting only evaluations in the last `final_fraction` (a
+quarter) of its steps (so a short run with few evaluations is not judged on its middle:
+at the gpu scale, 6 evaluations over 5e6 steps, the window is the 4e6 and 5e6 points; at
+the paper scale, 41 over 2e8, it is 1.9e8, 1.95e8 and 2e8). An arm (an experiment) is
+summarised by the mean, the sample standard deviation (ddof = 1) and the number n of its
+seeds' final values. Two arms are compared with a one-sided Welch t-test at `alpha` =
+0.05; a threshold (0 for "makes progress", 0.2 for "under 20%") is an arm with zero
+variance, which reduces Welch's test to a one-sample t-test with n - 1 degrees of freedom.
 
 This module is pure: numbers in, numbers out. Reading run folders and figure CSVs lives
 in `paper_checks.data`, the claims in `paper_checks.claims`.
@@ -25,6 +28,8 @@ class Rule:
 
     final_evals: int = 3
     """Evaluations at the end of each seed's run that are averaged into its final value."""
+    final_fraction: float = 0.25
+    """Only evaluations in this last fraction of a run's steps belong to its final window."""
     alpha: float = 0.05
     """Level of every one-sided Welch test (no correction across claims)."""
     min_seeds: int = 2
@@ -70,16 +75,23 @@ class Welch:
     """P-value of H0: mean(a) >= mean(b) against mean(a) < mean(b)."""
 
 
-def seed_final(values, final_evals: int = RULE.final_evals) -> float:
-    """Final performance of one seed: mean of its last `final_evals` evaluations.
+def final_window(steps, values, rule: Rule = RULE) -> list[float]:
+    """The evaluations that make a seed's final performance, in step order.
 
-    `values` are the seed's evaluations in step order; a run with fewer evaluations than
-    the window averages all of them.
+    The last `rule.final_evals` of those at or after (1 - `rule.final_fraction`) of the
+    last evaluation's steps; the last evaluation always belongs to it.
     """
-    values = [float(v) for v in values]
-    if not values:
+    pairs = sorted(zip((float(s) for s in steps), (float(v) for v in values)), key=lambda sv: sv[0])
+    if not pairs:
         raise ValueError("a seed needs at least one evaluation")
-    window = values[-final_evals:]
+    start = (1.0 - rule.final_fraction) * pairs[-1][0]
+    inside = [v for s, v in pairs if s >= start]
+    return inside[-rule.final_evals :]
+
+
+def seed_final(steps, values, rule: Rule = RULE) -> float:
+    """Final performance of one seed: the mean of its final window (`final_window`)."""
+    window = final_window(steps, values, rule)
     return sum(window) / len(window)
 
 

@@ -27,7 +27,9 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from paper_checks import CLAIMS, RULE, Arm, judge_all, seed_final, summarise, welch  # noqa: E402
+from paper_checks import (  # noqa: E402
+    CLAIMS, RULE, Arm, final_window, judge_all, seed_final, summarise, welch,
+)
 from paper_checks import report  # noqa: E402
 from paper_checks.__main__ import main  # noqa: E402
 from paper_checks.claims import VERDICTS  # noqa: E402
@@ -92,7 +94,7 @@ def seed_factor(seed: int, n_seeds: int) -> float:
 
 
 def curve(final: float, steps=STEPS) -> list[float]:
-    """A learning curve that ramps up and holds `final` over the last three evaluations."""
+    """A learning curve that ramps up and holds `final` over (at least) the final window."""
     ramp = max(len(steps) - RULE.final_evals, 1)
     return [final * min(i / ramp, 1.0) for i in range(len(steps))]
 
@@ -172,11 +174,19 @@ def verdicts_by_id(verdicts):
 # -- the statistical rule ------------------------------------------------------------------
 
 
-def test_seed_final_is_the_mean_of_the_last_evaluations():
-    assert seed_final([0.0, 0.1, 0.2, 0.4, 0.6], 3) == pytest.approx(0.4)
-    assert seed_final([0.5, 0.7], 3) == pytest.approx(0.6)
+def test_seed_final_is_the_mean_of_the_final_window():
+    # 41 evaluations (the paper scale): the last three.
+    steps = [5 * i for i in range(41)]
+    values = [i / 40 for i in range(41)]
+    assert final_window(steps, values) == pytest.approx([38 / 40, 39 / 40, 1.0])
+    assert seed_final(steps, values) == pytest.approx(39 / 40)
+    # 6 evaluations over 5 units (the gpu scale): only 4 and 5 lie in the last quarter.
+    assert final_window([0, 1, 2, 3, 4, 5], [0.0, 0.1, 0.2, 0.3, 0.4, 0.6]) == pytest.approx([0.4, 0.6])
+    # Order of rows does not matter; a lone evaluation is its own window.
+    assert seed_final([5, 4, 3], [0.6, 0.4, 0.3]) == pytest.approx(0.5)
+    assert seed_final([7], [0.25]) == pytest.approx(0.25)
     with pytest.raises(ValueError):
-        seed_final([], 3)
+        seed_final([], [])
 
 
 def test_welch_matches_scipy_in_both_directions():
@@ -344,18 +354,39 @@ def test_a_seed_with_non_finite_final_evaluations_does_not_count(tmp_path):
 
 
 def test_the_final_window_not_the_last_point_decides(tmp_path):
-    """Last evaluation alone says r = 12 < entropy; the mean of the last three says >."""
-    claim = next(c for c in CLAIMS if c.id == "fig7_r12_gt_entropy")
-    head = [0.0] * (len(STEPS) - 3)
-    curves = {("crl_4c_pd5_r12", "easy_success", s): head + [0.9, 0.9 + 0.01 * s, 0.1] for s in (0, 1)}
-    curves.update({("crl_4c_pd5_ent001", "easy_success", s): head + [0.3, 0.3, 0.3 + 0.01 * s]
+    """Last evaluation alone says r = 12 < entropy; the mean of the final window says >."""
+    claim = next(c for c in CLAIMS if c.id == "fig7_both_gt_r12")
+    size = len(final_window(STEPS, STEPS))
+    assert size >= 2
+    head = [0.0] * (len(STEPS) - size)
+    curves = {("stablecrl_4c_pd5", "easy_success", s): head + [0.9] * (size - 1) + [0.1 + 0.01 * s]
+              for s in (0, 1)}
+    curves.update({("crl_4c_pd5_r12", "easy_success", s): head + [0.3] * (size - 1) + [0.3 + 0.01 * s]
                    for s in (0, 1)})
     write_runs(tmp_path, paper_world(), experiments=claim.experiments, curves=curves)
     (v,) = judge_all(tmp_path, "gpu", claims=[claim])
     assert v.verdict == "PASS", v.reason
-    assert v.a.mean == pytest.approx((0.9 + 0.9 + 0.1 + 0.9 + 0.91 + 0.1) / 6)
+    assert v.a.mean == pytest.approx((0.9 * (size - 1) + 0.105) / size)
     (last_only,) = judge_all(tmp_path, "gpu", rule=dataclasses.replace(RULE, final_evals=1), claims=[claim])
     assert last_only.verdict == "FAIL"
+
+
+def test_evaluations_before_the_last_quarter_are_not_final(tmp_path):
+    """A high middle of the run does not count: with 6 evaluations the window is 2 long."""
+    claim = next(c for c in CLAIMS if c.id == "fig7_both_gt_r12")
+    curves = {("stablecrl_4c_pd5", "easy_success", s): [0.0, 0.9, 0.9, 0.9, 0.1, 0.1 + 0.01 * s]
+              for s in (0, 1)}
+    curves.update({("crl_4c_pd5_r12", "easy_success", s): [0.0, 0.3, 0.3, 0.3, 0.3, 0.3 + 0.01 * s]
+                   for s in (0, 1)})
+    steps = [1_000_000 * i for i in range(6)]
+    scale = dataclasses.replace(SCALE, name="gpu6", env_steps=5_000_000, num_evals=6)
+    write_runs(tmp_path, paper_world(), experiments=claim.experiments, curves=curves, steps=steps,
+               scale=scale)
+    (v,) = judge_all(tmp_path, scale, claims=[claim])
+    assert v.verdict == "FAIL" and "reversed" in v.reason
+    wide = dataclasses.replace(RULE, final_fraction=1.0, final_evals=4)
+    (v,) = judge_all(tmp_path, scale, rule=wide, claims=[claim])
+    assert v.verdict == "PASS", v.reason
 
 
 def test_not_significant_in_the_claimed_direction_fails_and_says_so(tmp_path):
