@@ -15,7 +15,7 @@ TOLERANCE_M = 0.005
 
 def _rollout(env, keys, actions):
     step = jax.jit(jax.vmap(env.step))
-    state = jax.vmap(env.reset)(keys)
+    state = jax.jit(jax.vmap(env.reset))(keys)
     out = []
     for a in actions:
         state = step(state, a)

@@ -84,7 +84,7 @@ def test_pd5_reaches_random_waypoints(env1, env1_fns):
 
 def test_raw_moves_only_selected_cube():
     env = stacking.make(3, "raw")
-    state = env.reset(jax.random.PRNGKey(0))
+    state = jax.jit(env.reset)(jax.random.PRNGKey(0))
     before = np.asarray(env.cube_pos(state.data))
     step = jax.jit(env.step)
     action = jnp.array([1.0, 0.0, 1.0, 0.0, 0.0])  # push +x and lift: cube 0 (select -> bin 1 of 3)
@@ -175,7 +175,7 @@ def test_done_and_auto_reset_under_vmap():
     """Episodes end after episode_length decisions; AutoReset starts the next one in place."""
     env = stacking.AutoReset(stacking.make(1, "pd", 5, episode_steps=10))
     keys = jax.random.split(jax.random.PRNGKey(0), 64)
-    state = jax.vmap(env.reset)(keys)
+    state = jax.jit(jax.vmap(env.reset))(keys)
     step = jax.jit(jax.vmap(env.step))
     first_goal = np.asarray(state.goal)
     state = step(state, jnp.zeros((64, 5)))
@@ -204,9 +204,10 @@ def test_nonfinite_state_is_caught(env1_fns):
 def test_same_key_bitwise_identical_trajectory():
     env = stacking.make(2, "pd", 5)
     step = jax.jit(jax.vmap(env.step))
+    reset = jax.jit(jax.vmap(env.reset))
 
     def rollout():
-        s = jax.vmap(env.reset)(jax.random.split(jax.random.PRNGKey(5), 4))
+        s = reset(jax.random.split(jax.random.PRNGKey(5), 4))
         acts = jax.random.uniform(jax.random.PRNGKey(6), (5, 4, 5), minval=-1, maxval=1)
         obs = []
         for a in acts:
@@ -234,7 +235,7 @@ def test_bad_input(kwargs, match):
 
 def test_sizes():
     env = stacking.make(4, "raw")
-    s = env.reset(jax.random.PRNGKey(0))
+    s = jax.jit(env.reset)(jax.random.PRNGKey(0))
     assert s.obs.shape == (env.observation_size,) == (53,)
     assert s.goal.shape == (env.goal_size,) == (12,)
     assert env.action_size == 5
