@@ -169,15 +169,27 @@ class _Preempter:
         self.workdir, self.wildcards = workdir, f"_{experiment}_{seed}"
         self.checkpoint = workdir / _run_folder(experiment, seed) / training.CHECKPOINT_NAME
         self.job_id: str | None = None
+        self._released_at = 0.0
 
     def __call__(self) -> None:
-        if self.job_id is not None or not self.checkpoint.exists():
+        if self.job_id is not None:
+            self._release()
+            return
+        if not self.checkpoint.exists():
             return
         for job_id, state, _, comment in _our_jobs(self.workdir, with_comment=True):
             if state == "RUNNING" and comment.endswith(self.wildcards):
                 subprocess.run(["scontrol", "requeue", job_id], check=True)
+                self.job_id, self._released_at = job_id, 0.0
+
+    def _release(self) -> None:
+        """Lift the requeue hold once the job is pending again (not before: it is reset)."""
+        if time.monotonic() - self._released_at < 2:
+            return
+        self._released_at = time.monotonic()
+        for job_id, state, reason in _our_jobs(self.workdir):
+            if job_id == self.job_id and state == "PENDING" and reason == "BeginTime":
                 subprocess.run(["scontrol", "update", f"JobId={job_id}", "StartTime=now"], check=False)
-                self.job_id = job_id
 
 
 def _snakemake(workdir: Path, env: dict[str, str], name: str, on_tick=None) -> Invocation:
