@@ -6,9 +6,11 @@ installed), so that no test sees, locks or writes the repository's own results/.
 copies share the repository's .jax_cache/ so that compiled programs carry over between
 test runs.
 
-Wall time on the project's 2-core CPU machine: the dry runs and lint about a minute in
-all; the reuse tests about 15 s; the end-to-end smoke figure (12 training jobs, --cores 2)
-is measured in docs/pipeline.md.
+Time on the project's 2-core CPU machine: the 24 dry runs, the paper DAG and lint take
+about 40 CPU-seconds; the schema and reuse tests about 30. The end-to-end test trains 6
+smoke jobs (one seed, --cores 2): 23 min wall and 6.4 CPU-minutes with a half-warm
+compilation cache while the machine's load stood near 10, so about 4-6 min on an idle
+2-core CI machine (keep .jax_cache/ between CI runs to stay near the low end).
 """
 
 import importlib.util

@@ -44,6 +44,9 @@ METRIC_LABELS = {
     "distance_ratio": "distance ratio",
 }
 
+RATES = {"success", "easy_success", "critic_accuracy", "shortcut_accuracy"}
+"""Metrics in [0, 1], drawn on a fixed 0-1 axis so that panels compare at a glance."""
+
 BENCH_COLUMNS = ["device", "backend", "agent", "num_cubes", "control", "pd_steps", "num_envs",
                  "decisions_per_s", "raw_steps_per_s", "peak_mem_mb"]
 """Columns of results/bench/sps.csv (written by `python -m repro bench`)."""
@@ -201,6 +204,8 @@ def draw_training_figure(figure: str, table: pd.DataFrame, scale: str = "") -> t
         ax.ticklabel_format(axis="x", style="sci", scilimits=(0, 0))
         if panel.log_y and drawn:
             ax.set_yscale("log")
+        elif panel.metric in RATES:
+            ax.set_ylim(-0.03, 1.03)
         record["panels"].append({"title": panel.title, "metric": panel.metric, "curves": drawn})
         record["curves"] += len(drawn)
     bottom = _legend(fig, axes)
