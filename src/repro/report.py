@@ -56,7 +56,7 @@ CAPTIONS: dict[str, str] = {
 }
 
 PROVENANCE_COLUMNS = ["experiment", "seed", "status", "git_commit", "device", "wall_time_s",
-                      "env_steps", "final_success", "versions", "path"]
+                      "compile_s", "env_steps", "final_success", "versions", "path"]
 
 
 def caption(figure: str) -> str:
@@ -89,12 +89,18 @@ def provenance_row(scale: str, experiment: str, seed: int, root: str = "results"
     versions = _first(record, "versions", "package_versions")
     if isinstance(versions, dict):
         versions = " ".join(f"{k}={v}" for k, v in sorted(versions.items()))
+    device = _first(record, "device", "devices")
+    if isinstance(device, dict):
+        kind = device.get("device_kind") or device.get("platform", "")
+        device = f"{kind} x{device['count']}" if device.get("count", 1) != 1 else kind
     table = pd.read_csv(metrics)
     row.update(
-        status="done",
-        git_commit=str(_first(record, "git_commit", "commit", "git.commit"))[:12],
-        device=_first(record, "device", "devices"),
-        wall_time_s=_first(record, "wall_time_s", "wall_time"),
+        # run.json's own status ("complete") where the driver writes one.
+        status="done" if _first(record, "status", default="complete") == "complete" else str(record["status"]),
+        git_commit=str(_first(record, "git.commit", "git_commit", "commit"))[:12],
+        device=device,
+        wall_time_s=_first(record, "wall_s", "wall_time_s", "wall_time"),
+        compile_s=_first(record, "compile_s"),
         env_steps=int(table["env_steps"].iloc[-1]) if len(table) else "",
         final_success=float(table["success"].iloc[-1]) if "success" in table and len(table) else "",
         versions=versions,
