@@ -7,6 +7,7 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 import pytest
+from mujoco import mjx
 from scipy.optimize import linear_sum_assignment
 
 from repro import stacking
@@ -113,7 +114,7 @@ def test_reset_no_interpenetration(n):
         return
     # and the simulator agrees: no contacts between cubes right after reset
     state = jax.jit(env.reset)(jax.random.PRNGKey(7))
-    d = state.data
+    d = jax.jit(mjx.forward)(env.mjx_model, state.data)
     geoms = np.asarray(d._impl.contact.geom) if hasattr(d, "_impl") else np.asarray(d.contact.geom)
     dist = np.asarray(d._impl.contact.dist) if hasattr(d, "_impl") else np.asarray(d.contact.dist)
     cube_cube = (geoms[:, 0] > 0) & (geoms[:, 1] > 0)

@@ -118,8 +118,11 @@ class StackingEnv:
             [jnp.cos(yaw / 2), jnp.zeros(n), jnp.zeros(n), jnp.sin(yaw / 2)], axis=-1
         )
         qpos = jnp.concatenate([pos, quat], axis=-1).reshape(-1)
+        # No mjx.forward here: every mjx.step recomputes kinematics, contacts and constraints
+        # from qpos and qvel, and the env reads only those. Training loops reset thousands
+        # of environments per decision (jnp.where keeps the finished ones), so a forward
+        # pass here would cost a physics step per environment per decision.
         data = self._template.replace(qpos=qpos, qvel=jnp.zeros(6 * n), ctrl=jnp.zeros(4 * n))
-        data = mjx.forward(self.mjx_model, data)
         goal = self.goal_tower(k_goal).reshape(-1)
         metrics = self._metrics(data, goal)
         zero = jnp.zeros(())
