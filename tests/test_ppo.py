@@ -174,9 +174,11 @@ def test_paper_config_is_the_builderbench_default():
 def test_config_for_applies_overrides_and_scale_caps():
     exp = dataclasses.replace(experiments.get_experiment("ppo_3c_raw"), width=512, depth=8,
                               entropy_cost=0.005, architecture="residual")
-    cfg = config_for(exp, experiments.get_scale("gpu"))
+    gpu = experiments.get_scale("gpu")
+    cfg = config_for(exp, gpu)
     assert (cfg.width, cfg.depth, cfg.entropy_cost, cfg.architecture) == (512, 8, 0.005, "residual")
-    assert (cfg.control, cfg.num_cubes, cfg.env_steps, cfg.eval_episodes) == ("raw", 3, 20_000_000, 128)
+    assert (cfg.control, cfg.num_cubes, cfg.env_steps, cfg.eval_episodes) == ("raw", 3, gpu.env_steps, 128)
+    assert cfg.num_evals == gpu.num_evals
     smoke = config_for(exp, experiments.get_scale("smoke"))
     assert (smoke.width, smoke.depth) == (32, 4)  # capped by the smoke scale
     assert smoke.num_envs < 2048 and smoke.unroll_length < 160 and smoke.episode_steps == 60
