@@ -1,6 +1,6 @@
 """GPU-native block stacking on MJX (paper Section 3)."""
 
-from repro.stacking.env import BACKENDS, CONTROLS, AutoReset, State, StackingEnv, episode_raw_steps, make
+from repro.stacking.env import BACKENDS, CONTROLS, AutoReset, State, StackingEnv, env_for_task, episode_raw_steps, make
 from repro.stacking.matching import (
     EASY_SUCCESS_THRESHOLD,
     SUCCESS_THRESHOLD,
@@ -12,6 +12,6 @@ from repro.stacking.scene import SolverOptions, build_mjcf, build_model
 
 __all__ = [
     "AutoReset", "BACKENDS", "CONTROLS", "EASY_SUCCESS_THRESHOLD", "SUCCESS_THRESHOLD", "SolverOptions",
-    "StackingEnv", "State", "build_mjcf", "build_model", "dense_reward", "episode_raw_steps",
+    "StackingEnv", "State", "build_mjcf", "build_model", "dense_reward", "env_for_task", "episode_raw_steps",
     "make", "matched_distances", "success_metrics",
 ]

@@ -8,6 +8,7 @@ an env for batched training.
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Any
 
@@ -236,6 +237,13 @@ class AutoReset:
             goal=pick(fresh.goal, state.goal),
             info=info,
         )
+
+
+@functools.lru_cache(maxsize=16)
+def env_for_task(num_cubes: int, control: str, pd_steps: int, episode_steps: int | None) -> StackingEnv:
+    """The plain MJX env of an agent config's task, cached (building the model takes a second)."""
+    overrides = {} if episode_steps is None else {"episode_steps": episode_steps}
+    return make(num_cubes, control=control, pd_steps=pd_steps, **overrides)
 
 
 def make(num_cubes: int, control: str = "pd", pd_steps: int = 5, **overrides) -> StackingEnv:

@@ -77,17 +77,10 @@ class _Step(NamedTuple):
     episode: jax.Array
 
 
-@functools.lru_cache(maxsize=16)
-def make_env(num_cubes: int, control: str, pd_steps: int, episode_steps: int | None):
-    """The plain stacking env of a config (cached: building the MJX model takes a second)."""
+def _env_for(cfg: CRLConfig):
     from repro import stacking
 
-    overrides = {} if episode_steps is None else {"episode_steps": episode_steps}
-    return stacking.make(num_cubes, control=control, pd_steps=pd_steps, **overrides)
-
-
-def _env_for(cfg: CRLConfig):
-    return make_env(cfg.num_cubes, cfg.control, cfg.pd_steps, cfg.episode_steps)
+    return stacking.env_for_task(cfg.num_cubes, cfg.control, cfg.pd_steps, cfg.episode_steps)
 
 
 @functools.lru_cache(maxsize=8)
