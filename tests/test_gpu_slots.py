@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from repro import gpu
+from repro import gpu, locks
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -29,6 +29,23 @@ def test_memory_settings():
         gpu.memory_env(1, "all")
     with pytest.raises(ValueError, match=">= 1"):
         gpu.memory_env(0)
+
+
+def test_try_lock_refuses_a_held_file_until_it_is_released(tmp_path):
+    path = tmp_path / "x.lock"
+    first = locks.try_lock(path)
+    assert first is not None
+    try:
+        locks.write_pid(first)
+        assert path.read_text() == f"{os.getpid()}\n"
+        assert locks.try_lock(path) is None  # flock: a second open description is refused
+    finally:
+        os.close(first)
+    again = locks.try_lock(path)
+    assert again is not None
+    os.close(again)
+    with pytest.raises(FileNotFoundError):
+        locks.try_lock(tmp_path / "missing" / "x.lock")
 
 
 def test_k_jobs_share_a_device_and_the_next_waits(tmp_path):

@@ -25,8 +25,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import errno
-import fcntl
 import os
 import shutil
 import subprocess
@@ -34,6 +32,8 @@ import sys
 import time
 from pathlib import Path
 from typing import Iterator
+
+from repro import locks
 
 MEMORY_MODES = ("growth", "fraction")
 MEMORY_FRACTION_TOTAL = 0.9
@@ -83,17 +83,11 @@ def slot(devices: list[str], slots_per_gpu: int, lock_dir: str | os.PathLike = D
     start = time.monotonic()
     while True:
         for device, k in slot_order(devices, slots_per_gpu):
-            fd = os.open(lock_dir / f"gpu{device}.slot{k}.lock", os.O_RDWR | os.O_CREAT, 0o666)
-            try:
-                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except OSError as err:
-                os.close(fd)
-                if err.errno not in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
-                    raise
+            fd = locks.try_lock(lock_dir / f"gpu{device}.slot{k}.lock")
+            if fd is None:
                 continue
             try:
-                os.ftruncate(fd, 0)
-                os.write(fd, f"{os.getpid()}\n".encode())
+                locks.write_pid(fd)
                 yield device, k
             finally:
                 os.close(fd)

@@ -41,8 +41,6 @@ from __future__ import annotations
 
 import contextlib
 import csv
-import errno
-import fcntl
 import hashlib
 import io
 import json
@@ -56,6 +54,7 @@ from typing import Iterable, Iterator, Mapping
 
 from repro import experiments
 from repro import io as repro_io
+from repro import locks
 
 RESULTS = "results"
 """Default root of the run folders (`results/<scale>/runs/...`)."""
@@ -560,19 +559,14 @@ def locked(folder: str | os.PathLike) -> Iterator[Path]:
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / LOCK
     while True:
-        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError as err:
-            os.close(fd)
-            if err.errno not in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
-                raise
+        fd = locks.try_lock(path)
+        if fd is None:
             try:
                 holder = path.read_text().strip() or "unknown"
             except OSError:
                 holder = "unknown"
             raise RunLocked(f"{folder} is being written by another process (pid {holder}); "
-                            "two writers would mix their files. Wait for it, or stop it.") from None
+                            "two writers would mix their files. Wait for it, or stop it.")
         try:
             same = os.fstat(fd).st_ino == os.stat(path).st_ino
         except FileNotFoundError:
@@ -581,8 +575,7 @@ def locked(folder: str | os.PathLike) -> Iterator[Path]:
             break
         os.close(fd)  # the holder removed the file as we opened it: lock the new one
     try:
-        os.ftruncate(fd, 0)
-        os.write(fd, f"{os.getpid()}\n".encode())
+        locks.write_pid(fd)
         yield folder
     finally:
         with contextlib.suppress(FileNotFoundError):
