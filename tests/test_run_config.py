@@ -1,0 +1,130 @@
+"""The one run config (repro.config): derived once, one JSON round trip, typed `--set`
+overrides that are recorded, refused in the results layout and never read as the
+registry's experiment."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import pytest
+
+from repro import cli, experiments, runs, training
+from repro import config as run_config
+from repro.agents import registry
+from repro.agents.crl.config import CRLConfig
+from repro.agents.ppo.config import PPOConfig
+from repro.agents.task_config import TaskConfig
+
+
+@pytest.mark.parametrize("scale", list(experiments.SCALES))
+def test_every_registered_run_round_trips_through_json(scale):
+    for name, exp in experiments.EXPERIMENTS.items():
+        cfg = run_config.resolve(name, scale)
+        assert cfg.agent == registry.config_for(exp, experiments.SCALES[scale])
+        assert cfg.to_dict() == {"experiment": dataclasses.asdict(exp),
+                                 "scale": dataclasses.asdict(experiments.SCALES[scale]),
+                                 "agent": dataclasses.asdict(cfg.agent)}
+        back = run_config.RunConfig.from_dict(json.loads(json.dumps(cfg.to_dict())))
+        assert back == cfg and type(back.agent) is type(cfg.agent)
+
+
+def test_agent_configs_share_one_task_base_and_keep_their_defaults():
+    assert issubclass(PPOConfig, TaskConfig) and issubclass(CRLConfig, TaskConfig)
+    shared = {f.name for f in dataclasses.fields(TaskConfig)}
+    assert shared <= {f.name for f in dataclasses.fields(PPOConfig)}
+    assert (PPOConfig().num_envs, PPOConfig().unroll_length, PPOConfig().width) == (2048, 160, 256)
+    assert (CRLConfig().num_envs, CRLConfig().unroll_length, CRLConfig().width) == (1024, 64, 1024)
+    # The authors' hard-reset intervals at 2e8 steps: 610 // 50 and 3051 // 50 iterations.
+    assert (PPOConfig().hard_reset_interval, CRLConfig().hard_reset_interval) == (12, 61)
+
+
+def test_the_smoke_reductions_belong_to_the_scale():
+    smoke, gpu = experiments.SCALES["smoke"], experiments.SCALES["gpu"]
+    assert gpu.agent_overrides == {} and set(smoke.agent_overrides) == set(registry.AGENTS)
+    for name in ("ppo_4c_pd5", "crl_4c_pd5"):
+        exp = experiments.EXPERIMENTS[name]
+        cfg = registry.config_for(exp, smoke)
+        for field, value in smoke.agent_overrides[exp.agent].items():
+            assert getattr(cfg, field) == value
+        paper = registry.config_for(exp, experiments.SCALES["paper"])
+        assert paper.num_envs == type(paper)().num_envs
+
+
+@pytest.mark.parametrize("sets, expected", [
+    (["learning_rate=3e-4"], {"learning_rate": 3e-4}),
+    (["agent.num_envs=5.12e2", "unroll_length=20"], {"num_envs": 512, "unroll_length": 20}),
+    (["max_grad_norm=none"], {"max_grad_norm": None}),
+    (["max_grad_norm=0.5", "normalize_advantage=false"], {"max_grad_norm": 0.5, "normalize_advantage": False}),
+    (["auto_reset=fresh"], {"auto_reset": "fresh"}),
+    (["learning_rate=1e-3", "learning_rate=2e-3"], {"learning_rate": 2e-3}),
+])
+def test_set_reads_each_value_by_its_field_type(sets, expected):
+    cfg = run_config.resolve("ppo_4c_pd5", "gpu", sets)
+    assert dict(cfg.overrides) == expected
+    for field, value in expected.items():
+        assert getattr(cfg.agent, field) == value and type(getattr(cfg.agent, field)) is type(value)
+    assert cfg.to_dict()["overrides"] == expected
+    assert run_config.RunConfig.from_dict(json.loads(json.dumps(cfg.to_dict()))) == cfg
+
+
+@pytest.mark.parametrize("item, message", [
+    ("learning_rat=1", "has no field 'learning_rat'; allowed:"),
+    ("num_envs=1.5", "cannot read '1.5'"),
+    ("normalize_advantage=maybe", "a bool"),
+    ("auto_reset=sometimes", "allowed: ('first_state', 'fresh')"),
+    ("learning_rate", "wants field=value"),
+    ("scale.env_steps=100", "only agent fields can be set"),
+    ("num_minibatches=7", "must be divisible by num_minibatches"),
+    ("max_grad_norm=none", None),
+])
+def test_set_refuses_bad_items_naming_the_problem(item, message):
+    if message is None:  # a field typed float | None takes none
+        assert run_config.resolve("ppo_4c_pd5", "gpu", [item]).agent.max_grad_norm is None
+        return
+    with pytest.raises(ValueError, match=None) as err:
+        run_config.resolve("ppo_4c_pd5", "gpu", [item])
+    assert message in str(err.value)
+
+
+def test_train_with_set_needs_a_folder_outside_the_results_layout(monkeypatch, tmp_path, capsys):
+    calls = []
+    monkeypatch.setattr(training, "run", lambda *a, **k: calls.append((a, k)))
+    monkeypatch.chdir(tmp_path)
+    base = ["train", "--experiment", "crl_4c_pd5", "--seed", "0", "--scale", "smoke",
+            "--set", "entropy_cost=0.05", "--quiet"]
+    for extra in ([], ["--out", "results/smoke/runs/crl_4c_pd5/seed0"]):
+        with pytest.raises(SystemExit) as exit_:
+            cli.main(base + extra)
+        assert exit_.value.code == 2
+        assert "not the registry's crl_4c_pd5" in capsys.readouterr().err
+    assert not calls and not (tmp_path / "results").exists()
+    with pytest.raises(SystemExit) as exit_:
+        cli.main(base[:-3] + ["--set", "entropy_cost=x", "--out", "variant"])
+    assert exit_.value.code == 2 and "cannot read 'x'" in capsys.readouterr().err
+
+    assert cli.main(base + ["--out", "variant"]) == 0
+    (config, seed, out), _ = calls[0]
+    assert config.overrides == (("entropy_cost", 0.05),) and config.agent.entropy_cost == 0.05
+    assert str(out) == "variant" and seed == 0
+
+
+def test_a_run_with_overrides_in_the_layout_is_invalid(tmp_path):
+    cfg = run_config.resolve("crl_4c_pd5", "smoke", ["entropy_cost=0.05"])
+    steps = cfg.scale.env_steps
+    rows = [{"env_steps": k * steps // 2, "raw_steps": 0, "reward": 0.0, "success": 0.0,
+             "easy_success": 0.0, "sps": None} for k in range(3)]
+    identity = runs.Identity("smoke", "crl_4c_pd5", 0)
+    inside = tmp_path / runs.run_dir("smoke", "crl_4c_pd5", 0, root="results")
+    status = runs.write_run(inside, identity, rows, config=cfg.to_dict(), status="complete")
+    assert status.state == "invalid" and "overrides" in " ".join(status.reasons)
+    # The same files outside the layout are a complete run of their own budget.
+    outside = tmp_path / "variant"
+    short = run_config.resolve("crl_4c_pd5", "smoke", ["entropy_cost=0.05", "env_steps=2000"])
+    rows_short = [dict(r, env_steps=k * 1000) for k, r in enumerate(rows)]
+    status = runs.write_run(outside, identity, rows_short, config=short.to_dict(), status="complete")
+    assert status.state == "complete", status.reasons
+    plain = runs.write_run(tmp_path / runs.run_dir("smoke", "crl_4c_pd5", 1, root="results"),
+                           runs.Identity("smoke", "crl_4c_pd5", 1), rows,
+                           config=run_config.resolve("crl_4c_pd5", "smoke").to_dict(), status="complete")
+    assert plain.state == "complete", plain.reasons
