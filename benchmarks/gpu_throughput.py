@@ -55,7 +55,7 @@ ITERATIONS_PER_CHUNK = {"crl": 4, "ppo": 2}
 def bench_config(agent: str, num_cubes: int, tiny: bool) -> dict:
     """The resolved config measured: the experiment at the gpu (or smoke) scale, with
     ITERATIONS_PER_CHUNK iterations per chunk and (CRL) learning from the second iteration."""
-    from repro import experiments
+    from repro import config as run_config
     from repro.experiments import EXPERIMENTS
 
     base = AGENTS[agent]
@@ -63,7 +63,7 @@ def bench_config(agent: str, num_cubes: int, tiny: bool) -> dict:
     if name not in EXPERIMENTS:
         raise SystemExit(f"no experiment {name!r} for {num_cubes} cubes")
     scale = "smoke" if tiny else "gpu"
-    config = experiments.resolve(name, scale)
+    config = run_config.resolve(name, scale).to_dict()
     a = dict(config["agent"])
     per_iteration = a["num_envs"] * a["unroll_length"]
     a["num_evals"] = 2

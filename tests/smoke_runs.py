@@ -14,8 +14,8 @@ NAMES = {"ppo": "ppo_1c_pd5", "crl": "crl_1c_pd5"}
 @functools.lru_cache(maxsize=None)
 def single_run(agent: str, seed: int) -> Path:
     """Folder of a complete `repro.training.run` of the agent's one-cube smoke experiment."""
-    from repro import experiments, training
+    from repro import config as run_config, training
 
     folder = Path(tempfile.mkdtemp(prefix=f"smoke_{agent}_seed{seed}_"))
-    training.run(experiments.resolve(NAMES[agent], "smoke"), seed, folder, progress=None)
+    training.run(run_config.resolve(NAMES[agent], "smoke"), seed, folder, progress=None)
     return folder

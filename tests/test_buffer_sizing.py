@@ -10,6 +10,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from repro import experiments
+from repro.agents import registry
 from repro.agents.crl import buffer as replay
 from repro.agents.crl.config import CRLConfig
 
@@ -22,7 +23,7 @@ def test_buffer_slots_are_what_the_run_stores():
     assert dataclasses.replace(cfg, buffer_capacity=10).buffer_slots == 10
     # The gpu scale's runs store 80 iterations x 64 decisions per environment: 5,120 of
     # BuilderBench's 10,000 slots, half the memory.
-    gpu = experiments.agent_config(experiments.EXPERIMENTS["crl_4c_pd5"], experiments.SCALES["gpu"])
+    gpu = registry.config_for(experiments.EXPERIMENTS["crl_4c_pd5"], experiments.SCALES["gpu"])
     assert gpu.buffer_slots == gpu.num_chunks * gpu.iterations_per_chunk * gpu.unroll_length
     assert gpu.buffer_slots < gpu.buffer_capacity
 

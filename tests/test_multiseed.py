@@ -15,6 +15,7 @@ import pytest
 
 import smoke_runs
 from repro import experiments, multiseed, policy, training
+from repro import config as run_config
 
 AGENTS = smoke_runs.NAMES
 SEEDS = [0, 1]
@@ -46,7 +47,7 @@ def group_and_single(request, tmp_path_factory):
     """(agent, group root, single-seed folder of seed COMPARED)."""
     name = AGENTS[request.param]
     root = tmp_path_factory.mktemp(f"group_{request.param}")
-    multiseed.run_seeds(experiments.resolve(name, "smoke"), SEEDS, root, progress=None)
+    multiseed.run_seeds(run_config.resolve(name, "smoke"), SEEDS, root, progress=None)
     return request.param, root / name, smoke_runs.single_run(request.param, COMPARED)
 
 
@@ -120,7 +121,7 @@ def test_counters_stay_unbatched():
     (an unbatched counter), not a select that runs the gradient steps for every seed."""
     import jax
 
-    agent, _ = training.make_agent(experiments.resolve("crl_1c_pd5", "smoke"))
+    agent, _ = training.make_agent(run_config.resolve("crl_1c_pd5", "smoke"))
     keys = jax.numpy.stack([jax.random.PRNGKey(s) for s in SEEDS])
     _, _, _, axes = multiseed.vmapped(agent, keys)
     assert axes.iteration is None and axes.buffer.size is None

@@ -21,7 +21,7 @@ def test_every_allowed_agent_has_a_spec():
 def test_config_for_dispatches_on_the_experiment_agent():
     sc = experiments.SCALES["smoke"]
     for exp in experiments.EXPERIMENTS.values():
-        cfg = experiments.agent_config(exp, sc)
+        cfg = registry.config_for(exp, sc)
         assert type(cfg) is registry.get(exp.agent).config_class, exp.name
 
 

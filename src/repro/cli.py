@@ -19,7 +19,6 @@ writing.
 from __future__ import annotations
 
 import argparse
-import importlib
 import sys
 from pathlib import Path
 
@@ -58,8 +57,9 @@ def cmd_train(args, parser: argparse.ArgumentParser) -> int:
         parser.error(f"--checkpoint-every must be >= 0, got {args.checkpoint_every}")
     if (args.seed is None) == (args.seeds is None):
         parser.error("give one of --seed K (one run) or --seeds A-B (a vmapped seed group)")
+    config = _run_config(args, parser)
     if args.seeds is not None:
-        return _train_seed_group(args, parser)
+        return _train_seed_group(args, parser, config)
     out = Path(args.out) if args.out else default_out_dir(args.experiment, args.scale, args.seed)
     problem = runs.out_dir_problem(out)
     if problem:
@@ -71,7 +71,7 @@ def cmd_train(args, parser: argparse.ArgumentParser) -> int:
                      f"({', '.join(runs.identity_mismatch(named, wanted))}); give the folder "
                      f"{default_out_dir(args.experiment, args.scale, args.seed)} or one outside "
                      "the results/<scale>/runs/<experiment>/seed<k> layout")
-    config = experiments.resolve(args.experiment, args.scale)
+    _refuse_overrides_in_layout(config, out, parser)
     from repro import training  # imports JAX: only for commands that train
 
     progress = None if args.quiet else training.print_to_stderr
@@ -85,7 +85,28 @@ def cmd_train(args, parser: argparse.ArgumentParser) -> int:
     return 0
 
 
-def _train_seed_group(args, parser) -> int:
+def _run_config(args, parser):
+    """The run config of `train`'s arguments, with its `--set` overrides (usage errors name
+    the field and what it takes)."""
+    from repro import config as run_config  # imports the agent table, hence JAX
+
+    try:
+        return run_config.resolve(args.experiment, args.scale, args.set or ())
+    except ValueError as err:
+        parser.error(f"--set: {err}")
+
+
+def _refuse_overrides_in_layout(config, folder: Path, parser) -> None:
+    """A run with --set overrides is not the registry's experiment: it must not land where
+    the pipeline reads the experiment's results."""
+    if config.overrides and runs.identity_of(folder) is not None:
+        sets = ", ".join(f"{k}={v}" for k, v in config.overrides)
+        parser.error(f"--set {sets}: a run with overrides is not the registry's "
+                     f"{config.name}, so it cannot go to {folder} (the results/<scale>/runs "
+                     "layout the pipeline reads); give --out (or --out-root) outside it")
+
+
+def _train_seed_group(args, parser, config) -> int:
     """`train --seeds A-B [--out-root DIR]`: the seeds as one vmapped program (repro.multiseed)."""
     if args.out:
         parser.error("--out names one run folder; with --seeds use --out-root "
@@ -97,7 +118,7 @@ def _train_seed_group(args, parser) -> int:
     except ValueError as err:
         parser.error(str(err))
     out_root = Path(args.out_root) if args.out_root else Path("results") / args.scale / "runs"
-    config = experiments.resolve(args.experiment, args.scale)
+    _refuse_overrides_in_layout(config, out_root / args.experiment / f"seed{seeds[0]}", parser)
     from repro import training
 
     progress = None if args.quiet else training.print_to_stderr
@@ -158,12 +179,8 @@ def _bench_command(function: str):
     """Dispatch to repro.bench.<function>(args), imported only when the command runs."""
 
     def run(args, parser) -> int:
-        try:
-            bench = importlib.import_module("repro.bench")
-        except ModuleNotFoundError as err:
-            if err.name != "repro.bench":
-                raise
-            parser.error("this installation has no repro.bench module")
+        from repro import bench  # imports JAX and MuJoCo: only when a benchmark runs
+
         return int(getattr(bench, function)(args) or 0)
 
     return run
@@ -251,6 +268,10 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--force", action="store_true",
                        help="retrain over a complete run, an invalid folder or a checkpoint of "
                             "another config (the old files stay until the new run is published)")
+    train.add_argument("--set", action="append", metavar="FIELD=VALUE",
+                       help="override a field of the agent's config (repeatable), e.g. --set "
+                            "learning_rate=3e-4; recorded in run.json's config as 'overrides'; "
+                            "needs --out / --out-root outside results/<scale>/runs")
     train.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     train.set_defaults(handler=cmd_train, subparser=train)
 

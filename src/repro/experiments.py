@@ -3,8 +3,8 @@
 An `Experiment` says *what* is trained (agent, task, network, StableCRL knobs); a `Scale`
 says *how much* (steps, evaluations, seeds, smoke-sized networks). A scale changes budgets,
 never the algorithm. Agent hyperparameters (batch sizes, learning rates, ...) live beside
-each agent (`repro.agents.<agent>.config`), and `resolve(name, scale)` joins the three into
-the one config a run is trained and recorded with.
+each agent (`repro.agents.<agent>.config`), and `repro.config.resolve(name, scale)` joins
+the three into the one config a run is trained and recorded with (`repro.config.RunConfig`).
 
 Runs shared by several figures are one entry: `crl_4c_pd5` serves Figures 3, 4, 5, 6 and 7.
 
@@ -14,14 +14,10 @@ collected in `CHOICES` so that `python -m repro list` and the README can show th
 
 from __future__ import annotations
 
-import dataclasses
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Literal
 
-AGENTS = ("ppo", "crl")
-CONTROLS = ("raw", "pd")
-ARCHITECTURES = ("mlp", "residual")
-AUTO_RESETS = ("first_state", "fresh")
+from repro.contracts import AGENTS, ARCHITECTURES, AUTO_RESETS, CONTROLS  # noqa: F401 (re-exported)
 
 REFERENCE_ENV_STEPS = 200_000_000
 """The authors' num_timesteps (every training script's Args), from which their hard-reset
@@ -145,6 +141,10 @@ class Scale:
     """Wall-time request of one training job on a cluster (SLURM profile)."""
     mem_mb: int = 16000
     """Host memory request of one training job."""
+    agent_overrides: dict = field(default_factory=dict, hash=False)
+    """Agent name -> agent config fields this scale changes (smoke: smaller rollouts and
+    replay), applied by every agent's `config_for` after the task and budget. They change
+    batch and budget sizes, never the algorithm (losses, coefficients and r are untouched)."""
     doc: str = ""
 
 
@@ -162,6 +162,16 @@ SCALES: dict[str, Scale] = {
             episode_steps=60,
             runtime_minutes=10,
             mem_mb=4000,
+            agent_overrides={
+                # BuilderBench's PPO: 2048 envs x 160 decisions, 32 minibatches.
+                "ppo": dict(num_envs=16, unroll_length=16, num_minibatches=4),
+                # BuilderBench's CRL: 1024 envs x 64 decisions, batch 1024, 64 gradient steps
+                # per iteration, 10000 buffer slots, 1000 before learning. 96 pairs >= 48, the
+                # largest repetition factor of the registry, keep >= 2 trajectories a batch.
+                "crl": dict(num_envs=16, unroll_length=16, batch_size=96,
+                            gradient_steps_per_iteration=4, buffer_capacity=256,
+                            min_replay_size=32),
+            },
             doc="seconds per run on a CPU; proves the pipeline, not the science",
         ),
         Scale(
@@ -386,29 +396,6 @@ def experiments_for(figure: str) -> list[str]:
 def figures_of(experiment: str) -> list[str]:
     """Figures that plot an experiment."""
     return [f for f, exps in FIGURES.items() if experiment in exps]
-
-
-def resolve(experiment: str, scale: str) -> dict:
-    """The full config of a run: experiment, scale and the agent's hyperparameters, as a dict.
-
-    The agent module's `config_for(experiment, scale)` returns its frozen config dataclass;
-    this dict is what run.json records.
-    """
-    exp, sc = get_experiment(experiment), get_scale(scale)
-    agent_cfg = agent_config(exp, sc)
-    return {
-        "experiment": dataclasses.asdict(exp),
-        "scale": dataclasses.asdict(sc),
-        "agent": dataclasses.asdict(agent_cfg),
-    }
-
-
-def agent_config(exp: Experiment, sc: Scale):
-    """The agent's frozen config for an experiment at a scale (repro.agents.registry)."""
-    # Imported here: the agent table imports JAX, and this registry stays importable without it.
-    from repro.agents import registry
-
-    return registry.config_for(exp, sc)
 
 
 # Sanity of the registry itself: every figure's experiments exist.

@@ -25,7 +25,6 @@ policy.msgpack) only once the whole group is done.
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import datetime
 import re
 import time
@@ -36,6 +35,7 @@ import jax
 import jax.numpy as jnp
 
 from repro import runs, training
+from repro.config import as_run_config
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -112,7 +112,7 @@ def seed_slice(state, axes, index: int):
 
 
 def run_seeds(
-    config: dict,
+    config,
     seeds: list[int],
     out_root: str | Path,
     progress: Callable[[str], None] | None = training.print_to_stderr,
@@ -126,9 +126,7 @@ def run_seeds(
     seeds = [runs.check_seed(s) for s in seeds]
     if not seeds or len(set(seeds)) != len(seeds):
         raise ValueError(f"seeds must be distinct, at least one, got {seeds}")
-    agent_cfg = training.resolve_agent_config(config)
-    resolved = {"experiment": dict(config["experiment"]), "scale": dict(config["scale"]),
-                "agent": dataclasses.asdict(agent_cfg)}
+    resolved = as_run_config(config).to_dict()
     name, scale = resolved["experiment"]["name"], resolved["scale"]["name"]
     dirs = {s: run_dir(out_root, name, s) for s in seeds}
     for d in dirs.values():
@@ -196,13 +194,9 @@ def _train_group(resolved: dict, seeds: list[int], dirs: dict, say) -> dict[int,
         result = jax.device_get(evaluate(state, eval_keys))
         eval_times.append(time.perf_counter() - t)
         for i, s in enumerate(seeds):
-            row = {"env_steps": chunks_done * agent.steps_per_chunk,
-                   "raw_steps": chunks_done * agent.raw_steps_per_chunk,
-                   "reward": float(result["reward"][i]), "success": float(result["success"][i]),
-                   "easy_success": float(result["easy_success"][i]), "sps": sps}
-            for m in chunk_metric_names:
-                row[m] = None if chunk_metrics is None else float(chunk_metrics[m][i])
-            rows[s].append(row)
+            mine = None if chunk_metrics is None else {m: chunk_metrics[m][i] for m in chunk_metric_names}
+            rows[s].append(training.metrics_row(agent, chunks_done, {k: v[i] for k, v in result.items()},
+                                                chunk_metric_names, mine, sps))
 
     def stage() -> None:
         for s in seeds:

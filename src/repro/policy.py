@@ -120,7 +120,7 @@ def load(path: str | os.PathLike, env=None) -> KeptPolicy:
     import flax.serialization
     import jax
 
-    from repro import training
+    from repro.config import RunConfig
 
     path = Path(path)
     if path.is_dir():
@@ -136,7 +136,7 @@ def load(path: str | os.PathLike, env=None) -> KeptPolicy:
                           f"this package reads format {FORMAT}")
     config = json.loads(raw["config"])
     module = _agent_module(config)
-    agent_cfg = training.resolve_agent_config(config)
+    agent_cfg = RunConfig.from_dict(config).agent
     env, act = module.make_policy(agent_cfg) if env is None else module.make_policy(agent_cfg, env)
     template = _template(module, agent_cfg, env)
     want = jax.tree_util.tree_flatten_with_path(flax.serialization.to_state_dict(template))[0]

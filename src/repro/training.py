@@ -1,7 +1,7 @@
 """The host driver of a training run, shared by every agent (docs/interfaces.md, "Driver").
 
-`run(config, seed, out_dir)` builds the agent of a resolved config
-(`repro.experiments.resolve`), evaluates it before training and after every chunk, and
+`run(config, seed, out_dir)` builds the agent of a run config (`repro.config.RunConfig`,
+from `repro.config.resolve`), evaluates it before training and after every chunk, and
 writes the run folder under the rules of `repro.runs`:
 
 - `metrics.csv`: one row per evaluation; columns `env_steps` (agent decisions, the paper's
@@ -30,7 +30,6 @@ from __future__ import annotations
 
 import dataclasses
 import datetime
-import importlib
 import math
 import os
 import platform
@@ -43,8 +42,9 @@ from typing import Callable
 import jax
 import numpy as np
 
-from repro import experiments, runs
+from repro import checkpoint, runs
 from repro.agents import registry
+from repro.config import RunConfig, as_run_config
 from repro.agents.base import Agent  # noqa: F401  (re-exported: docs/interfaces.md names it here)
 # The run-folder contract lives in repro.runs; these names stay importable from here.
 from repro.runs import CHECKPOINT_NAME, SHARED_COLUMNS, TIMING_COLUMNS, metrics_csv  # noqa: F401
@@ -59,32 +59,10 @@ def print_to_stderr(line: str) -> None:
 # ---------------------------------------------------------------- configuration
 
 
-def _tuples(value):
-    """JSON turns tuples into lists; frozen configs want them back (hashable)."""
-    if isinstance(value, list):
-        return tuple(_tuples(v) for v in value)
-    return value
-
-
-def resolve_agent_config(config: dict):
-    """The agent's frozen config dataclass from a resolved config dict.
-
-    `config` has the keys of `repro.experiments.resolve`: `experiment` and `scale` (their
-    dataclass fields) and `agent` (fields of the agent's config, any subset: the rest come
-    from the agent's `config_for`). Unknown fields raise a TypeError naming them.
-    """
-    exp = experiments.Experiment(**config["experiment"])
-    scale = experiments.Scale(**config["scale"])
-    base = experiments.agent_config(exp, scale)
-    overrides = {k: _tuples(v) for k, v in (config.get("agent") or {}).items()}
-    return dataclasses.replace(base, **overrides)
-
-
-def make_agent(config: dict) -> tuple[Agent, object]:
-    """Dispatch on the experiment's agent: (Agent, the agent's config dataclass)."""
-    spec = registry.get(config["experiment"]["agent"])
-    agent_cfg = resolve_agent_config(config)
-    return spec.make_agent(agent_cfg), agent_cfg
+def make_agent(config: RunConfig | dict) -> tuple[Agent, object]:
+    """The agent of a run config (or of its run.json form): (Agent, the agent's config)."""
+    cfg = as_run_config(config)
+    return registry.get(cfg.experiment.agent).make_agent(cfg.agent), cfg.agent
 
 
 def configure_compilation_cache() -> str | None:
@@ -155,14 +133,6 @@ def _format_eta(seconds: float) -> str:
     return f"{hours}:{rest // 60:02d}:{rest % 60:02d}" if hours else f"{rest // 60}:{rest % 60:02d}"
 
 
-def _checkpoint_module():
-    """repro.checkpoint, or None where it is not installed (resume is then off)."""
-    try:
-        return importlib.import_module("repro.checkpoint")
-    except ImportError:
-        return None
-
-
 def run_keys(key: jax.Array) -> tuple[jax.Array, jax.Array]:
     """(init key, evaluation root) of a run's key; evaluation i uses fold_in(root, i)."""
     return jax.random.fold_in(key, 0), jax.random.fold_in(key, 1)
@@ -214,22 +184,35 @@ def state_bytes(agent: Agent) -> dict:
 # ---------------------------------------------------------------- the run
 
 
+def metrics_row(agent: Agent, chunks_done: int, result: dict, chunk_metric_names: list[str],
+                chunk_metrics: dict | None, sps: float | None) -> dict:
+    """One metrics.csv row (the SHARED_COLUMNS, then the chunk metrics; None before training)
+    from one seed's evaluation `result` after `chunks_done` chunks."""
+    row = {
+        "env_steps": chunks_done * agent.steps_per_chunk,
+        "raw_steps": chunks_done * agent.raw_steps_per_chunk,
+        "reward": float(result["reward"]),
+        "success": float(result["success"]),
+        "easy_success": float(result["easy_success"]),
+        "sps": sps,
+    }
+    for name in chunk_metric_names:
+        row[name] = None if chunk_metrics is None else float(chunk_metrics[name])
+    return row
+
+
 def kept_files(config: dict, seed: int, state, chunks: int, env_steps: int) -> dict[str, bytes]:
-    """Files published with a finished run beside metrics.csv: its kept policy, where
-    repro.policy is installed."""
-    try:
-        from repro import policy
-    except ImportError:
-        return {}
+    """Files published with a finished run beside metrics.csv: its kept policy."""
+    from repro import policy  # here, not at the top: repro.policy imports this module
+
     return {policy.POLICY_NAME: policy.policy_bytes(config, seed, state, chunks, env_steps)}
 
 
 def _checkpoint_meta(path: Path) -> dict | None:
     """The meta of a checkpoint file without restoring its state (None: unreadable; `load`
     then says why and the run starts over)."""
-    ckpt = _checkpoint_module()
     try:
-        header, _ = ckpt._read_verified(path)  # the file format is repro.checkpoint's
+        header, _ = checkpoint._read_verified(path)  # the file format is repro.checkpoint's
         return header.get("meta") or {}
     except Exception:  # noqa: BLE001 - any unreadable file is left to load()'s warning
         return None
@@ -257,7 +240,7 @@ def check_checkpoint(path: Path, wanted: dict, config_hash: str, force: bool) ->
 
 
 def run(
-    config: dict,
+    config: RunConfig | dict,
     seed: int,
     out_dir: str | os.PathLike,
     progress: Callable[[str], None] | None = print_to_stderr,
@@ -266,8 +249,8 @@ def run(
 ) -> list[dict]:
     """Train one seed of a resolved config; publish out_dir/{metrics.csv, run.json}.
 
-    config:           `repro.experiments.resolve(name, scale)` (or the same dict read back
-                      from a run.json's `config`); its `agent` entry may override agent fields.
+    config:           a `repro.config.RunConfig` (`repro.config.resolve(name, scale)`), or
+                      its dict form as a run.json's `config` records it.
     seed:             integer, 0 <= seed < 2**32, the run's only randomness.
     progress:         called with one line per evaluation (None: silent).
     checkpoint_every: evaluations between checkpoints; 0 turns checkpoints and resume off.
@@ -282,12 +265,7 @@ def run(
     if problem:
         raise runs.RunError(problem)
     say = progress or (lambda line: None)
-    agent_cfg = resolve_agent_config(config)
-    resolved = {
-        "experiment": dict(config["experiment"]),
-        "scale": dict(config["scale"]),
-        "agent": dataclasses.asdict(agent_cfg),
-    }
+    resolved = as_run_config(config).to_dict()
     identity = runs.Identity(resolved["scale"]["name"], resolved["experiment"]["name"], seed)
     wanted = runs.fingerprint(resolved, seed)
     with runs.locked(out_dir):
@@ -308,7 +286,7 @@ def _train(resolved: dict, seed: int, out_dir: Path, say, checkpoint_every: int,
     label = f"{resolved['experiment']['name']} seed {seed}"
 
     # ---- resume (refusing a checkpoint of another config before anything is built)
-    ckpt = _checkpoint_module() if checkpoint_every else None
+    ckpt = checkpoint if checkpoint_every else None
     ckpt_path = out_dir / CHECKPOINT_NAME
     ckpt_hash = ckpt.config_hash({"config": resolved, "seed": seed}) if ckpt is not None else None
     if ckpt is not None:
@@ -366,17 +344,7 @@ def _train(resolved: dict, seed: int, out_dir: Path, say, checkpoint_every: int,
         t = time.perf_counter()
         result = jax.device_get(evaluate(state, jax.random.fold_in(eval_root, chunks_done)))
         eval_times.append(time.perf_counter() - t)
-        row = {
-            "env_steps": chunks_done * agent.steps_per_chunk,
-            "raw_steps": chunks_done * agent.raw_steps_per_chunk,
-            "reward": float(result["reward"]),
-            "success": float(result["success"]),
-            "easy_success": float(result["easy_success"]),
-            "sps": sps,
-        }
-        for name in chunk_metric_names:
-            row[name] = None if chunk_metrics is None else float(chunk_metrics[name])
-        return row
+        return metrics_row(agent, chunks_done, result, chunk_metric_names, chunk_metrics, sps)
 
     def report(row: dict) -> None:
         remaining = agent.num_chunks - (len(rows) - 1)

@@ -1,0 +1,212 @@
+"""The fields every agent config shares: the task, the budget, the rollout and the tower.
+
+`TaskConfig` is the base of each agent's frozen config (`PPOConfig`, `CRLConfig`); an agent
+config adds only its own hyperparameters and may change a shared field's default (the
+rollout size, the tower width, the hard-reset interval). `task_fields(experiment, scale,
+base)` is the one place where an experiment and a scale touch these fields: every agent's
+`config_for` starts from it, then applies the scale's own reductions
+(`Scale.agent_overrides[agent]`, so a budget lives with its scale, not inside the agents).
+
+This module imports no JAX: the experiment registry and the Snakefile read configs too.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import typing
+from dataclasses import dataclass
+from typing import Literal
+
+from repro import contracts, experiments
+
+
+@dataclass(frozen=True)
+class TaskConfig:
+    """Task, budget, rollout and tower of one run; recorded in run.json with the agent's fields."""
+
+    # --- task (from the experiment and the scale) ---
+    experiment: str = ""
+    """Registry name of the experiment this config was resolved for (empty when built by hand)."""
+    num_cubes: int = 1
+    """Cubes N of the stacking task; the goal is an N-cube tower."""
+    control: Literal["raw", "pd"] = "pd"
+    """"raw" forces or "pd" waypoints (PD-n, paper Section 4)."""
+    pd_steps: int = 5
+    """n of PD-n: raw control steps per decision."""
+    episode_steps: int | None = None
+    """Raw control steps per episode; None means the task's 100 + 50 N."""
+    early_termination: bool = False
+    """End an episode when a cube leaves the workspace box, as a terminal step (no bootstrap).
+    Decided per experiment from the authors' script for it (`experiments.early_termination_of`)."""
+    auto_reset: Literal["first_state", "fresh"] = "first_state"
+    """How a finished rollout environment restarts: from its own first state (same cubes,
+    same goal; the authors' AutoResetWrapper) or from a fresh draw (the ext_reset figure)."""
+    hard_reset_interval: int = 0
+    """Iterations between hard resets of every rollout environment (fresh starts and goals);
+    0 never. `config_for` sets the authors' interval (`experiments.hard_reset_interval`)."""
+
+    # --- budget (from the scale) ---
+    env_steps: int = 200_000_000
+    """Agent decisions to train for (paper: 2e8); rounded up to whole chunks of iterations."""
+    num_evals: int = 41
+    """Evaluations per run, the first before training; chunks = num_evals - 1."""
+    eval_episodes: int = 128
+    """Episodes per evaluation, deterministic policy (paper Section 4: 128)."""
+
+    # --- rollout (each agent sets its defaults) ---
+    num_envs: int = 1024
+    """Parallel environments of the rollout."""
+    unroll_length: int = 64
+    """Decisions per environment per iteration; an iteration is num_envs x unroll_length steps."""
+
+    # --- towers (nets.py) ---
+    architecture: Literal["mlp", "residual"] = "mlp"
+    """Tower of every network of the agent."""
+    depth: int = 4
+    """Hidden layers of each tower."""
+    width: int = 256
+    """Units per hidden layer."""
+
+    def __post_init__(self):
+        allowed = {"control": contracts.CONTROLS, "auto_reset": contracts.AUTO_RESETS,
+                   "architecture": contracts.ARCHITECTURES}
+        for name, values in allowed.items():
+            contracts.check_choice(name, getattr(self, name), values)
+        if self.num_evals < 2:
+            raise ValueError("num_evals must be >= 2 (one before training, one after)")
+        if self.hard_reset_interval < 0:
+            raise ValueError(f"hard_reset_interval must be >= 0 (0: never), got {self.hard_reset_interval}")
+        for name in ("num_envs", "unroll_length", "env_steps", "eval_episodes", "depth", "width"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+
+    @property
+    def steps_per_iteration(self) -> int:
+        """Agent decisions per iteration (the paper's env_steps unit)."""
+        return self.num_envs * self.unroll_length
+
+    @property
+    def num_chunks(self) -> int:
+        """Training chunks: one evaluation before training and one after each chunk."""
+        return self.num_evals - 1
+
+    @property
+    def iterations_per_chunk(self) -> int:
+        """Iterations between two evaluations, rounded up so a run trains at least env_steps."""
+        return max(1, math.ceil(self.env_steps / (self.steps_per_iteration * self.num_chunks)))
+
+    @classmethod
+    def from_dict(cls, d: dict):
+        """Rebuild from `dataclasses.asdict` output or its JSON round trip (lists become the
+        tuples a frozen config holds); unknown fields raise a ValueError naming the allowed."""
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = set(d) - names
+        if unknown:
+            raise ValueError(f"unknown {cls.__name__} fields {sorted(unknown)}; allowed: {sorted(names)}")
+        return cls(**{k: _tuples(v) for k, v in d.items()})
+
+
+def _tuples(value):
+    """JSON turns tuples into lists; frozen configs want them back (hashable)."""
+    if isinstance(value, list):
+        return tuple(_tuples(v) for v in value)
+    return value
+
+
+def task_fields(experiment, scale, base: TaskConfig) -> dict:
+    """The shared fields of `experiment` (experiments.Experiment) at `scale` (Scale), as
+    keyword arguments for `dataclasses.replace(base, ...)`:
+
+    - the task, the tower (None in the experiment keeps the agent's default), the auto-reset
+      mode and early termination from the experiment; the entropy cost where it sets one;
+    - env_steps, num_evals, eval_episodes and the episode length from the scale, with the
+      tower capped by the scale's max_width / max_depth (smoke: tiny networks);
+    - the scale's reductions for this agent (`scale.agent_overrides[experiment.agent]`);
+    - the hard-reset interval that keeps the authors' decisions per environment between
+      hard resets (computed from the agent's default rollout) whatever the unroll length.
+    """
+    width = experiment.width if experiment.width is not None else base.width
+    depth = experiment.depth if experiment.depth is not None else base.depth
+    if scale.max_width is not None:
+        width = min(width, scale.max_width)
+    if scale.max_depth is not None:
+        depth = min(depth, scale.max_depth)
+    kw = dict(
+        experiment=experiment.name,
+        num_cubes=experiment.num_cubes,
+        control=experiment.control,
+        pd_steps=experiment.pd_steps,
+        episode_steps=scale.episode_steps,
+        env_steps=scale.env_steps,
+        num_evals=scale.num_evals,
+        eval_episodes=scale.eval_episodes,
+        architecture=experiment.architecture,
+        width=width,
+        depth=depth,
+        auto_reset=experiment.auto_reset,
+        early_termination=experiments.early_termination_of(experiment),
+    )
+    if experiment.entropy_cost is not None:
+        kw["entropy_cost"] = experiment.entropy_cost
+    kw.update(scale.agent_overrides.get(experiment.agent, {}))
+    unroll = kw.get("unroll_length", base.unroll_length)
+    kw["hard_reset_interval"] = experiments.hard_reset_interval(
+        experiments.reference_hard_reset_decisions(base.num_envs, base.unroll_length), unroll)
+    return kw
+
+
+def coerce(cls, name: str, text: str):
+    """The value of field `name` of dataclass `cls` parsed from the text of `--set name=text`
+    (its annotation decides: bool, int, float, str, a Literal's values, or None for
+    "none"/"null" where the field allows it). A ValueError names the field and what it takes."""
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    if name not in fields:
+        raise ValueError(f"{cls.__name__} has no field {name!r}; allowed: {', '.join(sorted(fields))}")
+    hint = typing.get_type_hints(cls)[name]
+    options = typing.get_args(hint) if typing.get_origin(hint) in (typing.Union, _union_type()) else (hint,)
+    if text.strip().lower() in ("none", "null") and type(None) in options:
+        return None
+    errors = []
+    for option in options:
+        if option is type(None):
+            continue
+        try:
+            return _parse(option, text)
+        except ValueError as err:
+            errors.append(str(err))
+    raise ValueError(f"{cls.__name__}.{name}: cannot read {text!r} ({'; '.join(errors)})")
+
+
+def _union_type():
+    import types
+
+    return types.UnionType
+
+
+def _parse(kind, text: str):
+    if typing.get_origin(kind) is Literal:
+        values = typing.get_args(kind)
+        if text not in values:
+            raise ValueError(f"allowed: {values}")
+        return text
+    if kind is bool:
+        low = text.strip().lower()
+        if low in ("true", "1", "yes", "on"):
+            return True
+        if low in ("false", "0", "no", "off"):
+            return False
+        raise ValueError("a bool: true or false")
+    if kind is int:
+        try:
+            return int(text)
+        except ValueError:
+            value = float(text)  # "5e6"
+            if not value.is_integer():
+                raise ValueError(f"an integer, got {text!r}") from None
+            return int(value)
+    if kind is float:
+        return float(text)
+    if kind is str:
+        return text
+    raise ValueError(f"fields of type {kind} cannot be set from the command line")
