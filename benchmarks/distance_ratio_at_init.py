@@ -22,6 +22,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from repro.agents.base import task_env
 from repro.agents.crl import buffer as replay
 from repro.agents.crl import losses
 from repro.agents.crl import train as crl_train
@@ -36,7 +37,7 @@ COLUMNS = ["num_cubes", "control", "pd_steps", "num_envs", "decisions", "batches
 def measure(control: str, pd_steps: int, num_cubes: int, num_envs: int, rows: int,
             batches: int, seed: int) -> dict:
     env_probe = CRLConfig(num_cubes=num_cubes, control=control, pd_steps=pd_steps)
-    decisions = crl_train._env_for(env_probe).episode_length  # one whole episode per env
+    decisions = task_env(env_probe).episode_length  # one whole episode per env
     cfg = CRLConfig(num_cubes=num_cubes, control=control, pd_steps=pd_steps,
                     env_steps=num_envs * decisions, num_evals=2, eval_episodes=2,
                     num_envs=num_envs, unroll_length=decisions, buffer_capacity=decisions,

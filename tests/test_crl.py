@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import dataclasses
 
-import flax.struct
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -16,7 +15,7 @@ from repro import experiments
 from repro.agents.crl import losses
 from repro.agents.crl import train as crl_train
 from repro.agents.crl.config import CRLConfig, config_for
-from repro.stacking import State
+from standins import CubeStandIn
 
 
 # ------------------------------------------------------------------ losses
@@ -75,7 +74,7 @@ def test_actor_loss_matches_formula():
 def test_actor_q_is_the_critic_logits_diagonal():
     """The actor climbs the critic the InfoNCE loss trains: for one batch, its Q equals the
     diagonal of the critic's logits, and both equal -||phi - psi|| computed in numpy."""
-    env = PointEnv()
+    env = CubeStandIn()
     nets = crl_train._networks(dataclasses.replace(POINT_CFG, width=8), env)
     critic = nets.init(jax.random.key(3)).critic
     k_obs, k_act, k_goal = jax.random.split(jax.random.key(4), 3)
@@ -242,57 +241,6 @@ def test_config_rejects_batch_smaller_than_r():
 
 # ------------------------------------------------------------------ training loop (stand-in env)
 
-@flax.struct.dataclass
-class _PointData:
-    qpos: jax.Array
-    qvel: jax.Array
-
-
-class PointEnv:
-    """A stand-in with the stacking interface whose jit compiles in a second: one "cube"
-    that moves halfway to the commanded waypoint at each decision; episodes of 8 decisions.
-    It has what repro.stacking.AutoReset needs (data.qpos / qvel, info["select"],
-    state_from)."""
-
-    num_cubes, observation_size, goal_size, action_size = 1, 14, 3, 5
-    episode_length, raw_steps_per_decision = 8, 1
-
-    def achieved_goal(self, obs):
-        return obs[..., :3]
-
-    def _obs(self, pos):
-        return jnp.concatenate([pos, jnp.zeros(11)])
-
-    def _metrics(self, pos, goal):
-        d = jnp.linalg.norm(pos - goal)
-        return {"success": (d < 0.02).astype(jnp.float32),
-                "easy_success": (d < 0.05).astype(jnp.float32), "distance": d}
-
-    def state_from(self, qpos, qvel, goal, select):
-        zero = jnp.zeros(())
-        info = {"steps": jnp.zeros((), jnp.int32), "truncation": zero, "termination": zero,
-                "nonfinite": zero, "select": jnp.asarray(select, jnp.float32)}
-        return State(data=_PointData(qpos=qpos, qvel=qvel), obs=self._obs(qpos), goal=goal,
-                     reward=zero, done=zero, metrics=self._metrics(qpos, goal), info=info)
-
-    def reset(self, key):
-        k_pos, k_goal = jax.random.split(key)
-        pos = jax.random.uniform(k_pos, (3,), minval=-0.2, maxval=0.2)
-        goal = jax.random.uniform(k_goal, (3,), minval=-0.2, maxval=0.2)
-        return self.state_from(pos, jnp.zeros(3), goal, jnp.zeros(()))
-
-    def step(self, state, action):
-        pos = state.data.qpos
-        pos = pos + 0.5 * (0.2 * jnp.clip(action[:3], -1, 1) - pos)
-        steps = state.info["steps"] + 1
-        done = (steps >= self.episode_length).astype(jnp.float32)
-        d = jnp.linalg.norm(pos - state.goal)
-        info = {**state.info, "steps": steps, "truncation": done}
-        return state.replace(data=_PointData(qpos=pos, qvel=state.data.qvel), obs=self._obs(pos),
-                             reward=1 - jnp.tanh(5 * d), done=done,
-                             metrics=self._metrics(pos, state.goal), info=info)
-
-
 POINT_CFG = CRLConfig(
     num_cubes=1, env_steps=3 * 8 * 12 * 2, num_evals=3, eval_episodes=16, num_envs=8,
     unroll_length=12, buffer_capacity=40, min_replay_size=12, batch_size=30,
@@ -303,7 +251,7 @@ POINT_CFG = CRLConfig(
 
 @pytest.fixture(scope="module")
 def point_agent():
-    return crl_train.make_agent(POINT_CFG, PointEnv())
+    return crl_train.make_agent(POINT_CFG, CubeStandIn())
 
 
 def test_train_chunk_metrics_buffer_and_counters(point_agent):
@@ -355,7 +303,7 @@ def test_hard_reset_keeps_episode_ids_growing_and_draws_new_goals():
     cfg = dataclasses.replace(POINT_CFG, hard_reset_interval=2, unroll_length=5,
                               buffer_capacity=40, env_steps=8 * 5 * 4 * 2)
     assert cfg.iterations_per_chunk == 4
-    agent = crl_train.make_agent(cfg, PointEnv())
+    agent = crl_train.make_agent(cfg, CubeStandIn())
     state = agent.init(jax.random.key(2))
     first_goal = np.asarray(state.env_state.goal)
     state, _ = agent.train_chunk(state)

@@ -30,9 +30,8 @@ import jax
 import jax.numpy as jnp
 import optax
 
-from repro import evaluation
 from repro.agents import resets
-from repro.agents.base import Agent
+from repro.agents.base import Agent, jitted_agent, task_env, training_envs
 from repro.agents.crl import buffer as replay
 from repro.agents.crl import losses
 from repro.agents.crl import networks as crl_networks
@@ -123,34 +122,23 @@ def policy_params(state: TrainState) -> dict:
 def make_policy(cfg: CRLConfig, env=None):
     """(env, act): the plain env of cfg's task and the deterministic policy
     act(policy_params, obs, goal) -> action that `make_agent(cfg).evaluate` runs."""
-    env = _env_for(cfg) if env is None else env
+    env = task_env(cfg, env)
     return env, _policy(_networks(cfg, env))
-
-
-def _env_for(cfg: CRLConfig):
-    from repro import stacking
-
-    return stacking.env_for_task(cfg.num_cubes, cfg.control, cfg.pd_steps, cfg.episode_steps,
-                                 early_termination=cfg.early_termination)
 
 
 @functools.lru_cache(maxsize=8)
 def make_agent(cfg: CRLConfig, env=None) -> Agent:
-    """The CRL agent of `cfg`; `env` (a plain env of the stacking interface) replaces the
-    stacking env built from cfg's task (tests use a tiny stand-in).
+    """The CRL (or StableCRL: cfg decides) agent of `cfg` on `env`, a plain env of the
+    stacking interface (tests pass a tiny stand-in), or else on cfg's task (`task_env`).
 
     Cached per (cfg, env), so repeated runs of one config in a process share compilations.
     """
-    from repro.stacking import AutoReset
-
-    env = _env_for(cfg) if env is None else env
-    train_env = AutoReset(env, mode=cfg.auto_reset)
+    env = task_env(cfg, env)
+    batched_reset, batched_step = training_envs(cfg, env)
     nets = _networks(cfg, env)
     act = _policy(nets)
     actor_optimizer = optax.adam(cfg.actor_learning_rate)
     critic_optimizer = optax.adam(cfg.critic_learning_rate)
-    batched_reset = jax.vmap(train_env.reset)
-    batched_step = jax.vmap(train_env.step)
     sample_batch = functools.partial(
         replay.sample_goal_batch, num_trajectories=cfg.num_trajectories,
         repetition_factor=cfg.repetition_factor, discount=cfg.discount,
@@ -270,18 +258,4 @@ def make_agent(cfg: CRLConfig, env=None) -> Agent:
                    for name, v in metrics.items()}
         return state, summary
 
-    # ------------------------------------------------------------ EVALUATE
-    def evaluate(state: TrainState, key: jax.Array) -> dict:
-        params = policy_params(state)
-        return evaluation.evaluate(env, lambda obs, goal: act(params, obs, goal), key,
-                                   cfg.eval_episodes)
-
-    steps_per_chunk = cfg.iterations_per_chunk * cfg.steps_per_iteration
-    return Agent(
-        init=jax.jit(init),
-        train_chunk=jax.jit(train_chunk, donate_argnums=0),
-        evaluate=jax.jit(evaluate),
-        steps_per_chunk=steps_per_chunk,
-        raw_steps_per_chunk=steps_per_chunk * env.raw_steps_per_decision,
-        num_chunks=cfg.num_chunks,
-    )
+    return jitted_agent(cfg, env, init, train_chunk, act, policy_params)

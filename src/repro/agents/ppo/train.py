@@ -32,9 +32,8 @@ import jax
 import jax.numpy as jnp
 import optax
 
-from repro import evaluation
 from repro.agents import resets
-from repro.agents.base import Agent
+from repro.agents.base import Agent, jitted_agent, task_env, training_envs
 from repro.agents.ppo import losses
 from repro.agents.ppo import networks as ppo_networks
 from repro.agents.ppo.config import PPOConfig
@@ -88,13 +87,6 @@ class _RolloutCarry(NamedTuple):
     key: jax.Array
 
 
-def _env_for(cfg: PPOConfig):
-    from repro import stacking
-
-    return stacking.env_for_task(cfg.num_cubes, cfg.control, cfg.pd_steps, cfg.episode_steps,
-                                 early_termination=cfg.early_termination)
-
-
 def _policy(cfg: PPOConfig, nets: ppo_networks.PPONetworks):
     def act(params: dict, obs: jax.Array, goal: jax.Array) -> jax.Array:
         x = ppo_networks.normalize(params["normalizer"], ppo_networks.network_input(obs, goal),
@@ -114,7 +106,7 @@ def policy_params(state: TrainState) -> dict:
 def make_policy(cfg: PPOConfig, env=None):
     """(env, act): the plain env of cfg's task and the deterministic policy
     act(policy_params, obs, goal) -> action that `make_agent(cfg).evaluate` runs."""
-    env = _env_for(cfg) if env is None else env
+    env = task_env(cfg, env)
     return env, _policy(cfg, ppo_networks.make_networks(cfg, env.action_size))
 
 
@@ -127,20 +119,12 @@ def _optimizer(cfg: PPOConfig) -> optax.GradientTransformation:
 
 @functools.lru_cache(maxsize=8)
 def make_agent(cfg: PPOConfig, env=None) -> Agent:
-    """The PPO agent of `cfg`; `env` (a plain env of the stacking interface) replaces the
-    stacking env built from cfg's task (tests use a tiny stand-in).
-
-    Cached per (cfg, env), so repeated runs of one config in a process share compilations.
-    """
-    from repro.stacking import AutoReset
-
-    env = _env_for(cfg) if env is None else env
-    train_env = AutoReset(env, mode=cfg.auto_reset)
+    """The PPO agent of `cfg` on `env` (or cfg's task), cached per (cfg, env) to share compiles."""
+    env = task_env(cfg, env)
+    batched_reset, batched_step = training_envs(cfg, env)
     nets = ppo_networks.make_networks(cfg, env.action_size)
     optimizer = _optimizer(cfg)
     input_size = env.observation_size + env.goal_size
-    batched_reset = jax.vmap(train_env.reset)
-    batched_step = jax.vmap(train_env.step)
     loss_fn = functools.partial(
         losses.ppo_loss,
         networks=nets,
@@ -266,20 +250,4 @@ def make_agent(cfg: PPOConfig, env=None) -> Agent:
             summary[name] = jnp.sum(metrics[name])
         return state, summary
 
-    # ------------------------------------------------------------ EVALUATE
-    act = _policy(cfg, nets)
-
-    def evaluate(state: TrainState, key: jax.Array) -> dict:
-        params = policy_params(state)
-        return evaluation.evaluate(env, lambda obs, goal: act(params, obs, goal), key,
-                                   cfg.eval_episodes)
-
-    steps_per_chunk = cfg.iterations_per_chunk * cfg.steps_per_iteration
-    return Agent(
-        init=jax.jit(init),
-        train_chunk=jax.jit(train_chunk, donate_argnums=0),
-        evaluate=jax.jit(evaluate),
-        steps_per_chunk=steps_per_chunk,
-        raw_steps_per_chunk=steps_per_chunk * env.raw_steps_per_decision,
-        num_chunks=cfg.num_chunks,
-    )
+    return jitted_agent(cfg, env, init, train_chunk, _policy(cfg, nets), policy_params)
