@@ -1,0 +1,197 @@
+"""How far the results tree is: per scale and figure, the planned runs by state.
+
+For every scale with run folders under `results/<scale>/runs/`, one row per figure: its
+experiments, seeds per experiment, the runs planned (experiments x seeds), and how many of
+them are complete, incomplete, invalid or absent under the done rule
+(`repro.contracts.is_done`, applied by `repro.runs.inspect`), and how many complete ones
+diverged (a non-finite metric, carried forward in figures and claims). "all figures"
+counts each run once; "not planned" counts run folders no figure plans (a sanity run, an
+extra seed). The table is what the README shows between `<!-- status:begin -->` and
+`<!-- status:end -->`, so it is never typed by hand:
+
+    python -m repro.status                    # print the table
+    python -m repro.status --check README.md  # exit 1 when the README's table differs
+    python -m repro.status --write README.md  # replace the README's table
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+from repro import contracts, experiments, runs
+
+BEGIN = "<!-- status:begin -->"
+END = "<!-- status:end -->"
+ALL = "all figures"
+NOT_PLANNED = "not planned"
+HEADER = ("scale", "figure", "experiments", "seeds", "planned", "complete", "incomplete",
+          "invalid", "absent", "diverged")
+
+
+class StatusError(Exception):
+    """A file whose status block cannot be checked or written; the message says why."""
+
+
+@dataclass(frozen=True)
+class Row:
+    """The runs of one figure at one scale, by state."""
+
+    scale: str
+    figure: str
+    experiments: int
+    seeds: str
+    planned: int | None
+    complete: int
+    incomplete: int
+    invalid: int
+    absent: int | None
+    diverged: int
+
+    def cells(self) -> list[str]:
+        blank = lambda v: "" if v is None else str(v)  # noqa: E731
+        return [self.scale, self.figure, str(self.experiments), self.seeds, blank(self.planned),
+                str(self.complete), str(self.incomplete), str(self.invalid), blank(self.absent),
+                str(self.diverged)]
+
+
+def run_folders(scale: str, root: str | os.PathLike = contracts.RESULTS) -> list[Path]:
+    """The folders of the layout `<root>/<scale>/runs/<experiment>/seed<k>` that exist."""
+    top = Path(contracts.runs_root(scale, root))
+    if not top.is_dir():
+        return []
+    return sorted(sub for exp in top.iterdir() if exp.is_dir() for sub in exp.iterdir()
+                  if sub.is_dir() and contracts.seed_of_dir(sub.name) is not None)
+
+
+def _seeds(counts: list[int]) -> str:
+    lo, hi = min(counts), max(counts)
+    return str(lo) if lo == hi else f"{lo}-{hi}"
+
+
+def _row(scale: str, figure: str, statuses: dict[tuple[str, int], runs.RunStatus],
+         planned: bool = True) -> Row:
+    states = [s.state for s in statuses.values()]
+    per_experiment: dict[str, int] = {}
+    for experiment, _ in statuses:
+        per_experiment[experiment] = per_experiment.get(experiment, 0) + 1
+    return Row(
+        scale=scale, figure=figure, experiments=len(per_experiment),
+        seeds=_seeds(list(per_experiment.values())) if planned and per_experiment else "",
+        planned=len(statuses) if planned else None,
+        complete=states.count("complete"), incomplete=states.count("incomplete"),
+        invalid=states.count("invalid"), absent=states.count("absent") if planned else None,
+        diverged=sum(1 for s in statuses.values() if s.done and s.diverged is not None),
+    )
+
+
+def rows(root: str | os.PathLike = contracts.RESULTS) -> list[Row]:
+    """The table's rows: every scale (registry order) with run folders under `root`."""
+    out = []
+    for scale in experiments.SCALES:
+        found = run_folders(scale, root)
+        if not found:
+            continue
+        figures = list(experiments.FIGURES)
+        statuses = runs.survey(figures, scale, root=root)
+        for figure in figures:
+            keys = runs.planned_runs([figure], scale)
+            out.append(_row(scale, figure, {k: statuses[k] for k in keys}))
+        out.append(_row(scale, ALL, statuses))
+        extra = {}
+        for folder in found:
+            identity = contracts.identity_of(folder)
+            key = (identity.experiment, identity.seed)
+            if key not in statuses:
+                status = runs.inspect(folder)
+                if status.state != "absent":
+                    extra[key] = status
+        if extra:
+            out.append(_row(scale, NOT_PLANNED, extra, planned=False))
+    return out
+
+
+def table(root: str | os.PathLike = contracts.RESULTS) -> str:
+    """The status block's text: a markdown table, or a line saying there are no runs."""
+    found = rows(root)
+    lead = ("Runs under `results/<scale>/runs/` by state (only complete runs enter figures "
+            "and claims); `python -m repro.status --write README.md` regenerates this table.")
+    if not found:
+        return f"{lead}\n\nNo run folders yet."
+    lines = ["| " + " | ".join(HEADER) + " |",
+             "|" + "|".join(["---"] * 2 + ["---:"] * (len(HEADER) - 2)) + "|"]
+    lines += ["| " + " | ".join(r.cells()) + " |" for r in found]
+    return lead + "\n\n" + "\n".join(lines)
+
+
+def _span(text: str, path: str) -> tuple[int, int]:
+    begins, ends = text.count(BEGIN), text.count(END)
+    if begins != 1 or ends != 1:
+        raise StatusError(f"{path}: needs exactly one {BEGIN} and one {END} line "
+                          f"(found {begins} and {ends})")
+    start, end = text.index(BEGIN) + len(BEGIN), text.index(END)
+    if end < start:
+        raise StatusError(f"{path}: {END} comes before {BEGIN}")
+    return start, end
+
+
+def has_block(text: str) -> bool:
+    """Whether `text` holds a status block's markers."""
+    return BEGIN in text or END in text
+
+
+def block_of(text: str, path: str = "README.md") -> str:
+    """The text between the markers, without its surrounding blank lines."""
+    start, end = _span(text, path)
+    return text[start:end].strip("\n")
+
+
+def replace_block(text: str, block: str, path: str = "README.md") -> str:
+    """`text` with the text between the markers replaced by `block`."""
+    start, end = _span(text, path)
+    return text[:start] + "\n" + block + "\n" + text[end:]
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m repro.status",
+                                     description=__doc__.split("\n")[0])
+    parser.add_argument("--root", default=contracts.RESULTS, help="results tree (default results)")
+    what = parser.add_mutually_exclusive_group()
+    what.add_argument("--check", metavar="FILE",
+                      help=f"exit 1 when FILE's table (between {BEGIN} and {END}) differs")
+    what.add_argument("--write", metavar="FILE", help="replace FILE's table with the current one")
+    args = parser.parse_args(argv)
+
+    block = table(args.root)
+    path = args.check or args.write
+    if path is None:
+        print(block)
+        return 0
+    try:
+        text = Path(path).read_text()
+        if args.check:
+            if block_of(text, path) == block:
+                print(f"{path}: the status table is current", file=sys.stderr)
+                return 0
+            print(f"{path}: the status table differs from the results; run "
+                  f"`python -m repro.status --write {path}`. Current table:\n{block}",
+                  file=sys.stderr)
+            return 1
+        new = replace_block(text, block, path)
+    except (OSError, StatusError) as err:
+        parser.exit(2, f"{parser.prog}: error: {err}\n")
+    if new != text:
+        from repro.io import atomic_write_text
+
+        atomic_write_text(path, new)
+        print(f"{path}: status table updated", file=sys.stderr)
+    else:
+        print(f"{path}: the status table is current", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
