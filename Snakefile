@@ -14,7 +14,7 @@ from pathlib import Path
 from snakemake.exceptions import WorkflowError
 from snakemake.utils import min_version, validate
 
-from repro import runs
+from repro import contracts, runs
 from repro.experiments import EXPERIMENTS, FIGURES, SCALES, get_scale
 from repro.report import caption, section
 
@@ -37,13 +37,15 @@ validate(config, "config/schema.yaml", set_default=False)
 SCALE = config["scale"]
 SEEDS = config["seeds"]
 TRAINED = [f for f in config["figures"] if f in FIGURES]
-BENCH = "results/bench/sps.csv"
+BENCH = contracts.BENCH_CSV
+RUN = contracts.run_dir_pattern()
+"""A run folder with its wildcards: results/{scale}/runs/{experiment}/seed{seed}."""
 
 
 wildcard_constraints:
     scale="|".join(SCALES),
     experiment="|".join(EXPERIMENTS),
-    seed=r"\d+",
+    seed=contracts.SEED_PATTERN,
     figure="|".join(FIGURES),
 
 
@@ -90,5 +92,5 @@ CHECK = config["check"] and Path("paper_checks/__main__.py").exists()
 rule all:
     input:
         [f"figures/{SCALE}/{f}.pdf" if f != "fig2" else "figures/fig2.pdf" for f in WANTED],
-        f"results/{SCALE}/provenance.csv",
-        [f"results/{SCALE}/claims.csv"] if CHECK else [],
+        contracts.provenance_csv(SCALE),
+        [contracts.claims_csv(SCALE)] if CHECK else [],

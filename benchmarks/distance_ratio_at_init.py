@@ -22,6 +22,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from repro import contracts
 from repro.agents.base import task_env
 from repro.agents.crl import buffer as replay
 from repro.agents.crl import losses
@@ -31,7 +32,7 @@ from repro.agents.crl.config import CRLConfig
 SETTINGS = (("raw", 1), ("pd", 1), ("pd", 5))
 COLUMNS = ["num_cubes", "control", "pd_steps", "num_envs", "decisions", "batches", "rows",
            "raw_distance_ratio", "raw_distance_ratio_std", "shortcut_accuracy", "wall_s",
-           "device", "jax", "mujoco", "platform", "commit"]
+           "device", *contracts.BENCH_VERSION_COLUMNS]
 
 
 def measure(control: str, pd_steps: int, num_cubes: int, num_envs: int, rows: int,

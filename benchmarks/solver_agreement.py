@@ -40,7 +40,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from repro import stacking
+from repro import contracts, stacking
 from repro.bench import device_name, print_table, versions, write_csv
 from repro.stacking import SolverOptions, scene
 
@@ -50,11 +50,11 @@ FIELDS = [
     "final_pos_diff_max_m", "success_agree", "success_decisions", "easy_success_agree",
     "easy_success_decisions", "cubes_at_goal_agree", "reward_diff_p95", "arm_raw_steps_per_s",
     "reference_raw_steps_per_s", "arm_compile_s", "reference_compile_s", "keep_cheap",
-    "jax", "mujoco", "platform", "commit",
+    *contracts.BENCH_VERSION_COLUMNS,
 ]
 PD_STEPS = 5
 SUCCESS_AGREEMENT_RULE = 0.99
-BACKEND_NAMES = ("mjx", "host")
+BACKEND_NAMES = contracts.BACKENDS
 
 
 def parse_arm(text: str) -> tuple[str, int, int]:

@@ -12,6 +12,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from repro import contracts
 from repro.experiments import SCALES
 
 from . import report
@@ -22,13 +23,13 @@ from .stats import CONTRADICTED, RULE
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m paper_checks", description=__doc__.splitlines()[2])
     parser.add_argument("--scale", required=True, choices=sorted(SCALES))
-    parser.add_argument("--results-dir", default="results", type=Path)
+    parser.add_argument("--results-dir", default=contracts.RESULTS, type=Path)
     parser.add_argument("--out", type=Path, help="claims.csv path (default RESULTS_DIR/SCALE/claims.csv)")
     parser.add_argument("--bench", type=Path, help="throughput table (default RESULTS_DIR/bench/sps.csv)")
     parser.add_argument("--strict", action="store_true", help=f"exit 1 if any claim is {CONTRADICTED}")
     args = parser.parse_args(argv)
 
-    out = args.out or args.results_dir / args.scale / "claims.csv"
+    out = args.out or Path(contracts.claims_csv(args.scale, args.results_dir))
     verdicts = judge_all(args.results_dir, args.scale, RULE, bench=args.bench)
     md = report.write(verdicts, out, args.scale, RULE)
     print(report.to_markdown(verdicts, args.scale, RULE))

@@ -35,6 +35,7 @@ from typing import Literal
 import numpy as np
 import pandas as pd
 
+from repro import contracts
 from repro.experiments import FIGURES, SCALES, Scale, get_scale, seeds_for
 
 from . import stats
@@ -683,12 +684,12 @@ def _fewer_seeds_note(arm: Arm, scale: Scale) -> str:
     return ""
 
 
-_BENCH_COLUMNS = {"device", "backend", "agent", "num_cubes", "control", "pd_steps", "raw_steps_per_s"}
+_BENCH_COLUMNS = set(contracts.FIGURE2_COLUMNS)
 
 
 def _judge_speedup(claim: Claim, j: _Judge) -> Verdict:
     results, scale = j.results, j.results.scale
-    bench = Path(j.bench) if j.bench is not None else Path(results.results_dir) / "bench" / "sps.csv"
+    bench = Path(j.bench) if j.bench is not None else Path(contracts.bench_csv(results.results_dir))
 
     def untestable(why: str) -> Verdict:
         return Verdict(claim, NOT_TESTABLE, why, scale, compared=_plain(claim))

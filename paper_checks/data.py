@@ -27,19 +27,19 @@ significantly above that.
 from __future__ import annotations
 
 import math
-import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import pandas as pd
 
-from repro import runs
+from repro import contracts, runs
 from repro.experiments import Scale, figures_of
 
 from .stats import RULE, Arm, Rule, final_window, summarise
 
-_SEED_DIR = re.compile(r"^seed(\d+)$")
 AT = ("final", "start")
+FIGURE_NEEDED = set(contracts.FIGURE_COLUMNS) - {"diverged"}
+"""Columns of a figure CSV an arm is read from (`diverged` is read where present)."""
 
 
 def seed_problem(status: runs.RunStatus, metric: str) -> str:
@@ -78,7 +78,7 @@ class Results:
 
     @property
     def scale_dir(self) -> Path:
-        return Path(self.results_dir) / self.scale.name
+        return Path(contracts.scale_dir(self.scale.name, self.results_dir))
 
     def arm(self, experiment: str, metric: str, figure: str | None = None, at: str = "final") -> Lookup:
         """Performance of `experiment` on `metric`; runs first, then figure CSVs.
@@ -108,16 +108,16 @@ class Results:
 
     def _seed_runs(self, experiment: str) -> dict[int, runs.RunStatus] | None:
         if experiment not in self._runs:
-            folder = self.scale_dir / "runs" / experiment
+            folder = Path(contracts.runs_root(self.scale.name, self.results_dir)) / experiment
             found = None
             if folder.is_dir():
                 found = {}
                 for sub in sorted(folder.iterdir()):
-                    m = _SEED_DIR.match(sub.name)
-                    if m:
+                    seed = contracts.seed_of_dir(sub.name)
+                    if seed is not None:
                         status = runs.inspect(sub)
                         if status.state != "absent":
-                            found[int(m.group(1))] = status
+                            found[seed] = status
             self._runs[experiment] = found
         return self._runs[experiment]
 
@@ -162,7 +162,7 @@ class Results:
 
     def _figure_table(self, figure: str) -> pd.DataFrame | None:
         if figure not in self._figures:
-            path = self.scale_dir / f"{figure}.csv"
+            path = Path(contracts.figure_csv(self.scale.name, figure, self.results_dir))
             table = None
             if path.is_file():
                 try:
@@ -177,9 +177,8 @@ class Results:
         name = f"{figure}.csv"
         if table is None:
             return Lookup(None, "")
-        needed = {"experiment", "env_steps", "metric", "mean", "std", "n_seeds"}
-        if not needed <= set(table.columns):
-            return Lookup(None, f"{name} lacks columns {sorted(needed - set(table.columns))}")
+        if not FIGURE_NEEDED <= set(table.columns):
+            return Lookup(None, f"{name} lacks columns {sorted(FIGURE_NEEDED - set(table.columns))}")
         rows = table[(table["experiment"] == experiment) & (table["metric"] == metric)]
         if rows.empty:
             return Lookup(None, f"{name} has no {metric} for {experiment}")

@@ -9,16 +9,12 @@ from pathlib import Path
 
 import pandas as pd
 
+from repro.contracts import CLAIMS_COLUMNS as COLUMNS  # claims.csv, in order
 from repro.experiments import get_scale
 from repro.io import atomic_write_text
 
 from .claims import EARLY, PAPER_STEPS, Verdict
 from .stats import OUTCOMES, RULE, Rule, fmt
-
-COLUMNS = ("claim", "figure", "kind", "summary", "verdict", "label", "budget_fraction", "n_seeds",
-           "seeds_planned", "compared", "limit", "limit_why", "metric", "a", "a_mean", "a_std", "a_n",
-           "b", "b_mean", "b_std", "b_n", "estimate", "ci_low", "ci_high", "mde", "p_value", "p_holm",
-           "alpha", "control", "control_verdict", "scale", "source", "section", "statement", "reason")
 
 
 def to_frame(verdicts: list[Verdict], rule: Rule = RULE) -> pd.DataFrame:

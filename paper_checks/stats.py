@@ -29,8 +29,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import stats
 
-SUPPORTED, CONTRADICTED, NOT_SHOWN, NOT_TESTABLE = "SUPPORTED", "CONTRADICTED", "NOT SHOWN", "NOT TESTABLE"
-OUTCOMES = (SUPPORTED, CONTRADICTED, NOT_SHOWN, NOT_TESTABLE)
+from repro.contracts import CLAIM_OUTCOMES as OUTCOMES
+
+SUPPORTED, CONTRADICTED, NOT_SHOWN, NOT_TESTABLE = OUTCOMES
 
 
 @dataclass(frozen=True)

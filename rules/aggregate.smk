@@ -9,7 +9,7 @@ rule aggregate:
         lambda wc: run_inputs([wc.figure], wc.scale),
     output:
         report(
-            "results/{scale}/{figure}.csv",
+            contracts.figure_csv("{scale}", "{figure}"),
             caption="../report/table.rst",
             category="Data",
             labels={"figure": "{figure}", "table": "mean and std over seeds"},

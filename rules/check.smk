@@ -4,11 +4,11 @@
 
 rule check:
     input:
-        expand("results/{{scale}}/{figure}.csv", figure=TRAINED),
+        [contracts.figure_csv("{scale}", f) for f in TRAINED],
         [BENCH] if Path(BENCH).exists() else [],
     output:
         report(
-            "results/{scale}/claims.csv",
+            contracts.claims_csv("{scale}"),
             caption="../report/claims.rst",
             category="Claims",
             labels={"table": "claim verdicts"},
@@ -18,5 +18,5 @@ rule check:
     conda:
         "../envs/repro.yaml"
     shell:
-        "python -m paper_checks --scale {wildcards.scale} --results-dir results "
+        f"python -m paper_checks --scale {{wildcards.scale}} --results-dir {contracts.RESULTS} "
         "--out {output} > {log} 2>&1"

@@ -8,7 +8,7 @@ def run_inputs(figures, scale, name="metrics.csv"):
     invalid folder stops the workflow (repro.runs says why)."""
     files = []
     for (experiment, seed), status in runs.survey(figures, scale, SEEDS).items():
-        folder = runs.run_dir(scale, experiment, seed)
+        folder = contracts.run_dir(scale, experiment, seed)
         if status.done:
             files.append(f"{folder}/{name}")
         elif not config["train"]:
@@ -27,7 +27,7 @@ def run_inputs(figures, scale, name="metrics.csv"):
 
 def run_folders(figures, scale):
     """The run folders the aggregate and provenance steps read (done once the jobs ran)."""
-    return [runs.run_dir(scale, e, s) for (e, s), status in runs.survey(figures, scale, SEEDS).items()
+    return [contracts.run_dir(scale, e, s) for (e, s), status in runs.survey(figures, scale, SEEDS).items()
             if config["train"] or status.done]
 
 

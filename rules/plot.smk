@@ -6,7 +6,7 @@
 
 rule plot:
     input:
-        "results/{scale}/{figure}.csv",
+        contracts.figure_csv("{scale}", "{figure}"),
     output:
         pdf=report(
             "figures/{scale}/{figure}.pdf",

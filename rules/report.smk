@@ -8,7 +8,7 @@ rule provenance:
         lambda wc: run_inputs(config["figures"], wc.scale, name="run.json"),
     output:
         report(
-            "results/{scale}/provenance.csv",
+            contracts.provenance_csv("{scale}"),
             caption="../report/provenance.rst",
             category="Provenance",
             labels={"table": "runs"},

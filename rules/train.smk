@@ -11,14 +11,14 @@
 
 rule train:
     output:
-        metrics="results/{scale}/runs/{experiment}/seed{seed}/metrics.csv",
-        run="results/{scale}/runs/{experiment}/seed{seed}/run.json",
+        metrics=f"{RUN}/{contracts.METRICS}",
+        run=f"{RUN}/{contracts.MANIFEST}",
     log:
         "logs/{scale}/train/{experiment}/seed{seed}.log",
     conda:
         "../envs/repro.yaml"
     params:
-        out=lambda wc: runs.run_dir(wc.scale, wc.experiment, wc.seed),
+        out=lambda wc: contracts.run_dir(wc.scale, wc.experiment, wc.seed),
         # One persistent XLA compilation cache per scale, shared by its jobs.
         cache=lambda wc: f".jax_cache/{wc.scale}",
     resources:
@@ -46,7 +46,7 @@ rule resume:
     conda:
         "../envs/repro.yaml"
     params:
-        out=lambda wc: runs.run_dir(wc.scale, wc.experiment, wc.seed),
+        out=lambda wc: contracts.run_dir(wc.scale, wc.experiment, wc.seed),
         cache=lambda wc: f".jax_cache/{wc.scale}",
     resources:
         gpu=1,

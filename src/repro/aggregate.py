@@ -27,12 +27,12 @@ import sys
 import numpy as np
 import pandas as pd
 
-from repro import runs
+from repro import contracts, runs
 from repro.experiments import ALL_FIGURES, experiments_for
 
-COLUMNS = ["experiment", "env_steps", "metric", "mean", "std", "n_seeds", "diverged"]
-"""Columns of a figure CSV (the contract with plots and paper_checks)."""
-PER_SEED_COLUMNS = ["experiment", "seed", "env_steps", "metric", "value", "carried"]
+COLUMNS = list(contracts.FIGURE_COLUMNS)
+"""Columns of a figure CSV (the contract with plots and paper_checks), as pandas wants them."""
+PER_SEED_COLUMNS = list(contracts.PER_SEED_COLUMNS)
 
 
 def load_runs(paths, scale: str | None = None) -> tuple[pd.DataFrame, list[str]]:

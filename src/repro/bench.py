@@ -23,15 +23,10 @@ import time
 import jax
 import jax.numpy as jnp
 
-from repro import stacking
+from repro import contracts, stacking
 from repro.io import atomic_write_text
 
-ENV_FIELDS = [
-    "device", "backend", "agent", "num_cubes", "control", "pd_steps", "num_envs",
-    "solver_iterations", "ls_iterations", "decisions_per_s", "raw_steps_per_s",
-    "physics_steps_per_s", "compile_s", "peak_mem_mb", "load1", "cpu_share", "cpu_count",
-    "jax", "mujoco", "platform", "commit",
-]
+ENV_FIELDS = list(contracts.BENCH_ENV_COLUMNS)
 
 
 def device_name() -> str:
@@ -132,6 +127,17 @@ def print_table(rows: list[dict], cols: list[str]) -> None:
         print("  ".join(str(r.get(c)).rjust(w) for c, w in zip(cols, widths)))
 
 
+def _choices(text: str, what: str, allowed) -> list[str]:
+    """Comma-separated values, each one of `allowed`; else exit naming the allowed ones."""
+    values = [v for v in text.split(",") if v]
+    try:
+        for value in values:
+            contracts.check_choice(what, value, allowed)
+    except ValueError as err:
+        raise SystemExit(str(err)) from None
+    return values
+
+
 def _ints(text: str) -> list[int]:
     return [int(x) for x in text.split(",") if x]
 
@@ -147,7 +153,7 @@ def add_env_args(p: argparse.ArgumentParser) -> None:
                    help="comma-separated solver iterations/line-search iterations, e.g. 4/8,1/4")
     p.add_argument("--backends", default="mjx",
                    help="comma-separated: mjx, host (native MuJoCo on the CPU threads)")
-    p.add_argument("--out", default="results/bench/env_sps.csv")
+    p.add_argument("--out", default=contracts.bench_env_csv())
 
 
 def env_parser() -> argparse.ArgumentParser:
@@ -169,14 +175,8 @@ def main_env(args) -> int:
     gpu = jax.devices()[0].platform != "cpu"
     batches = args.batch or ([4096, 16384] if gpu else [256, 1024])
     decisions = args.decisions or (100 if gpu else 20)
-    controls = [c for c in args.controls.split(",") if c]
-    for c in controls:
-        if c not in stacking.CONTROLS:
-            raise SystemExit(f"unknown control {c!r}; allowed: {stacking.CONTROLS}")
-    backends = [b for b in args.backends.split(",") if b]
-    for b in backends:
-        if b not in stacking.BACKENDS:
-            raise SystemExit(f"unknown backend {b!r}; allowed: {stacking.BACKENDS}")
+    controls = _choices(args.controls, "control", contracts.CONTROLS)
+    backends = _choices(args.backends, "backend", contracts.BACKENDS)
     solvers = []
     for s in args.solver.split(","):
         it, ls = (int(x) for x in s.split("/"))
@@ -204,12 +204,7 @@ def main_env(args) -> int:
 
 # --------------------------------------------------------------------------- training SPS
 
-TRAIN_FIELDS = [
-    "device", "backend", "agent", "num_cubes", "control", "pd_steps", "num_envs",
-    "unroll_length", "batch_size", "iterations_timed", "decisions_per_s", "raw_steps_per_s",
-    "compile_s", "peak_mem_mb", "status", "load1", "cpu_share", "cpu_count",
-    "jax", "mujoco", "platform", "commit",
-]
+TRAIN_FIELDS = list(contracts.BENCH_COLUMNS)
 
 
 def bench_train_row(agent_name: str, num_cubes: int, backend: str, unroll: int | None,
@@ -280,7 +275,7 @@ def train_parser() -> argparse.ArgumentParser:
     p.add_argument("--iterations", type=int, default=1, help="timed iterations per row")
     p.add_argument("--num-envs", type=_ints, default=None,
                    help="comma-separated numbers of environments (default: the paper's)")
-    p.add_argument("--out", default="results/bench/sps.csv")
+    p.add_argument("--out", default=contracts.BENCH_CSV)
     p.add_argument("--append", action="store_true", help="add rows to an existing CSV")
     return p
 
@@ -291,14 +286,8 @@ def main(args) -> int:
         args = train_parser().parse_args(args)
     elif hasattr(args, "bench_args"):
         args = train_parser().parse_args(args.bench_args)
-    agents = [a for a in args.agents.split(",") if a]
-    backends = [b for b in args.backends.split(",") if b]
-    for a in agents:
-        if a not in ("ppo", "crl"):
-            raise SystemExit(f"unknown agent {a!r}; allowed: ('ppo', 'crl')")
-    for b in backends:
-        if b not in stacking.BACKENDS:
-            raise SystemExit(f"unknown backend {b!r}; allowed: {stacking.BACKENDS}")
+    agents = _choices(args.agents, "agent", contracts.AGENTS)
+    backends = _choices(args.backends, "backend", contracts.BACKENDS)
     rows: list[dict] = []
     if args.append and os.path.exists(args.out):
         with open(args.out) as f:
@@ -353,7 +342,7 @@ def main_render(args) -> int:
     """`python -m repro bench-render`: PNGs of the 3- and 8-cube scenes for Figure 2."""
     p = argparse.ArgumentParser(prog="python -m repro bench-render")
     p.add_argument("--cubes", type=_ints, default=[3, 8])
-    p.add_argument("--out-dir", default="results/bench")
+    p.add_argument("--out-dir", default=f"{contracts.RESULTS}/{contracts.BENCH}")
     if hasattr(args, "bench_args"):
         args = args.bench_args
     opts = p.parse_args(args)

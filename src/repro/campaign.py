@@ -43,7 +43,7 @@ import time
 import zlib
 from pathlib import Path
 
-from repro import experiments, runs
+from repro import contracts, experiments, runs
 
 MiB = 2**20
 CALIBRATION = "campaign_calibration.json"
@@ -133,7 +133,7 @@ def measure(job: Job, scale: str, staging: Path) -> dict | None:
     """A calibration entry from a finished job's run.json files."""
     records = []
     for seed in job.seeds:
-        path = staging / job.experiment / f"seed{seed}" / "run.json"
+        path = staging / job.experiment / contracts.seed_dir_name(seed) / contracts.MANIFEST
         try:
             records.append(json.loads(path.read_text()))
         except (OSError, ValueError):
@@ -211,7 +211,7 @@ def adopt(job: Job, scale: str, staging: Path, root: Path) -> list[str]:
     """Move a finished job's complete seed folders into the results tree; return problems."""
     problems = []
     for seed in job.seeds:
-        src = staging / job.experiment / f"seed{seed}"
+        src = staging / job.experiment / contracts.seed_dir_name(seed)
         identity = runs.Identity(scale, job.experiment, seed)
         status = runs.inspect(src, identity)
         if not status.done:

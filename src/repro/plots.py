@@ -33,6 +33,7 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 import seaborn as sns  # noqa: E402
 
+from repro import contracts  # noqa: E402
 from repro.experiments import EXPERIMENTS, FIGURES, SCALES  # noqa: E402
 
 METRIC_LABELS = {
@@ -52,9 +53,8 @@ the report's caption)."""
 RATES = {"success", "easy_success", "critic_accuracy", "shortcut_accuracy"}
 """Metrics in [0, 1], drawn on a fixed 0-1 axis so that panels compare at a glance."""
 
-BENCH_COLUMNS = ["device", "backend", "agent", "num_cubes", "control", "pd_steps", "num_envs",
-                 "decisions_per_s", "raw_steps_per_s", "peak_mem_mb"]
-"""Columns of results/bench/sps.csv (written by `python -m repro bench`)."""
+BENCH_COLUMNS = list(contracts.FIGURE2_COLUMNS)
+"""Columns of results/bench/sps.csv (written by `python -m repro bench`) that Figure 2 reads."""
 
 
 @dataclass(frozen=True)
@@ -257,7 +257,7 @@ def draw_throughput_figure(bench: pd.DataFrame, renders: list[str]) -> tuple[plt
     """
     lacking = [c for c in BENCH_COLUMNS if c not in bench.columns]
     if lacking:
-        raise ValueError(f"results/bench/sps.csv lacks columns {lacking}; expected {BENCH_COLUMNS}")
+        raise ValueError(f"the benchmark table lacks columns {lacking}; expected {BENCH_COLUMNS}")
     _style()
     rows = bench[bench["agent"].isin(["ppo", "crl"])].copy()
     rows["control_label"] = [("raw" if c == "raw" else f"PD-{int(n)}")
@@ -345,7 +345,7 @@ def main(argv=None) -> int:
                         help="scale of the figure CSV (training figures): checked against the "
                              "CSV's and the PDF's paths, shown in the title and PDF metadata")
     parser.add_argument("--bench", help="benchmark table (fig2)")
-    parser.add_argument("--renders", default="results/bench/render_*.png",
+    parser.add_argument("--renders", default=f"{contracts.RESULTS}/{contracts.BENCH}/render_*.png",
                         help="glob of rendered scenes for fig2's left panel (optional)")
     parser.add_argument("--out", required=True, help="PDF to write")
     parser.add_argument("--curves", help="JSON sidecar recording the panels and curves drawn")
@@ -353,7 +353,7 @@ def main(argv=None) -> int:
 
     if args.figure == "fig2":
         if not args.bench or not Path(args.bench).is_file():
-            print(f"Figure 2 is drawn from {args.bench or 'results/bench/sps.csv'}, which does not "
+            print(f"Figure 2 is drawn from {args.bench or contracts.BENCH_CSV}, which does not "
                   "exist yet. It is written by `python -m repro bench` (the throughput benchmark, "
                   "run on a GPU); run that first, or leave fig2 out of the targets. Nothing was "
                   "drawn.", file=sys.stderr)

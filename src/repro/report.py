@@ -19,7 +19,7 @@ import argparse
 
 import pandas as pd
 
-from repro import runs
+from repro import contracts, runs
 from repro.experiments import ALL_FIGURES
 
 CAPTIONS: dict[str, str] = {
@@ -70,11 +70,10 @@ CAPTIONS: dict[str, str] = {
                  "accuracy and the raw-space distance ratio.",
 }
 
-PROVENANCE_COLUMNS = ["experiment", "seed", "status", "problem", "diverged", "git_commit", "device",
-                      "wall_time_s", "compile_s", "env_steps", "final_success", "versions", "path"]
+PROVENANCE_COLUMNS = list(contracts.PROVENANCE_COLUMNS)
 PROVENANCE_STATUS = {"complete": "done", "incomplete": "incomplete", "invalid": "invalid",
                      "absent": "missing"}
-"""repro.runs state -> the provenance table's `status`."""
+"""Run state (contracts.RUN_STATES) -> the provenance table's `status`."""
 
 
 BEYOND_THE_PAPER = ("ext_reset",)
@@ -103,7 +102,7 @@ def _first(record: dict, *keys, default=""):
     return default
 
 
-def provenance_row(scale: str, experiment: str, seed: int, root: str = "results") -> dict:
+def provenance_row(scale: str, experiment: str, seed: int, root: str = contracts.RESULTS) -> dict:
     """One row of the provenance table from a run folder (repro.runs.inspect)."""
     folder = runs.run_dir(scale, experiment, seed, root)
     status = runs.inspect(folder, runs.Identity(scale, experiment, seed))
@@ -133,7 +132,8 @@ def provenance_row(scale: str, experiment: str, seed: int, root: str = "results"
     return row
 
 
-def provenance(figures, scale: str, seeds: int | None = None, root: str = "results") -> pd.DataFrame:
+def provenance(figures, scale: str, seeds: int | None = None,
+               root: str = contracts.RESULTS) -> pd.DataFrame:
     """Provenance of every run the figures need, whatever its state."""
     rows = [provenance_row(scale, e, s, root) for e, s in runs.planned_runs(figures, scale, seeds)]
     return pd.DataFrame(rows, columns=PROVENANCE_COLUMNS)
@@ -146,7 +146,7 @@ def main(argv=None) -> int:
     prov.add_argument("--scale", required=True)
     prov.add_argument("--figures", nargs="+", required=True, choices=ALL_FIGURES)
     prov.add_argument("--seeds", type=int, default=None)
-    prov.add_argument("--root", default="results")
+    prov.add_argument("--root", default=contracts.RESULTS)
     prov.add_argument("--out", required=True)
     args = parser.parse_args(argv)
 

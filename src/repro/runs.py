@@ -56,10 +56,12 @@ from repro import experiments
 from repro import io as repro_io
 from repro import locks
 
-RESULTS = "results"
-"""Default root of the run folders (`results/<scale>/runs/...`)."""
-METRICS = "metrics.csv"
-MANIFEST = "run.json"
+# The path contract, the metrics.csv columns and the states live in repro.contracts; these
+# names stay importable from here.
+from repro.contracts import (MANIFEST, METRICS, RESULTS, SHARED_COLUMNS, TIMING_COLUMNS,  # noqa: F401
+                             Identity, folder_of, identity_of, run_dir)
+from repro.contracts import RUN_STATES as STATES  # noqa: F401
+
 CHECKPOINT_NAME = "checkpoint.ckpt"
 """The training state of an unfinished run (repro.checkpoint), removed once it is complete."""
 STAGING = ".staging"
@@ -68,13 +70,6 @@ LOCK = ".lock"
 SEED_LIMIT = 2**32
 """Seeds are 0 <= seed < 2**32: jax.random.PRNGKey(seed) is the key [0, seed] there, one
 key per seed; larger integers wrap around onto those keys."""
-
-SHARED_COLUMNS = ("env_steps", "raw_steps", "reward", "success", "easy_success", "sps")
-"""The first columns of every metrics.csv, in order; the agent's chunk metrics follow."""
-TIMING_COLUMNS = ("sps",)
-"""Columns that depend on the machine's speed: excluded when runs are compared for equality
-and when divergence is looked for."""
-STATES = ("complete", "incomplete", "invalid", "absent")
 
 
 class RunError(Exception):
@@ -91,40 +86,6 @@ class MetricsError(RunError, ValueError):
 
 
 # ---------------------------------------------------------------- the path contract
-
-
-@dataclass(frozen=True, order=True)
-class Identity:
-    """Which run a folder holds: the path's and run.json's (scale, experiment, seed)."""
-
-    scale: str
-    experiment: str
-    seed: int
-
-    def __str__(self) -> str:
-        return f"{self.experiment} seed {self.seed} ({self.scale})"
-
-
-def run_dir(scale: str, experiment: str, seed: int, root: str | os.PathLike = RESULTS) -> str:
-    """The run folder of one training job: <root>/<scale>/runs/<experiment>/seed<k>."""
-    return f"{os.fspath(root)}/{scale}/runs/{experiment}/seed{seed}"
-
-
-def identity_of(folder: str | os.PathLike) -> Identity | None:
-    """The run a folder's path names, or None for a folder outside the contract."""
-    parts = Path(os.path.abspath(folder)).parts
-    if len(parts) < 4 or parts[-3] != "runs":
-        return None
-    name = parts[-1]
-    if not (name.startswith("seed") and name[4:].isdigit() and str(int(name[4:])) == name[4:]):
-        return None
-    return Identity(scale=parts[-4], experiment=parts[-2], seed=int(name[4:]))
-
-
-def folder_of(path: str | os.PathLike) -> Path:
-    """A run folder from itself or from one of its files (metrics.csv, run.json)."""
-    path = Path(path)
-    return path.parent if path.name in (METRICS, MANIFEST) else path
 
 
 def check_seed(seed) -> int:

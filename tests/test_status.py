@@ -1,0 +1,108 @@
+"""repro.status: the README's status table, counted from run folders of known states, and
+its --check / --write round trip; the committed README's table is the generated one."""
+
+import math
+from pathlib import Path
+
+import pytest
+
+from repro import contracts, runs, status
+from repro.contracts import Identity
+from repro.experiments import FIGURES, SCALES
+
+ROOT = Path(__file__).resolve().parents[1]
+BUDGET = SCALES["smoke"].env_steps
+
+
+def write(root, experiment, seed, steps=(0, BUDGET // 2, BUDGET), reward_last=0.5, named_seed=None):
+    """A run folder of the smoke scale; `named_seed` makes run.json name another seed (invalid)."""
+    rows = [{"env_steps": s, "raw_steps": 5 * s, "reward": reward_last if i == len(steps) - 1 else 0.1,
+             "success": 0.0, "easy_success": 0.0, "sps": None if i == 0 else 100.0}
+            for i, s in enumerate(steps)]
+    folder = contracts.run_dir("smoke", experiment, seed, root)
+    runs.write_run(folder, Identity("smoke", experiment, seed if named_seed is None else named_seed), rows)
+    return folder
+
+
+@pytest.fixture(scope="module")
+def world(tmp_path_factory):
+    root = tmp_path_factory.mktemp("results")
+    write(root, "crl_4c_pd5", 0)                          # complete
+    write(root, "crl_4c_pd5", 1, reward_last=math.nan)    # complete, diverged
+    write(root, "crl_4c_raw", 0, steps=(0, BUDGET // 2))  # incomplete: short of the budget
+    write(root, "crl_4c_pd1", 1, named_seed=0)            # invalid: run.json of another seed
+    write(root, "ppo_1c_pd5", 0)                          # in no figure
+    write(root, "crl_4c_pd5", 7)                          # a seed no figure plans
+    return root
+
+
+def parse(markdown: str) -> dict[tuple[str, str], dict[str, str]]:
+    lines = [line for line in markdown.splitlines() if line.startswith("| ")]
+    header = [c.strip() for c in lines[0].strip("|").split("|")]
+    out = {}
+    for line in lines[1:]:
+        cells = dict(zip(header, (c.strip() for c in line.strip("|").split("|"))))
+        out[(cells["scale"], cells["figure"])] = cells
+    return out
+
+
+def counts(cells, *names):
+    return tuple(cells[n] for n in names)
+
+
+NAMES = ("experiments", "seeds", "planned", "complete", "incomplete", "invalid", "absent", "diverged")
+
+
+def test_rows_count_each_state(world):
+    table = parse(status.table(world))
+    assert {scale for scale, _ in table} == {"smoke"}  # gpu and paper have no run folders
+    assert [fig for _, fig in table] == [*FIGURES, status.ALL, status.NOT_PLANNED]
+    assert counts(table["smoke", "fig4"], *NAMES) == ("3", "2", "6", "2", "1", "1", "2", "1")
+    assert counts(table["smoke", "fig7"], *NAMES) == ("4", "2", "8", "2", "0", "0", "6", "1")
+    assert counts(table["smoke", "fig1"], *NAMES) == ("18", "2", "36", "2", "1", "0", "33", "1")
+    assert counts(table["smoke", "fig8"], *NAMES) == ("12", "2", "24", "0", "0", "0", "24", "0")
+    planned = 2 * len({e for exps in FIGURES.values() for e in exps})
+    assert counts(table["smoke", status.ALL], *NAMES) == (
+        str(len(set().union(*FIGURES.values()))), "2", str(planned), "2", "1", "1", str(planned - 4), "1")
+    assert counts(table["smoke", status.NOT_PLANNED], *NAMES) == ("2", "", "", "2", "0", "0", "", "0")
+
+
+def test_no_runs_says_so(tmp_path):
+    assert status.rows(tmp_path) == []
+    assert status.table(tmp_path).endswith("No run folders yet.")
+
+
+def test_check_and_write_round_trip(world, tmp_path, capsys):
+    readme = tmp_path / "README.md"
+    readme.write_text(f"# Title\n\nbefore\n\n{status.BEGIN}\nold table\n{status.END}\n\nafter\n")
+    args = ["--root", str(world)]
+    assert status.main([*args, "--check", str(readme)]) == 1
+    assert "--write" in capsys.readouterr().err
+    assert status.main([*args, "--write", str(readme)]) == 0
+    text = readme.read_text()
+    assert text.startswith("# Title\n\nbefore\n\n") and text.endswith("\n\nafter\n")
+    assert status.block_of(text) == status.table(world)
+    assert status.main([*args, "--check", str(readme)]) == 0
+    assert status.main(["--root", str(tmp_path / "empty"), "--check", str(readme)]) == 1
+
+
+@pytest.mark.parametrize("text", ["no markers\n", f"{status.END}\n{status.BEGIN}\n",
+                                  f"{status.BEGIN}\n{status.BEGIN}\n{status.END}\n"])
+def test_check_refuses_a_file_without_one_block(tmp_path, text, capsys):
+    readme = tmp_path / "README.md"
+    readme.write_text(text)
+    for flag in ("--check", "--write"):
+        with pytest.raises(SystemExit) as exit_:
+            status.main(["--root", str(tmp_path), flag, str(readme)])
+        assert exit_.value.code == 2
+        assert status.BEGIN in capsys.readouterr().err
+    assert readme.read_text() == text
+
+
+def test_committed_readme_table_is_generated():
+    text = (ROOT / "README.md").read_text()
+    if not status.has_block(text):
+        pytest.skip(f"README.md has no {status.BEGIN} / {status.END} block yet; add one and "
+                    "fill it with `python -m repro.status --write README.md`")
+    assert status.block_of(text) == status.table(ROOT / contracts.RESULTS), (
+        "README.md's status table is stale: run `python -m repro.status --write README.md`")
