@@ -6,7 +6,6 @@ from __future__ import annotations
 import dataclasses
 import math
 
-import flax.struct
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -16,7 +15,7 @@ from repro import experiments
 from repro.agents.ppo import losses
 from repro.agents.ppo import networks as ppo_networks
 from repro.agents.ppo.config import PPOConfig, config_for
-from repro.stacking import State
+from standins import LineEnv
 
 # ---------------------------------------------------------------- GAE
 
@@ -225,55 +224,6 @@ def test_every_ppo_experiment_resolves():
 
 
 # ---------------------------------------------------------------- the agent (stand-in env)
-
-
-@flax.struct.dataclass
-class _LineData:
-    qpos: jax.Array
-    qvel: jax.Array
-
-
-class LineEnv:
-    """conftest's PointEnv (x on a line pushed by 0.5 * action[0] towards a goal in [-1, 1])
-    with what repro.stacking.AutoReset needs (data.qpos / qvel, info["select"], state_from)
-    and the stacking env's flags: leaving |x| <= `bound` is a terminal step
-    (info["termination"]), the time limit a truncation."""
-
-    observation_size, goal_size, action_size, raw_steps_per_decision, num_cubes = 2, 1, 5, 3, 1
-
-    def __init__(self, episode_length: int = 6, bound: float = 2.0):
-        self.episode_length, self.bound = episode_length, bound
-
-    def _metrics(self, x, goal):
-        d = jnp.abs(x - goal[0])
-        return {"success": (d < 0.1).astype(jnp.float32),
-                "easy_success": (d < 0.3).astype(jnp.float32), "distance": d}
-
-    def state_from(self, qpos, qvel, goal, select):
-        zero = jnp.zeros(())
-        info = {"steps": jnp.zeros((), jnp.int32), "truncation": zero, "termination": zero,
-                "nonfinite": zero, "select": jnp.asarray(select, jnp.float32)}
-        return State(data=_LineData(qpos=qpos, qvel=qvel), obs=jnp.stack([qpos[0], zero]),
-                     goal=goal, reward=zero, done=zero, metrics=self._metrics(qpos[0], goal),
-                     info=info)
-
-    def reset(self, key):
-        kx, kg = jax.random.split(key)
-        x = jax.random.uniform(kx, (1,), minval=-1.0, maxval=1.0)
-        goal = jax.random.uniform(kg, (1,), minval=-1.0, maxval=1.0)
-        return self.state_from(x, jnp.zeros(1), goal, jnp.zeros(()))
-
-    def step(self, state, action):
-        push = 0.5 * action[0]
-        x = state.data.qpos[0] + push
-        steps = state.info["steps"] + 1
-        out = (jnp.abs(x) > self.bound).astype(jnp.float32)
-        truncation = (steps >= self.episode_length).astype(jnp.float32) * (1.0 - out)
-        info = {**state.info, "steps": steps, "truncation": truncation, "termination": out}
-        return state.replace(
-            data=_LineData(qpos=x[None], qvel=push[None]), obs=jnp.stack([x, push]),
-            reward=1.0 - jnp.abs(x - state.goal[0]), done=jnp.maximum(truncation, out),
-            metrics=self._metrics(x, state.goal), info=info)
 
 
 POINT_PPO_CFG = PPOConfig(num_envs=8, unroll_length=4, num_minibatches=2, num_epochs=2, width=8,
