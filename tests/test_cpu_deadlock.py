@@ -4,16 +4,15 @@ With jaxlib 0.10.x and XLA's default (concurrency-optimised) CPU scheduler, one 
 `vmap(env.step)` of 64 environments never returns from N = 4-5 cubes on a 2-core
 machine (two batched Cholesky calls block both intra-op threads; see
 `repro._xla_flags`). The package appends `--xla_cpu_enable_concurrency_optimized_scheduler=false`
-to XLA_FLAGS when it is imported; these tests check that rule and run the env in a
-child process that starts with the flag removed from XLA_FLAGS, so only the package's
-own fix can save it. A deadlock leaves the child asleep (no output, no CPU use): the
-parent kills it after 90 s of that and the test fails naming the case, instead of
-hanging CI.
+to XLA_FLAGS when it is imported; these tests check that rule and run the env in child
+processes that start with the flag removed from XLA_FLAGS, so only the package's own fix
+can save them. A deadlock leaves a child asleep (no output, no CPU use): the parent kills
+it after 90 s of that and the test fails naming the case, instead of hanging CI.
 
 `REPRO_KEEP_XLA_FLAGS=1 pytest tests/test_cpu_deadlock.py` switches the fix off in the
-child and shows the deadlock (the env test then fails at the first case that hangs).
+children and shows the deadlock (the env test then fails at the first case that hangs).
 
-The child is also a script: `python tests/test_cpu_deadlock.py 5:pd:64 3:raw:256 ...`.
+The child is also a script: `python tests/test_cpu_deadlock.py 5:pd:64 3:pd:256:full ...`.
 """
 
 from __future__ import annotations
@@ -30,14 +29,20 @@ import pytest
 
 from repro import _xla_flags  # in the child too: repro is imported before JAX
 
-# The slow part: every case compiles one vmapped step (25-45 CPU seconds each on this
-# 2-core machine), so the 18 cases N = 1..9 x raw/PD-5 would cost 10+ minutes of CI. The
-# deadlock needs batch x (6N)^3 / 3 >= 2e5 flops (jaxlib's threshold for splitting a batched
-# Cholesky over the thread pool): N >= 4 at 64 environments, N >= 3 at 256; N <= 2 at 64
-# can never reach it. So the set is the smallest that covers it: the first cube counts
-# that deadlocked (5), the largest (8, 9) in both action spaces, and 3 cubes at 256.
-CASES = [(5, "raw", 64), (5, "pd", 64), (8, "raw", 64), (8, "pd", 64), (9, "raw", 64),
-         (9, "pd", 64), (3, "pd", 256)]
+# Every cube count in both action spaces at 64 environments, and 3 cubes at 256 (the
+# smallest N that deadlocked at 256). Compiling a vmapped step is the whole cost (about 45
+# CPU seconds each at XLA's default optimisation), so the children compile with
+# `jax_disable_most_optimizations` (XLA backend optimisation level 0, no expensive LLVM
+# passes: about 25 CPU seconds). The deadlock is in the run-time schedule of the thunks,
+# which that setting keeps: with the fix off, 5 cubes PD-5 at 64 envs still hangs under it.
+# The 256-env case compiles as users do (":full"), so the default optimisation level is
+# covered too. The cases run in two children at once (one per core of a 2-core CI host),
+# each child compiling its cases in turn; a known deadlocking case (5 cubes) comes first in
+# each, so a run without the fix fails within minutes.
+CASES = [[(5, "raw", 64)] + [(n, "raw", 64) for n in range(1, 10) if n != 5]
+         + [(3, "pd", 256, "full")],
+         [(5, "pd", 64)] + [(n, "pd", 64) for n in range(1, 10) if n != 5]]
+POOL_THREADS = 2  # the deadlock needs every intra-op pool thread blocked: pin each child to 2 CPUs
 IDLE_S = 90  # seconds without output or CPU use that count as a deadlock
 WALL_S = 3600  # cap on the whole child, for a machine too loaded to tell
 
@@ -111,14 +116,19 @@ def _cpu_seconds(pid: int) -> float | None:
         return None
 
 
-def _run_child(cases, env, idle_s=IDLE_S, wall_s=WALL_S):
+def _spec(case) -> str:
+    return ":".join(str(x) for x in case)
+
+
+def _run_child(cases, env, idle_s=IDLE_S, wall_s=WALL_S, stop: threading.Event | None = None):
     """Run the cases in one child; returns (status, result rows, error or None).
 
     A deadlocked child sleeps in futex waits: it is declared stuck when it printed nothing
     and used less than 0.25 CPU seconds over `idle_s` (a compile keeps using CPU, so even
     on a machine with load 25 it is not mistaken for a deadlock); `wall_s` caps the run.
+    Where `stop` is set (another child failed) the child is killed and an error returned.
     """
-    args = [f"{n}:{c}:{b}" for n, c, b in cases]
+    args = [_spec(c) for c in cases]
     proc = subprocess.Popen([sys.executable, __file__, *args], env=env, text=True,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
     lines: queue.Queue = queue.Queue()
@@ -132,6 +142,8 @@ def _run_child(cases, env, idle_s=IDLE_S, wall_s=WALL_S):
             try:
                 line = lines.get(timeout=5)
             except queue.Empty:
+                if stop is not None and stop.is_set():
+                    return status, rows, f"{started}: stopped (another child failed)"
                 now, cpu = time.monotonic(), _cpu_seconds(proc.pid)
                 if cpu is not None and cpu - last[1] >= 0.25:
                     last = (now, cpu)
@@ -161,33 +173,68 @@ def _run_child(cases, env, idle_s=IDLE_S, wall_s=WALL_S):
             proc.wait()
 
 
+def _run_children(groups, env):
+    """Run each group of cases in its own child, all at once; a failure stops the others.
+
+    Returns one (status, rows, error) per group, in order.
+    """
+    stop = threading.Event()
+    results = [None] * len(groups)
+
+    def one(i):
+        results[i] = _run_child(groups[i], env, stop=stop)
+        if results[i][2] is not None:
+            stop.set()
+
+    threads = [threading.Thread(target=one, args=(i,)) for i in range(len(groups))]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    return results
+
+
 def test_env_steps_on_cpu_for_every_cube_count():
+    every = {(n, c, 64) for n in range(1, 10) for c in ("raw", "pd")}
+    assert every <= {c[:3] for group in CASES for c in group}
     env = _child_env()
     t0 = time.perf_counter()
-    status, rows, error = _run_child(CASES, env)
+    results = _run_children(CASES, env)
     wall = time.perf_counter() - t0
-    print(f"\n{len(rows)} cases in {wall:.0f} s:", *(f"{r['case']} {r['seconds']:.0f}s (cpu {r['cpu_s']:.0f}s)" for r in rows))
-    assert error is None, error
-    if os.environ.get(_xla_flags.OPT_OUT_ENV, "") in ("", "0"):
-        assert status == "appended"
-    assert [r["case"] for r in rows] == [f"{n}:{c}:{b}" for n, c, b in CASES]
-    for r in rows:
-        assert r["finite"], r
-        assert r["steps"] == [1] * r["num_envs"], r  # one decision counted per env
+    rows = [r for _, group_rows, _ in results for r in group_rows]
+    print(f"\n{len(rows)} cases in {wall:.0f} s:",
+          *(f"{r['case']} {r['seconds']:.0f}s (cpu {r['cpu_s']:.0f}s)" for r in rows))
+    errors = [e for _, _, e in results if e is not None]
+    # a child that hung names its case; one stopped because of it says so, and comes last
+    errors.sort(key=lambda e: "stopped (another child failed)" in e)
+    assert not errors, "\n\n".join(errors)
+    for (status, group_rows, _), group in zip(results, CASES):
+        if os.environ.get(_xla_flags.OPT_OUT_ENV, "") in ("", "0"):
+            assert status == "appended"
+        assert [r["case"] for r in group_rows] == [_spec(c) for c in group]
+        for r in group_rows:
+            assert r["finite"], r
+            assert r["steps"] == [1] * r["num_envs"], r  # one decision counted per env
 
 
 # --------------------------------------------------------------------------- child
 
 def _child(args: list[str]) -> int:
     print("STATUS", _xla_flags.STATUS, os.environ.get("XLA_FLAGS", ""), flush=True)
+    # XLA sizes its intra-op pool from the CPU affinity: 2 threads, as on the 2-core machine
+    # where the deadlock was found, also on a larger host (set before JAX starts a backend)
+    os.sched_setaffinity(0, sorted(os.sched_getaffinity(0))[:POOL_THREADS])
     import jax
     import jax.numpy as jnp
 
     from repro import stacking
 
     for spec in args:
-        n, control, b = spec.split(":")
+        n, control, b, *opt = spec.split(":")
         n, b = int(n), int(b)
+        if opt not in ([], ["full"]):
+            raise SystemExit(f"case {spec!r}: the optional fourth field must be 'full'")
+        jax.config.update("jax_disable_most_optimizations", opt != ["full"])
         print("START", spec, flush=True)
         t0, c0 = time.perf_counter(), time.process_time()
         env = stacking.make(n, control, 5)
