@@ -1,6 +1,12 @@
-"""The worked example of docs/extending.md: a "random" agent (one module's worth of code
-plus one registry entry, registered only here) builds through the agent table and runs one
-chunk on the 1-cube env at smoke scale."""
+"""The worked examples of docs/extending.md, run in CI:
+
+- a "random" agent (one module's worth of code plus one table entry, registered only here)
+  resolves through `repro.config.resolve` like the paper's agents, accepts `--set`
+  overrides of its own field, builds through the agent table and runs one chunk on the
+  1-cube env at smoke scale;
+- a "pyramid" goal shape (one function plus one `GOALS` entry) builds an env whose goal is
+  the pyramid and whose success is measured against it.
+"""
 
 from __future__ import annotations
 
@@ -12,30 +18,30 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from repro import config as run_config
 from repro import experiments, stacking
 from repro.agents import registry
-from repro.agents.base import Agent
+from repro.agents.base import Agent, task_env
+from repro.agents.task_config import TaskConfig, task_fields
+from repro.stacking import goals
 
 
-# ---- the agent module (docs/extending.md, step 1) ---------------------------------------
+# ---- the agent module (docs/extending.md, "An agent", step 1) ------------------------
 @dataclass(frozen=True)
-class RandomConfig:
-    experiment: str = ""
-    num_cubes: int = 1
-    control: str = "pd"
-    pd_steps: int = 5
+class RandomConfig(TaskConfig):
     num_envs: int = 2
     unroll_length: int = 3
-    num_chunks: int = 1
+    action_scale: float = 1.0
+    """Half-width of the uniform actions (the agent's one hyperparameter)."""
 
 
 def config_for(exp, scale) -> RandomConfig:
-    return RandomConfig(experiment=exp.name, num_cubes=exp.num_cubes, control=exp.control,
-                        pd_steps=exp.pd_steps)
+    base = RandomConfig()
+    return dataclasses.replace(base, **task_fields(exp, scale, base))
 
 
 def make_agent(cfg: RandomConfig, env=None) -> Agent:
-    env = env or stacking.env_for_task(cfg.num_cubes, cfg.control, cfg.pd_steps, None)
+    env = task_env(cfg, env)
 
     def init(key):
         keys = jax.random.split(key, cfg.num_envs + 1)
@@ -46,7 +52,8 @@ def make_agent(cfg: RandomConfig, env=None) -> Agent:
         def step(carry, _):
             key, env_state = carry
             key, k = jax.random.split(key)
-            action = jax.random.uniform(k, (cfg.num_envs, env.action_size), minval=-1, maxval=1)
+            action = cfg.action_scale * jax.random.uniform(
+                k, (cfg.num_envs, env.action_size), minval=-1, maxval=1)
             env_state = jax.vmap(env.step)(env_state, action)
             return (key, env_state), env_state.reward
 
@@ -59,16 +66,26 @@ def make_agent(cfg: RandomConfig, env=None) -> Agent:
                  num_chunks=cfg.num_chunks)
 
 
-# ---- the table entry (docs/extending.md, step 2) ----------------------------------------
+# ---- the table entry (step 2) -----------------------------------------------------------
 RANDOM = registry.AgentSpec("random", RandomConfig, config_for, make_agent, module=None)
 
 
-def test_random_agent_builds_through_the_registry_and_runs_one_chunk(monkeypatch):
+@pytest.fixture
+def random_agent(monkeypatch):
+    """The entry and the name, for this test only (step 2 and the JAX-free name list)."""
     monkeypatch.setitem(registry.AGENTS, "random", RANDOM)
-    exp = dataclasses.replace(experiments.EXPERIMENTS["crl_1c_pd5"], name="random_1c_pd5")
-    cfg = registry.get("random").config_for(exp, experiments.SCALES["smoke"])
-    assert cfg == RandomConfig(experiment="random_1c_pd5")
-    agent = registry.make_agent(cfg)  # found by its config class
+    monkeypatch.setattr(experiments, "AGENTS", (*experiments.AGENTS, "random"))
+    exp = experiments.Experiment(name="random_1c_pd5", agent="random", num_cubes=1)  # step 3
+    monkeypatch.setitem(experiments.EXPERIMENTS, exp.name, exp)
+    return exp
+
+
+def test_random_agent_resolves_builds_and_runs_one_chunk(random_agent):
+    cfg = run_config.resolve("random_1c_pd5", "smoke", ["action_scale=0.5"])
+    assert type(cfg.agent) is RandomConfig and cfg.agent.action_scale == 0.5
+    assert (cfg.agent.num_cubes, cfg.agent.episode_steps, cfg.agent.width) == (1, 60, 32)  # smoke
+    assert run_config.RunConfig.from_dict(cfg.to_dict()) == cfg
+    agent = registry.make_agent(cfg.agent)  # found by its config class
     state = agent.init(jax.random.PRNGKey(0))
     (_, env_state), metrics = agent.train_chunk(state)
     assert env_state.obs.shape == (2, 14)  # 13 N + 1 for one cube
@@ -77,6 +94,41 @@ def test_random_agent_builds_through_the_registry_and_runs_one_chunk(monkeypatch
     assert agent.raw_steps_per_chunk == 5 * agent.steps_per_chunk == 30
 
 
-def test_a_config_class_nobody_registered_is_refused():
+def test_an_unregistered_agent_name_is_refused_naming_the_allowed():
+    with pytest.raises(ValueError, match="unknown agent 'random'; allowed"):
+        registry.get("random")
     with pytest.raises(TypeError, match="registered: PPOConfig, CRLConfig"):
         registry.make_agent(RandomConfig())
+
+
+# ---- an environment variant: a goal shape (docs/extending.md, "An environment variant") ---
+def pyramid(num_cubes: int) -> np.ndarray:
+    """3 cubes: two side by side on the floor, one on top between them."""
+    if num_cubes != 3:
+        raise ValueError(f"the pyramid goal is defined for 3 cubes, not {num_cubes}")
+    c, h = goals.CUBE, goals.HALF_SIZE
+    return np.array([[0.0, -c / 2, h], [0.0, c / 2, h], [0.0, 0.0, h + c]], np.float32)
+
+
+def test_a_new_goal_shape_is_one_function_and_one_entry(monkeypatch):
+    with pytest.raises(ValueError, match="unknown goal 'pyramid'; allowed: tower"):
+        stacking.make(3, goal="pyramid")
+    monkeypatch.setitem(goals.GOALS, "pyramid", pyramid)
+    env = stacking.make(3, goal="pyramid")
+    assert isinstance(env, stacking.Env)
+    state = env.reset(jax.random.PRNGKey(3))
+    slots = np.asarray(state.goal).reshape(3, 3)
+    base = slots[2, :2]
+    np.testing.assert_allclose(slots - np.array([*base, 0.0]), pyramid(3), atol=1e-7)
+    assert 0.22 <= base[0] <= 0.32 and -0.1 <= base[1] <= 0.1
+    # Cubes placed on the pyramid's slots (in any order) succeed; the start row does not.
+    assert float(state.metrics["success"]) == 0.0
+    qpos = np.asarray(state.data.qpos).reshape(3, 7).copy()
+    qpos[:, :3] = slots[[2, 0, 1]]
+    done = env.state_from(jnp.asarray(qpos.reshape(-1)), jnp.zeros(18), state.goal, 0.0)
+    assert float(done.metrics["success"]) == 1.0
+    # An experiment selects it by name; the agents pass it on to the env they build.
+    exp = dataclasses.replace(experiments.EXPERIMENTS["crl_4c_pd5"], name="crl_3c_pyramid",
+                              num_cubes=3, goal="pyramid")
+    cfg = registry.config_for(exp, experiments.SCALES["smoke"])
+    assert cfg.goal == "pyramid" and task_env(cfg).goal == "pyramid"

@@ -45,7 +45,7 @@ def test_scene_constants(n):
 def test_tower_holds_without_force():
     """A 6-cube tower at rest stays put for 2 s of simulation with no force (< 5 mm)."""
     env = stacking.make(6, "raw")
-    tower = env.goal_tower(jax.random.PRNGKey(1))
+    tower = env.goal_positions(jax.random.PRNGKey(1))
     quat = jnp.tile(jnp.array([1.0, 0, 0, 0]), (6, 1))
     qpos = jnp.concatenate([tower, quat], axis=-1).reshape(-1)
     data = env._template.replace(qpos=qpos)
@@ -162,7 +162,7 @@ def test_reset_distribution_is_the_authors(n):
 @pytest.mark.parametrize("n", [1, 3, 9])
 def test_goal_tower_geometry(n):
     env = stacking.make(n)
-    goals = np.asarray(jax.vmap(env.goal_tower)(jax.random.split(jax.random.PRNGKey(0), 2000)))
+    goals = np.asarray(jax.vmap(env.goal_positions)(jax.random.split(jax.random.PRNGKey(0), 2000)))
     np.testing.assert_allclose(goals[:, :, 0], goals[:, :1, 0].repeat(n, 1))
     np.testing.assert_allclose(goals[:, :, 1], goals[:, :1, 1].repeat(n, 1))
     np.testing.assert_allclose(goals[0, :, 2], 0.02 + 0.04 * np.arange(n), atol=1e-7)

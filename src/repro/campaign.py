@@ -116,7 +116,9 @@ def plan(figures: list[str], scale: str, root: str | os.PathLike, seeds: int | N
 def _shape(experiment: str, scale: str) -> dict:
     """What a job's speed depends on: the agent's config minus budget and knobs that do
     not change the cost per step."""
-    config = experiments.resolve(experiment, scale)
+    from repro import config as run_config  # the agent table: imports JAX
+
+    config = run_config.resolve(experiment, scale).to_dict()
     agent = config["agent"]
     keep = ("num_cubes", "control", "pd_steps", "architecture", "width", "depth", "num_envs",
             "unroll_length", "batch_size", "gradient_steps_per_iteration", "num_minibatches",
@@ -125,8 +127,9 @@ def _shape(experiment: str, scale: str) -> dict:
 
 
 def _steps(experiment: str, scale: str) -> int:
-    agent = experiments.resolve(experiment, scale)["agent"]
-    return int(agent["env_steps"])
+    from repro import config as run_config
+
+    return run_config.resolve(experiment, scale).agent.env_steps
 
 
 def measure(job: Job, scale: str, staging: Path) -> dict | None:
@@ -167,7 +170,9 @@ def estimate(job: Job, scale: str, calibration: list[dict]) -> float | None:
     # when g > g'.
     total_sps = best["sps_per_seed"] * best["seeds"]
     sps_per_seed = min(best["sps_per_seed"], total_sps / len(job.seeds))
-    evals = int(experiments.resolve(job.experiment, scale)["agent"]["num_evals"])
+    from repro import config as run_config
+
+    evals = run_config.resolve(job.experiment, scale).agent.num_evals
     return (best["compile_s"] + best["overhead_s"] + _steps(job.experiment, scale) / sps_per_seed
             + evals * best["eval_s_per_eval"] * max(1.0, len(job.seeds) / best["seeds"]))
 

@@ -64,6 +64,8 @@ class Experiment:
     """"raw" forces (long horizon) or "pd" waypoints tracked by the PD controller."""
     pd_steps: int = 5
     """n of PD-n: raw control steps per decision (ignored for raw control)."""
+    goal: str = "tower"
+    """Goal shape (`repro.stacking.goals.GOALS`): the paper's N-cube tower."""
     architecture: Literal["mlp", "residual"] = "mlp"
     """"mlp" (BuilderBench tower) or "residual" (Wang et al. 2025)."""
     depth: int | None = None

@@ -475,6 +475,10 @@ def inspect(folder: str | os.PathLike, expect: Identity | None = None) -> RunSta
     found, problems = record_identity(record)
     if found is not None and expected is not None:
         problems += [f"{m} (run.json != folder)" for m in identity_mismatch(found, expected)]
+    overrides = (record.get("config") or {}).get("overrides") if isinstance(record.get("config"), Mapping) else None
+    if overrides and identity_of(folder) is not None:
+        problems.append(f"trained with --set overrides {overrides}: not the registry's "
+                        f"{(found or expected).experiment}, so not a result of the results layout")
     if problems:
         status.state, status.reasons = "invalid", problems
         return status
@@ -499,9 +503,12 @@ def inspect(folder: str | os.PathLike, expect: Identity | None = None) -> RunSta
         status.reasons = [f"unknown scale {scale_name!r}; allowed: {', '.join(experiments.SCALES)}"]
         return status
     last = metrics.rows[-1]["env_steps"]
-    if last < scale.env_steps:
+    budget = scale.env_steps
+    if overrides and "env_steps" in overrides:  # a run outside the layout, with its own budget
+        budget = int(overrides["env_steps"])
+    if last < budget:
         return incomplete(f"metrics.csv reached {last:,} of the {scale.name} scale's "
-                          f"{scale.env_steps:,} steps")
+                          f"{budget:,} steps")
     planned = record.get("num_evals")
     if isinstance(planned, int) and len(metrics.rows) < planned:
         return incomplete(f"{len(metrics.rows)} of {planned} evaluations")

@@ -1,7 +1,7 @@
 """The agent table: one `AgentSpec` per agent name (`Experiment.agent`).
 
 Every caller that turns an agent name into a config or an agent (the training driver,
-`repro.experiments.agent_config`, the policy loader and the benchmarks) looks the name up
+`repro.config.resolve`, the policy loader and the benchmarks) looks the name up
 here, so adding an agent is one module plus one entry in `AGENTS` (docs/extending.md).
 Importing this module imports JAX (the agents' train modules); `repro.experiments` imports it
 inside `agent_config` only, so the experiment registry itself stays importable without JAX.

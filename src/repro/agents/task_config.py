@@ -34,6 +34,8 @@ class TaskConfig:
     """"raw" forces or "pd" waypoints (PD-n, paper Section 4)."""
     pd_steps: int = 5
     """n of PD-n: raw control steps per decision."""
+    goal: str = "tower"
+    """Goal shape (`repro.stacking.goals.GOALS`): the paper's N-cube tower."""
     episode_steps: int | None = None
     """Raw control steps per episode; None means the task's 100 + 50 N."""
     early_termination: bool = False
@@ -137,6 +139,7 @@ def task_fields(experiment, scale, base: TaskConfig) -> dict:
         num_cubes=experiment.num_cubes,
         control=experiment.control,
         pd_steps=experiment.pd_steps,
+        goal=experiment.goal,
         episode_steps=scale.episode_steps,
         env_steps=scale.env_steps,
         num_evals=scale.num_evals,

@@ -19,7 +19,7 @@ import mujoco
 from flax import struct
 from mujoco import mjx
 
-from repro.stacking import control, matching, scene
+from repro.stacking import control, goals, matching, scene
 
 CONTROLS = ("raw", "pd")
 AUTO_RESET_MODES = ("first_state", "fresh")
@@ -43,7 +43,8 @@ def episode_raw_steps(num_cubes: int) -> int:
 
 
 class StackingEnv:
-    """N cubes moved directly by the agent; the goal is an N-cube vertical tower.
+    """N cubes moved directly by the agent; the goal is an N-cube vertical tower (or another
+    shape of `repro.stacking.goals`, the `goal` option).
 
     `state.info`: `steps` (decisions in this episode), `select` (the clipped select value of
     the last action; drawn uniform in [-1, 1] at reset, as the authors do; under raw control
@@ -63,6 +64,7 @@ class StackingEnv:
         episode_steps: int | None = None,
         solver: scene.SolverOptions = scene.SolverOptions(),
         early_termination: bool = False,
+        goal: str = "tower",
     ):
         scene.check_num_cubes(num_cubes)
         if control not in CONTROLS:
@@ -78,6 +80,8 @@ class StackingEnv:
         self.pd_steps = pd_steps if control == "pd" else 1
         self.solver = solver
         self.early_termination = early_termination
+        self.goal = goal
+        self._goal_offsets = goals.offsets(goal, num_cubes)
         self.episode_raw_steps = episode_steps or episode_raw_steps(num_cubes)
         self.episode_length = math.ceil(self.episode_raw_steps / self.raw_steps_per_decision)
         self.mj_model = scene.build_model(num_cubes, solver)
@@ -115,12 +119,13 @@ class StackingEnv:
         y = (slot - (n - 1) / 2) * scene.START_SLOT
         return jnp.stack([x, y, jnp.full((n,), scene.HALF_SIZE)], axis=-1)
 
-    def goal_tower(self, key: jax.Array) -> jax.Array:
-        """(N, 3) tower slots: a base uniform in the goal box, heights 0.02, 0.06, 0.10, ... m."""
+    def goal_positions(self, key: jax.Array) -> jax.Array:
+        """(N, 3) goal slots: the goal shape's offsets (`goals.GOALS[self.goal]`; the paper's
+        tower: heights 0.02, 0.06, 0.10, ... m) from a base uniform in the goal box."""
         base = jax.random.uniform(key, (2,), minval=jnp.array(scene.GOAL_BASE_LO),
                                   maxval=jnp.array(scene.GOAL_BASE_HI))
-        z = scene.HALF_SIZE + 2 * scene.HALF_SIZE * jnp.arange(self.num_cubes)
-        return jnp.concatenate([jnp.broadcast_to(base, (self.num_cubes, 2)), z[:, None]], axis=-1)
+        slots = jnp.asarray(self._goal_offsets, jnp.float32)
+        return slots + jnp.concatenate([base, jnp.zeros(1)])
 
     def state_from(self, qpos: jax.Array, qvel: jax.Array, goal: jax.Array, select: jax.Array) -> State:
         """The State of an episode's start: cube poses, velocities, goal (3 N) and select value.
@@ -146,7 +151,7 @@ class StackingEnv:
         n = self.num_cubes
         quat = jnp.tile(jnp.array([1.0, 0.0, 0.0, 0.0]), (n, 1))  # identity, as the authors
         qpos = jnp.concatenate([self.initial_positions(k_pos), quat], axis=-1).reshape(-1)
-        goal = self.goal_tower(k_goal).reshape(-1)
+        goal = self.goal_positions(k_goal).reshape(-1)
         select = jax.random.uniform(k_select, (), minval=-1.0, maxval=1.0)
         return self.state_from(qpos, jnp.zeros(6 * n), goal, select)
 

@@ -18,7 +18,7 @@ MuJoCo on the CPU through a host callback (the original BuilderBench architectur
 Figure 2 comparison)."""
 BACKENDS = tuple(ENV_CLASSES)
 
-OPTIONS = ("episode_steps", "solver", "early_termination", "backend")
+OPTIONS = ("episode_steps", "solver", "early_termination", "goal", "backend")
 
 
 def make(num_cubes: int, control: str = "pd", pd_steps: int = 5, **overrides) -> StackingEnv:
@@ -26,7 +26,8 @@ def make(num_cubes: int, control: str = "pd", pd_steps: int = 5, **overrides) ->
 
     overrides: `episode_steps` (raw steps per episode; default 100 + 50 N), `solver`
     (`scene.SolverOptions`), `early_termination` (end an episode when a cube leaves the
-    workspace box; default False) and `backend` (one of BACKENDS; default "mjx").
+    workspace box; default False), `goal` (a shape of `repro.stacking.goals.GOALS`; default
+    "tower") and `backend` (one of BACKENDS; default "mjx").
     """
     unknown = set(overrides) - set(OPTIONS)
     if unknown:
@@ -39,8 +40,8 @@ def make(num_cubes: int, control: str = "pd", pd_steps: int = 5, **overrides) ->
 
 @functools.lru_cache(maxsize=16)
 def env_for_task(num_cubes: int, control: str, pd_steps: int, episode_steps: int | None,
-                 early_termination: bool = False) -> StackingEnv:
+                 early_termination: bool = False, goal: str = "tower") -> StackingEnv:
     """The plain MJX env of an agent config's task, cached (building the model takes a second)."""
     overrides = {} if episode_steps is None else {"episode_steps": episode_steps}
     return make(num_cubes, control=control, pd_steps=pd_steps, early_termination=early_termination,
-                **overrides)
+                goal=goal, **overrides)
