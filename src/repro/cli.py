@@ -22,15 +22,15 @@ import argparse
 import sys
 from pathlib import Path
 
-from repro import experiments, runs
+from repro import contracts, experiments, runs
 
 EXIT_USAGE = 2
 SEED_RANGE = "an integer 0 <= seed < 2**32 (4294967296) is allowed"
 
 
 def default_out_dir(experiment: str, scale: str, seed: int) -> Path:
-    """The run folder of the pipeline's path contract (repro.runs.run_dir)."""
-    return Path(runs.run_dir(scale, experiment, seed))
+    """The run folder of the pipeline's path contract (repro.contracts.run_dir)."""
+    return Path(contracts.run_dir(scale, experiment, seed))
 
 
 def _seed(text: str) -> int:
@@ -64,8 +64,8 @@ def cmd_train(args, parser: argparse.ArgumentParser) -> int:
     problem = runs.out_dir_problem(out)
     if problem:
         parser.error(f"--out {problem}")
-    named = runs.identity_of(out)
-    wanted = runs.Identity(args.scale, args.experiment, args.seed)
+    named = contracts.identity_of(out)
+    wanted = contracts.Identity(args.scale, args.experiment, args.seed)
     if named is not None and named != wanted:
         parser.error(f"--out {out} is the run folder of {named}, not of {wanted} "
                      f"({', '.join(runs.identity_mismatch(named, wanted))}); give the folder "
@@ -99,7 +99,7 @@ def _run_config(args, parser):
 def _refuse_overrides_in_layout(config, folder: Path, parser) -> None:
     """A run with --set overrides is not the registry's experiment: it must not land where
     the pipeline reads the experiment's results."""
-    if config.overrides and runs.identity_of(folder) is not None:
+    if config.overrides and contracts.identity_of(folder) is not None:
         sets = ", ".join(f"{k}={v}" for k, v in config.overrides)
         parser.error(f"--set {sets}: a run with overrides is not the registry's "
                      f"{config.name}, so it cannot go to {folder} (the results/<scale>/runs "
@@ -117,7 +117,7 @@ def _train_seed_group(args, parser, config) -> int:
         seeds = multiseed.parse_seeds(args.seeds)
     except ValueError as err:
         parser.error(str(err))
-    out_root = Path(args.out_root) if args.out_root else Path("results") / args.scale / "runs"
+    out_root = Path(args.out_root) if args.out_root else Path(contracts.runs_root(args.scale))
     _refuse_overrides_in_layout(config, out_root / args.experiment / f"seed{seeds[0]}", parser)
     from repro import training
 
@@ -248,6 +248,12 @@ def cmd_campaign(args, parser) -> int:
     return campaign.main(list(args.bench_args))
 
 
+def cmd_status(args, parser) -> int:
+    from repro import status
+
+    return status.main(list(args.bench_args))
+
+
 # ---------------------------------------------------------------- parser
 
 
@@ -299,6 +305,11 @@ def build_parser() -> argparse.ArgumentParser:
                               help="train a figure's missing runs inside a time budget (repro.campaign)")
     campaign.add_argument("bench_args", nargs=argparse.REMAINDER)  # the campaign parses them
     campaign.set_defaults(handler=cmd_campaign, subparser=campaign)
+
+    state = sub.add_parser("status", add_help=False,
+                           help="which runs each figure has, per scale (repro.status; --check/--write README.md)")
+    state.add_argument("bench_args", nargs=argparse.REMAINDER)
+    state.set_defaults(handler=cmd_status, subparser=state)
 
     # The benchmarks own their arguments: everything after the command goes to repro.bench.
     for name, function, text in (
