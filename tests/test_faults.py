@@ -29,6 +29,7 @@ calls that stop before anything compiles, and a few Snakemake runs of the cheap 
 from __future__ import annotations
 
 import base64
+import functools
 import json
 import math
 import os
@@ -47,19 +48,20 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from repro import aggregate, checkpoint, cli, experiments, plots, report, runs, training
+import helpers
+from helpers import REPO, copy_workflow, run_cli
+from repro import aggregate, checkpoint, experiments, plots, report, runs, training
 
-REPO = Path(__file__).resolve().parents[1]
 EXPERIMENT = "ppo_1c_pd5"  # the smallest experiment of the registry: one cube, PD-5
 SCALE = "smoke"
 BUDGET = experiments.SCALES[SCALE].env_steps
-SNAKEMAKE = str(Path(sys.executable).with_name("snakemake"))
-WORKFLOW_FILES = ["Snakefile", "rules", "config", "report", "envs", "slurm", "paper_checks"]
 CACHE = REPO / ".jax_cache" / SCALE
 TRAIN_TIMEOUT_S = 900
 
 
 # ---------------------------------------------------------------- helpers
+
+snakemake = functools.partial(helpers.snakemake, timeout=300)
 
 
 def smoke_rows(reward=(0.1, 0.4, 0.9), steps=(0, BUDGET // 2, BUDGET)) -> list[dict]:
@@ -76,14 +78,6 @@ def synthetic(root: Path, experiment: str, seed: int, scale: str = SCALE, rows=N
     runs.write_run(folder, identity or runs.Identity(scale, experiment, seed), rows or smoke_rows(),
                    git={"commit": "0123456789abcdef"}, device="cpu", wall_s=1.0)
     return folder
-
-
-def run_cli(capsys, *argv) -> tuple[int, str]:
-    try:
-        code = cli.main(list(argv))
-    except SystemExit as exit_:
-        code = exit_.code
-    return code, capsys.readouterr().err
 
 
 @pytest.fixture
@@ -103,24 +97,6 @@ def resolved(config: dict) -> dict:
     import dataclasses
 
     return {**config, "agent": dataclasses.asdict(training.resolve_agent_config(config))}
-
-
-def copy_workflow(dest: Path) -> Path:
-    dest.mkdir(parents=True, exist_ok=True)
-    for name in WORKFLOW_FILES:
-        src = REPO / name
-        if src.is_dir():
-            shutil.copytree(src, dest / name, ignore=shutil.ignore_patterns("__pycache__"))
-        elif src.exists():
-            shutil.copy2(src, dest / name)
-    return dest
-
-
-def snakemake(workdir: Path, *args: str, timeout: int = 300) -> subprocess.CompletedProcess:
-    env = {**os.environ, "PYTHONPATH": str(workdir),
-           "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}"}
-    return subprocess.run([SNAKEMAKE, *args], cwd=workdir, capture_output=True, text=True,
-                          timeout=timeout, env=env)
 
 
 def planned_jobs(output: str, rule: str) -> set[tuple[str, int]]:

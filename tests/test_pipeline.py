@@ -13,51 +13,26 @@ compilation cache while the machine's load stood near 10, so about 4-6 min on an
 2-core CI machine (keep .jax_cache/ between CI runs to stay near the low end).
 """
 
+import functools
 import importlib.util
 import json
 import os
 import re
-import shutil
-import subprocess
-import sys
 import time
 from pathlib import Path
 
 import pandas as pd
 import pytest
 
+import helpers
+from helpers import snakemake
 from repro import runs
 from repro.aggregate import COLUMNS
 from repro.runs import planned_runs
 from repro.experiments import ALL_FIGURES, EXPERIMENTS, FIGURES, SCALES, experiments_for, seeds_for
 
-REPO = Path(__file__).resolve().parents[1]
-WORKFLOW_FILES = ["Snakefile", "rules", "config", "report", "envs", "slurm", "paper_checks"]
-SNAKEMAKE = str(Path(sys.executable).with_name("snakemake"))
 TRAIN_JOB = re.compile(r"rule train:.*?wildcards: scale=(\w+), experiment=(\w+), seed=(\d+)", re.S)
-
-
-def copy_workflow(dest: Path) -> Path:
-    dest.mkdir(parents=True, exist_ok=True)
-    for name in WORKFLOW_FILES:
-        src = REPO / name
-        if src.is_dir():
-            shutil.copytree(src, dest / name, ignore=shutil.ignore_patterns("__pycache__"))
-        elif src.exists():
-            shutil.copy2(src, dest / name)
-    cache = REPO / ".jax_cache"
-    cache.mkdir(exist_ok=True)
-    (dest / ".jax_cache").symlink_to(cache)
-    return dest
-
-
-def snakemake(workdir: Path, *args: str, timeout: int = 600) -> subprocess.CompletedProcess:
-    # The rules call `python`: the interpreter running the tests, and `python -m
-    # paper_checks` from the copy's root.
-    env = {**os.environ, "PYTHONPATH": str(workdir),
-           "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}"}
-    return subprocess.run([SNAKEMAKE, *args], cwd=workdir, capture_output=True, text=True,
-                          timeout=timeout, env=env)
+copy_workflow = functools.partial(helpers.copy_workflow, share_jax_cache=True)
 
 
 def figure_target(figure: str, scale: str) -> str:

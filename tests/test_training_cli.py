@@ -16,6 +16,7 @@ from pathlib import Path
 
 import pytest
 
+from helpers import run_cli
 from repro import cli, experiments, runs, training
 
 TIMING = set(training.TIMING_COLUMNS)
@@ -45,14 +46,6 @@ def published(folder: Path) -> list[str]:
 
 
 # ---------------------------------------------------------------- command-line errors
-
-
-def run_cli(capsys, *argv) -> tuple[int, str]:
-    try:
-        code = cli.main(list(argv))
-    except SystemExit as exit_:
-        code = exit_.code
-    return code, capsys.readouterr().err
 
 
 @pytest.mark.parametrize(

@@ -1,0 +1,57 @@
+"""How the tests drive the package from outside: `repro`'s command line in-process, and
+Snakemake in a temporary copy of the workflow files (so that no test sees, locks or writes
+the repository's own results/). Imported as a module (`import helpers`): pytest puts tests/
+on sys.path.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+WORKFLOW_FILES = ["Snakefile", "rules", "config", "report", "envs", "slurm", "paper_checks"]
+"""What a workflow copy holds: the package itself is installed."""
+SNAKEMAKE = str(Path(sys.executable).with_name("snakemake"))
+
+
+def run_cli(capsys, *argv) -> tuple[int, str]:
+    """(exit status, stderr) of `repro ARGV` run in this process; a usage error's
+    SystemExit counts as its status."""
+    from repro import cli  # here: the Snakemake tests need not import the command line
+
+    try:
+        code = cli.main(list(argv))
+    except SystemExit as exit_:
+        code = exit_.code
+    return code, capsys.readouterr().err
+
+
+def copy_workflow(dest: Path, share_jax_cache: bool = False) -> Path:
+    """A copy of the workflow files in `dest`; with `share_jax_cache`, its .jax_cache/ is a
+    link to the repository's, so that compiled programs carry over between test runs."""
+    dest.mkdir(parents=True, exist_ok=True)
+    for name in WORKFLOW_FILES:
+        src = REPO / name
+        if src.is_dir():
+            shutil.copytree(src, dest / name, ignore=shutil.ignore_patterns("__pycache__"))
+        elif src.exists():
+            shutil.copy2(src, dest / name)
+    if share_jax_cache:
+        cache = REPO / ".jax_cache"
+        cache.mkdir(exist_ok=True)
+        (dest / ".jax_cache").symlink_to(cache)
+    return dest
+
+
+def snakemake(workdir: Path, *args: str, timeout: int = 600) -> subprocess.CompletedProcess:
+    """Snakemake ARGS in `workdir`, output captured; TimeoutExpired after `timeout` s."""
+    # The rules call `python`: the interpreter running the tests, and `python -m
+    # paper_checks` from the copy's root.
+    env = {**os.environ, "PYTHONPATH": str(workdir),
+           "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}"}
+    return subprocess.run([SNAKEMAKE, *args], cwd=workdir, capture_output=True, text=True,
+                          timeout=timeout, env=env)
