@@ -120,6 +120,14 @@ def write_csv(path: str, rows: list[dict], fields: list[str]) -> None:
     atomic_write_text(path, buf.getvalue())
 
 
+def read_rows(path: str) -> list[dict]:
+    """The rows of an existing benchmark CSV (none where it does not exist yet)."""
+    if not os.path.exists(path):
+        return []
+    with open(path) as f:
+        return list(csv.DictReader(f))
+
+
 def print_table(rows: list[dict], cols: list[str]) -> None:
     widths = [max(len(c), *(len(str(r.get(c))) for r in rows)) for c in cols]
     print("  ".join(c.rjust(w) for c, w in zip(cols, widths)))
@@ -154,6 +162,7 @@ def add_env_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--backends", default="mjx",
                    help="comma-separated: mjx, host (native MuJoCo on the CPU threads)")
     p.add_argument("--out", default=contracts.bench_env_csv())
+    p.add_argument("--append", action="store_true", help="add rows to an existing CSV")
 
 
 def env_parser() -> argparse.ArgumentParser:
@@ -181,7 +190,7 @@ def main_env(args) -> int:
     for s in args.solver.split(","):
         it, ls = (int(x) for x in s.split("/"))
         solvers.append(stacking.SolverOptions(iterations=it, ls_iterations=ls))
-    rows = []
+    rows = read_rows(args.out) if args.append else []
     for solver in solvers:
         for n in args.cubes:
             for control in controls:
@@ -219,10 +228,11 @@ def bench_train_row(agent_name: str, num_cubes: int, backend: str, unroll: int |
     import dataclasses
 
     from repro import experiments
+    from repro.agents import registry
 
     exp = experiments.Experiment(name=f"bench_{agent_name}_{num_cubes}c", agent=agent_name,
                                  num_cubes=num_cubes, control="pd", pd_steps=5)
-    cfg = experiments.agent_config(exp, experiments.SCALES["paper"])
+    cfg = registry.config_for(exp, experiments.SCALES["paper"])
     if unroll is not None:
         cfg = dataclasses.replace(cfg, unroll_length=unroll)
     if num_envs is not None:
@@ -288,10 +298,7 @@ def main(args) -> int:
         args = train_parser().parse_args(args.bench_args)
     agents = _choices(args.agents, "agent", contracts.AGENTS)
     backends = _choices(args.backends, "backend", contracts.BACKENDS)
-    rows: list[dict] = []
-    if args.append and os.path.exists(args.out):
-        with open(args.out) as f:
-            rows = list(csv.DictReader(f))
+    rows = read_rows(args.out) if args.append else []
     for backend in backends:
         for agent in agents:
             for n in args.cubes:
