@@ -33,13 +33,16 @@ from repro import _xla_flags  # in the child too: repro is imported before JAX
 # smallest N that deadlocked at 256). Compiling a vmapped step is the whole cost (about 45
 # CPU seconds each at XLA's default optimisation), so the children compile with
 # `jax_disable_most_optimizations` (XLA backend optimisation level 0, no expensive LLVM
-# passes: about 25 CPU seconds). The deadlock is in the run-time schedule of the thunks,
-# which that setting keeps: with the fix off, 5 cubes PD-5 at 64 envs still hangs under it.
-# The 256-env case compiles as users do (":full"), so the default optimisation level is
-# covered too. The cases run in two children at once (one per core of a 2-core CI host),
-# each child compiling its cases in turn; a known deadlocking case (5 cubes) comes first in
-# each, so a run without the fix fails within minutes.
-CASES = [[(5, "raw", 64)] + [(n, "raw", 64) for n in range(1, 10) if n != 5]
+# passes: about 25 CPU seconds). The deadlock is a race of two pool threads in the run-time
+# order of the thunks, so it depends on the program and the timing: with the fix off under
+# that setting, 5 cubes PD-5 (twice) and 4, 6 and 7 cubes raw hung, while 1-3, 5, 8 and 9
+# cubes raw returned (one try each; 5 raw also returned at full optimisation, where an
+# earlier try had hung). The test fails when any case hangs. The 256-env case compiles as
+# users do (":full"), so the default optimisation level is covered too. The cases run in
+# two children at once (one per core of a 2-core CI host), each compiling its cases in
+# turn; a case seen to hang without the fix comes first in each, so that such a run fails
+# within minutes.
+CASES = [[(4, "raw", 64)] + [(n, "raw", 64) for n in range(1, 10) if n != 4]
          + [(3, "pd", 256, "full")],
          [(5, "pd", 64)] + [(n, "pd", 64) for n in range(1, 10) if n != 5]]
 POOL_THREADS = 2  # the deadlock needs every intra-op pool thread blocked: pin each child to 2 CPUs
