@@ -36,9 +36,9 @@ from repro import _xla_flags  # in the child too: repro is imported before JAX
 # passes: about 25 CPU seconds). The deadlock is a race of two pool threads in the run-time
 # order of the thunks, so it depends on the program and the timing: with the fix off under
 # that setting, 5 cubes PD-5 (twice) and 4, 6 and 7 cubes raw hung, while 1-3, 5, 8 and 9
-# cubes raw returned (one try each; 5 raw also returned at full optimisation, where an
-# earlier try had hung). The test fails when any case hangs. The 256-env case compiles as
-# users do (":full"), so the default optimisation level is covered too. The cases run in
+# cubes raw returned (one try each; 5 raw also returned at full optimisation). The test
+# fails when any case hangs. The 256-env case compiles as users do (":full"), so the
+# default optimisation level is covered too. The cases run in
 # two children at once (one per core of a 2-core CI host), each compiling its cases in
 # turn; a case seen to hang without the fix comes first in each, so that such a run fails
 # within minutes.
