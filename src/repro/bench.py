@@ -217,13 +217,17 @@ TRAIN_FIELDS = list(contracts.BENCH_COLUMNS)
 
 
 def bench_train_row(agent_name: str, num_cubes: int, backend: str, unroll: int | None,
-                    iterations: int = 1, num_envs: int | None = None) -> dict:
-    """Steady-state training SPS of one agent with the paper's hyperparameters.
+                    iterations: int = 1, num_envs: int | None = None,
+                    scale: str = "paper") -> dict:
+    """Steady-state training SPS of one agent with the hyperparameters of `scale`.
 
     One chunk of `iterations` training iterations is compiled and run once (warm-up), then
     timed once more; evaluation is never run. `unroll` overrides the unroll length (the
     batch of one iteration) where the paper's is too long to time on a short lease, and
-    `num_envs` the number of parallel environments (CPU-sized batches).
+    `num_envs` the number of parallel environments (CPU-sized batches). `scale` "paper" is
+    the paper's networks and batches; "smoke" is what a CPU run trains (tiny networks, a
+    few gradient steps), where the physics backend decides the rate. The row does not
+    name the scale: keep one CSV per scale.
     """
     import dataclasses
 
@@ -232,7 +236,7 @@ def bench_train_row(agent_name: str, num_cubes: int, backend: str, unroll: int |
 
     exp = experiments.Experiment(name=f"bench_{agent_name}_{num_cubes}c", agent=agent_name,
                                  num_cubes=num_cubes, control="pd", pd_steps=5)
-    cfg = registry.config_for(exp, experiments.SCALES["paper"])
+    cfg = registry.config_for(exp, experiments.SCALES[scale])
     if unroll is not None:
         cfg = dataclasses.replace(cfg, unroll_length=unroll)
     if num_envs is not None:
@@ -283,6 +287,9 @@ def train_parser() -> argparse.ArgumentParser:
     p.add_argument("--unroll", type=int, default=None,
                    help="override the unroll length (default: the paper's)")
     p.add_argument("--iterations", type=int, default=1, help="timed iterations per row")
+    p.add_argument("--scale", default="paper",
+                   help="agent hyperparameters of this scale (paper: the paper's networks; "
+                        "smoke: the CPU-sized ones); write each scale to its own CSV")
     p.add_argument("--num-envs", type=_ints, default=None,
                    help="comma-separated numbers of environments (default: the paper's)")
     p.add_argument("--out", default=contracts.BENCH_CSV)
@@ -298,13 +305,18 @@ def main(args) -> int:
         args = train_parser().parse_args(args.bench_args)
     agents = _choices(args.agents, "agent", contracts.AGENTS)
     backends = _choices(args.backends, "backend", contracts.BACKENDS)
+    from repro import experiments
+
+    scale = _choices(args.scale, "scale", tuple(experiments.SCALES))
+    if len(scale) != 1:
+        raise SystemExit(f"--scale takes one scale; allowed: {tuple(experiments.SCALES)}")
     rows = read_rows(args.out) if args.append else []
     for backend in backends:
         for agent in agents:
             for n in args.cubes:
                 for num_envs in args.num_envs or [None]:
                     row = bench_train_row(agent, n, backend, args.unroll, args.iterations,
-                                          num_envs)
+                                          num_envs, scale[0])
                     rows.append(row)
                     print(f"{agent} N={n} {backend} envs={row['num_envs']}: "
                           f"{row.get('raw_steps_per_s')} raw steps/s ({row['status']})",
