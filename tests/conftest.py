@@ -37,7 +37,7 @@ TINY_PPO_EVALS = 4
 
 @pytest.fixture(scope="session")
 def tiny_ppo_config() -> dict:
-    """A resolved-config dict (repro.experiments.resolve format) for one cube, PD-5.
+    """A resolved-config dict (the run.json form of repro.config.RunConfig) for one cube, PD-5.
 
     For CI only, and said so: the episode is shortened to 100 raw steps (20 decisions; the
     task's own is 150: long enough to carry the cube from the authors' start row to the
@@ -45,9 +45,9 @@ def tiny_ppo_config() -> dict:
     minibatches, 2 x 64 swish towers) and Adam's step is 3e-4 (the default 1e-4 needs about
     three times the steps). Everything else is the BuilderBench default.
     """
-    from repro import experiments
+    from repro import config as run_config
 
-    base = experiments.resolve("ppo_3c_pd5", "smoke")
+    base = run_config.resolve("ppo_3c_pd5", "smoke").to_dict()
     return {
         "experiment": {**base["experiment"], "name": "ppo_1c_pd5_tiny", "num_cubes": 1},
         "scale": {**base["scale"], "name": "smoke", "env_steps": TINY_PPO_STEPS,

@@ -38,7 +38,7 @@ def _real_env(cfg):
 @pytest.mark.parametrize("name", sorted(experiments.EXPERIMENTS))
 def test_every_experiment_agent_traces(name):
     exp = experiments.EXPERIMENTS[name]
-    cfg = experiments.agent_config(exp, SMOKE)
+    cfg = registry.config_for(exp, SMOKE)
     spec = registry.get(exp.agent)
     assert type(cfg) is spec.config_class
     _trace(spec.make_agent(cfg, CubeStandIn.sized_like(_real_env(cfg))))
@@ -47,4 +47,4 @@ def test_every_experiment_agent_traces(name):
 @pytest.mark.parametrize("name", ["ppo_1c_pd5", "crl_1c_pd5"])
 def test_agent_traces_on_the_real_env(name):
     exp = experiments.EXPERIMENTS[name]
-    _trace(registry.get(exp.agent).make_agent(experiments.agent_config(exp, SMOKE)))
+    _trace(registry.get(exp.agent).make_agent(registry.config_for(exp, SMOKE)))

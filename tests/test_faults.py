@@ -40,7 +40,6 @@ import stat
 import subprocess
 import sys
 import textwrap
-import time
 from pathlib import Path
 
 import jax
@@ -51,6 +50,7 @@ import pytest
 import helpers
 from helpers import REPO, copy_workflow, run_cli
 from repro import aggregate, checkpoint, experiments, plots, report, runs, training
+from repro import config as run_config
 
 EXPERIMENT = "ppo_1c_pd5"  # the smallest experiment of the registry: one cube, PD-5
 SCALE = "smoke"
@@ -90,13 +90,13 @@ def no_compile(monkeypatch):
 
 
 def config_of(experiment=EXPERIMENT, scale=SCALE) -> dict:
-    return experiments.resolve(experiment, scale)
+    return run_config.resolve(experiment, scale).to_dict()
 
 
 def resolved(config: dict) -> dict:
     import dataclasses
 
-    return {**config, "agent": dataclasses.asdict(training.resolve_agent_config(config))}
+    return {**config, "agent": dataclasses.asdict(run_config.RunConfig.from_dict(config).agent)}
 
 
 def planned_jobs(output: str, rule: str) -> set[tuple[str, int]]:

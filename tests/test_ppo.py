@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from repro import experiments
+from repro import config as run_config
 from repro.agents.ppo import losses
 from repro.agents.ppo import networks as ppo_networks
 from repro.agents.ppo.config import PPOConfig, config_for
@@ -219,7 +220,7 @@ def test_every_ppo_experiment_resolves():
     for name, exp in experiments.EXPERIMENTS.items():
         if exp.agent == "ppo":
             for scale in experiments.SCALES:
-                cfg = PPOConfig.from_dict(experiments.resolve(name, scale)["agent"])
+                cfg = PPOConfig.from_dict(run_config.resolve(name, scale).to_dict()["agent"])
                 assert cfg.experiment == name and cfg.steps_per_iteration % cfg.num_minibatches == 0
 
 

@@ -18,6 +18,7 @@ import pytest
 
 from helpers import run_cli
 from repro import cli, experiments, runs, training
+from repro import config as run_config
 
 TIMING = set(training.TIMING_COLUMNS)
 PPO_COLUMNS = ["approx_kl", "clip_fraction", "entropy", "nonfinite_episodes", "policy_loss",
@@ -98,7 +99,7 @@ def test_train_command_resolves_and_uses_the_path_contract(monkeypatch, tmp_path
     assert cli.main(["train", "--experiment", "ppo_5c_raw", "--seed", "3", "--scale", "gpu",
                      "--quiet"]) == 0
     (config, seed, out), kwargs = calls[0]
-    assert config == experiments.resolve("ppo_5c_raw", "gpu") and seed == 3
+    assert config == run_config.resolve("ppo_5c_raw", "gpu") and seed == 3
     assert Path(out) == Path("results/gpu/runs/ppo_5c_raw/seed3")
     assert kwargs["checkpoint_every"] == 1 and kwargs["force"] is False
 
@@ -111,11 +112,11 @@ def test_cli_round_trip_files_columns_and_determinism(tiny_ppo_config, tiny_ppo_
     """`repro train` end to end (the registry lookup returns the tiny config): the files,
     their columns, run.json's provenance, and the same metrics.csv as the fixture's run of
     the same seed, every column but `sps` (the only timing column) equal as text."""
-    def tiny_resolve(name, scale):
-        assert (name, scale) == ("ppo_3c_pd5", "smoke")
-        return tiny_ppo_config
+    def tiny_resolve(name, scale, sets=()):
+        assert (name, scale, tuple(sets)) == ("ppo_3c_pd5", "smoke", ())
+        return run_config.RunConfig.from_dict(tiny_ppo_config)
 
-    monkeypatch.setattr(experiments, "resolve", tiny_resolve)
+    monkeypatch.setattr(run_config, "resolve", tiny_resolve)
     out = tmp_path / "run"
     assert cli.main(["train", "--experiment", "ppo_3c_pd5", "--seed", "0", "--scale", "smoke",
                      "--out", str(out)]) == 0
@@ -173,8 +174,7 @@ def test_kill_leaves_whole_files_and_resume_finishes_the_same_run(tiny_ppo_confi
     assert not leftovers(out) and not (out / runs.LOCK).exists()
 
     # The checkpoint of the first chunk was written before the progress line.
-    has_checkpoints = training._checkpoint_module() is not None
-    assert (out / training.CHECKPOINT_NAME).exists() == has_checkpoints
+    assert (out / training.CHECKPOINT_NAME).exists()
 
     # A kill inside a write (the rename never happens) leaves the previous file whole.
     import repro.io
@@ -196,8 +196,7 @@ def test_kill_leaves_whole_files_and_resume_finishes_the_same_run(tiny_ppo_confi
     compiled_before = agent.train_chunk._cache_size()
     training.run(tiny_ppo_config, 0, out, progress=resumed.append)
     assert agent.train_chunk._cache_size() == compiled_before  # a restored state compiles nothing new
-    if has_checkpoints:
-        assert "resumed after chunk 1" in resumed[0]
+    assert "resumed after chunk 1" in resumed[0]
     assert not (out / training.CHECKPOINT_NAME).exists()
     reference_dir, _ = tiny_ppo_run
     assert without_timing(read_csv(out / "metrics.csv")[1]) == without_timing(

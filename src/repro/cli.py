@@ -6,7 +6,7 @@
     python -m repro eval --run DIR [--episodes N] [--seed K]     (repro.policy)
     python -m repro render --run DIR --out video.gif [--seed K]
     python -m repro campaign --scale gpu --figures fig6,fig3 --budget-minutes 9   (repro.campaign)
-    python -m repro bench-env ... / python -m repro bench ...   (repro.bench, where present)
+    python -m repro bench-env ... / python -m repro bench ...   (repro.bench)
 
 Bad arguments (unknown experiment or scale, a seed outside 0 <= seed < 2**32, an --out that
 is a file, cannot be written or names another run's folder) print an error naming the
@@ -257,6 +257,14 @@ def cmd_status(args, parser) -> int:
 # ---------------------------------------------------------------- parser
 
 
+def _policy_parser(sub, name: str, text: str, seed_text: str) -> argparse.ArgumentParser:
+    """A command that reads a finished run's kept policy: --run, --seed."""
+    p = sub.add_parser(name, help=text)
+    p.add_argument("--run", required=True, help="run folder holding policy.msgpack")
+    p.add_argument("--seed", type=_seed, help=seed_text)
+    return p
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m repro", description=__doc__.split("\n\n")[0])
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
@@ -281,19 +289,15 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     train.set_defaults(handler=cmd_train, subparser=train)
 
-    evaluate = sub.add_parser("eval", help="re-evaluate the kept policy of a finished run")
-    evaluate.add_argument("--run", required=True, help="run folder holding policy.msgpack")
+    evaluate = _policy_parser(sub, "eval", "re-evaluate the kept policy of a finished run",
+                              "fresh episodes from this seed (default: the episodes of the run's last row)")
     evaluate.add_argument("--episodes", type=int, help="episodes (default: the run's per evaluation)")
-    evaluate.add_argument("--seed", type=_seed,
-                          help="fresh episodes from this seed (default: the episodes of the run's last row)")
     evaluate.add_argument("--json", help="also write the result to this JSON file")
     evaluate.set_defaults(handler=cmd_eval, subparser=evaluate)
 
-    render = sub.add_parser("render", help="render one episode of a finished run's policy")
-    render.add_argument("--run", required=True, help="run folder holding policy.msgpack")
+    render = _policy_parser(sub, "render", "render one episode of a finished run's policy",
+                            "episode from this seed (default: the first episode of the last evaluation)")
     render.add_argument("--out", required=True, help="video file: .gif (pillow) or .mp4 (imageio)")
-    render.add_argument("--seed", type=_seed,
-                        help="episode from this seed (default: the first episode of the last evaluation)")
     render.add_argument("--width", type=int, default=480)
     render.add_argument("--height", type=int, default=360)
     render.set_defaults(handler=cmd_render, subparser=render)

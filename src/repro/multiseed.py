@@ -168,25 +168,11 @@ def _train_group(resolved: dict, seeds: list[int], dirs: dict, say) -> dict[int,
     label = f"{name} seeds {','.join(map(str, seeds))}"
 
     def record(seed: int) -> dict:
-        return {
-            "config": resolved,
-            "experiment": name,
-            "agent": resolved["experiment"]["agent"],
-            "scale": resolved["scale"]["name"],
-            "seed": seed,
-            "evaluations": len(rows[seed]),
-            "num_evals": num_evals,
-            **provenance,
-            "compile_s": compile_s,
-            "wall_s": time.perf_counter() - wall_start,
-            "train_s": sum(chunk_times),
-            "eval_s": sum(eval_times),
-            "started": started,
-            "resumed_from_chunk": None,
-            "compilation_cache": cache_dir,
-            "columns": columns,
-            "seed_group": seeds,
-        }
+        return training.run_record(
+            resolved, seed, len(rows[seed]), num_evals, provenance, columns, compile_s=compile_s,
+            wall_s=time.perf_counter() - wall_start, train_s=sum(chunk_times),
+            eval_s=sum(eval_times), started=started, resumed_from_chunk=None,
+            compilation_cache=cache_dir, seed_group=seeds)
 
     def evaluate_rows(chunks_done: int, chunk_metrics: dict | None, sps: float | None) -> None:
         t = time.perf_counter()

@@ -184,6 +184,26 @@ def state_bytes(agent: Agent) -> dict:
 # ---------------------------------------------------------------- the run
 
 
+def run_record(resolved: dict, seed: int, evaluations: int, num_evals: int, provenance: dict,
+               columns: list[str], **timing) -> dict:
+    """The run.json of a run (before `repro.runs.publish` adds its status and files): the
+    config, identity, evaluations so far, provenance (git, versions, device, state sizes),
+    the timing fields (compile_s, wall_s, train_s, eval_s, started, resumed_from_chunk,
+    compilation_cache, and seed_group for a seed group) and the metrics.csv columns."""
+    return {
+        "config": resolved,
+        "experiment": resolved["experiment"]["name"],
+        "agent": resolved["experiment"]["agent"],
+        "scale": resolved["scale"]["name"],
+        "seed": seed,
+        "evaluations": evaluations,
+        "num_evals": num_evals,
+        **provenance,
+        **timing,
+        "columns": columns,
+    }
+
+
 def metrics_row(agent: Agent, chunks_done: int, result: dict, chunk_metric_names: list[str],
                 chunk_metrics: dict | None, sps: float | None) -> dict:
     """One metrics.csv row (the SHARED_COLUMNS, then the chunk metrics; None before training)
@@ -321,24 +341,10 @@ def _train(resolved: dict, seed: int, out_dir: Path, say, checkpoint_every: int,
     eval_times: list[float] = []
 
     def record() -> dict:
-        return {
-            "config": resolved,
-            "experiment": resolved["experiment"]["name"],
-            "agent": resolved["experiment"]["agent"],
-            "scale": resolved["scale"]["name"],
-            "seed": seed,
-            "evaluations": len(rows),
-            "num_evals": num_evals,
-            **provenance,
-            "compile_s": compile_s,
-            "wall_s": wall_before + time.perf_counter() - wall_start,
-            "train_s": sum(chunk_times),
-            "eval_s": sum(eval_times),
-            "started": started,
-            "resumed_from_chunk": resumed_from,
-            "compilation_cache": cache_dir,
-            "columns": columns,
-        }
+        return run_record(resolved, seed, len(rows), num_evals, provenance, columns,
+                          compile_s=compile_s, wall_s=wall_before + time.perf_counter() - wall_start,
+                          train_s=sum(chunk_times), eval_s=sum(eval_times), started=started,
+                          resumed_from_chunk=resumed_from, compilation_cache=cache_dir)
 
     def evaluate_row(chunks_done: int, chunk_metrics: dict | None, sps: float | None) -> dict:
         t = time.perf_counter()
