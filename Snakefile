@@ -16,7 +16,7 @@ from snakemake.utils import min_version, validate
 
 from repro import contracts, runs
 from repro.experiments import EXPERIMENTS, FIGURES, SCALES, get_scale
-from repro.report import caption, section
+from repro.captions import caption, section
 
 min_version("9.27")
 

@@ -15,7 +15,7 @@ from pathlib import Path
 from repro import contracts
 from repro.experiments import SCALES
 
-from . import report
+from . import tables
 from .claims import judge_all
 from .stats import CONTRADICTED, RULE
 
@@ -31,8 +31,8 @@ def main(argv: list[str] | None = None) -> int:
 
     out = args.out or Path(contracts.claims_csv(args.scale, args.results_dir))
     verdicts = judge_all(args.results_dir, args.scale, RULE, bench=args.bench)
-    md = report.write(verdicts, out, args.scale, RULE)
-    print(report.to_markdown(verdicts, args.scale, RULE))
+    md = tables.write(verdicts, out, args.scale, RULE)
+    print(tables.to_markdown(verdicts, args.scale, RULE))
     print(f"wrote {out} and {md}", file=sys.stderr)
     if args.strict and any(v.verdict == CONTRADICTED for v in verdicts):
         return 1

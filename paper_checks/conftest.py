@@ -54,7 +54,7 @@ def verdicts(request):
 def pytest_terminal_summary(terminalreporter):
     if "list" not in _VERDICTS:
         return
-    from paper_checks import report
+    from paper_checks import tables
 
     terminalreporter.write_sep("=", "paper claims")
-    terminalreporter.write_line(report.to_markdown(_VERDICTS["list"], _VERDICTS["scale"]))
+    terminalreporter.write_line(tables.to_markdown(_VERDICTS["list"], _VERDICTS["scale"]))

@@ -147,10 +147,10 @@ def test_the_env_and_networks_allow_the_contracts_values():
 
 def test_states_and_outcomes_are_the_contracts():
     import paper_checks
-    from repro import report
+    from repro import provenance
 
     assert runs.STATES == contracts.RUN_STATES
-    assert set(report.PROVENANCE_STATUS) == set(contracts.RUN_STATES)
+    assert set(provenance.PROVENANCE_STATUS) == set(contracts.RUN_STATES)
     assert paper_checks.OUTCOMES == contracts.CLAIM_OUTCOMES
     assert (paper_checks.SUPPORTED, paper_checks.NOT_TESTABLE) == ("SUPPORTED", "NOT TESTABLE")
 

@@ -49,7 +49,7 @@ import pytest
 
 import helpers
 from helpers import REPO, copy_workflow, run_cli
-from repro import aggregate, checkpoint, experiments, plots, report, runs, training
+from repro import aggregate, checkpoint, experiments, plots, provenance, runs, training
 from repro import config as run_config
 
 EXPERIMENT = "ppo_1c_pd5"  # the smallest experiment of the registry: one cube, PD-5
@@ -137,7 +137,7 @@ def test_folder_of_another_run_is_refused_by_train_aggregate_and_provenance(tmp_
     assert exit_.value.code == 2
     err = capsys.readouterr().err
     assert str(folder) in err and "seed 1 != 0" in err and not (tmp_path / "fig3.csv").exists()
-    table = report.provenance(["fig3"], SCALE, root=str(tmp_path / "results"))
+    table = provenance.provenance(["fig3"], SCALE, root=str(tmp_path / "results"))
     row = table[(table.experiment == "crl_4c_pd1") & (table.seed == 0)].iloc[0]
     assert row.status == "invalid" and "seed 1 != 0" in row.problem and row.git_commit == "0123456789ab"
 
@@ -280,7 +280,7 @@ def test_diverged_seed_is_named_in_provenance_and_figure(tmp_path):
     fig, record = plots.draw_training_figure("fig5", table, SCALE)
     assert record["diverged"] == ["crl_4c_pd5 seed 1"]
     assert "diverged, last finite value carried: crl_4c_pd5 seed 1" in fig._suptitle.get_text()
-    row = report.provenance_row(SCALE, "crl_4c_pd5", 1, root=str(tmp_path / "results"))
+    row = provenance.provenance_row(SCALE, "crl_4c_pd5", 1, root=str(tmp_path / "results"))
     assert row["status"] == "done" and row["diverged"] == "diverged at env_steps 2,000 (non-finite reward)"
 
 

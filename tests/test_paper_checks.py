@@ -37,7 +37,7 @@ from scipy import stats
 from paper_checks import (CLAIMS, CONTRADICTED, NOT_SHOWN, NOT_TESTABLE, RULE, SUPPORTED, Arm,
                           decide, final_window, holm, judge_all, one_sample, seed_final, summarise,
                           welch)
-from paper_checks import power, report
+from paper_checks import power, tables
 from paper_checks.__main__ import main
 from paper_checks.claims import EARLY, NEGATIVE_KINDS, VERDICTS, Verdict, passages
 from paper_checks.stats import variance_outcome, variance_ratio
@@ -581,7 +581,7 @@ def test_below_the_papers_budget_claims_are_labelled_early_training(tmp_path):
     assert {v.label for v in verdicts} == {EARLY}
     assert {v.budget_fraction for v in verdicts} == {GPU.env_steps / PAPER.env_steps}
     assert {v.n_seeds for v in verdicts} == {2}
-    line = report.to_markdown(verdicts, "gpu").splitlines()[2]
+    line = tables.to_markdown(verdicts, "gpu").splitlines()[2]
     assert line.startswith("Budget:") and "2.5%" in line and EARLY in line
 
 
@@ -746,7 +746,7 @@ def test_cli_writes_claims_csv_and_markdown(world_dir, tmp_path, capsys):
     out = tmp_path / "paper" / "claims.csv"
     assert main(["--scale", "paper", "--results-dir", str(world_dir), "--out", str(out)]) == 0
     table = pd.read_csv(out, keep_default_na=False)
-    assert list(table.columns) == list(report.COLUMNS)
+    assert list(table.columns) == list(tables.COLUMNS)
     assert len(table) == len(CLAIMS) and set(table.verdict) == {SUPPORTED}
     assert set(table.scale) == {"paper"} and set(table.budget_fraction) == {1.0}
     for col in ("claim", "figure", "kind", "statement", "verdict", "compared", "limit", "section", "reason"):
@@ -773,7 +773,7 @@ def test_cli_strict_exits_nonzero_on_a_contradiction(tmp_path):
 
 def test_markdown_escapes_pipes():
     claim = dataclasses.replace(CLAIMS[0], summary="a | b")
-    md = report.to_markdown([Verdict(claim, SUPPORTED, "x", GPU)], "gpu")
+    md = tables.to_markdown([Verdict(claim, SUPPORTED, "x", GPU)], "gpu")
     assert "a \\| b" in md
 
 
@@ -823,5 +823,5 @@ def test_docs_carry_the_claims_table_of_the_code():
     doc = (ROOT / "docs" / "statistics.md").read_text()
     start = doc.index("<!-- claims-table")
     block = doc[doc.index("\n", start) + 1 : doc.index("<!-- /claims-table -->")]
-    assert block == report.claims_table(), (
-        "regenerate the block from paper_checks.report.claims_table()")
+    assert block == tables.claims_table(), (
+        "regenerate the block from paper_checks.tables.claims_table()")

@@ -197,14 +197,14 @@ def test_fig2_fails_clearly_until_the_benchmark_exists(tmp_path):
 
 
 def test_every_figure_has_a_claim_caption_and_provenance_reads_run_json(tmp_path):
-    from repro import report
+    from repro import captions, provenance
 
-    assert set(report.CAPTIONS) == set(ALL_FIGURES)
+    assert set(captions.CAPTIONS) == set(ALL_FIGURES)
     with pytest.raises(ValueError, match="allowed"):
-        report.caption("fig9")
+        captions.caption("fig9")
     fake_run(tmp_path, "smoke", "crl_4c_pd5", 0, time.time())
-    table = report.provenance(["fig6"], "smoke", root=str(tmp_path / "results"))
-    assert list(table.columns) == report.PROVENANCE_COLUMNS and len(table) == 12
+    table = provenance.provenance(["fig6"], "smoke", root=str(tmp_path / "results"))
+    assert list(table.columns) == provenance.PROVENANCE_COLUMNS and len(table) == 12
     done = table[table.status == "done"].iloc[0]
     assert (done.experiment, done.seed, done.git_commit, done.env_steps) == (
         "crl_4c_pd5", 0, "0123456789ab", SCALES["smoke"].env_steps)

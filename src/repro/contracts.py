@@ -242,7 +242,7 @@ without one of them is refused naming it."""
 PROVENANCE_COLUMNS = ("experiment", "seed", "status", "problem", "diverged", "git_commit",
                       "device", "wall_time_s", "compile_s", "env_steps", "final_success",
                       "versions", "path")
-"""provenance.csv (repro.report): one row per run a scale's figures need, whatever its state."""
+"""provenance.csv (repro.provenance): one row per run a scale's figures need, whatever its state."""
 
 CLAIMS_COLUMNS = (
     "claim", "figure", "kind", "summary", "verdict", "label", "budget_fraction", "n_seeds",
