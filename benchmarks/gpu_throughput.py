@@ -399,7 +399,7 @@ def main(argv=None) -> int:
     w.writeheader()
     for r in rows:
         w.writerow({k: (f"{v:.4g}" if isinstance(v, float) else v) for k, v in r.items()})
-    from repro.io import atomic_write_text
+    from repro.atomic import atomic_write_text
 
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     atomic_write_text(args.out, buf.getvalue())

@@ -79,7 +79,7 @@ def main(argv: list[str] | None = None) -> int:
     t.to_markdown(buf, index=False, floatfmt=".3f") if _has_tabulate() else t.to_string(buf, index=False)
     print(buf.getvalue())
     if args.out:
-        from repro.io import atomic_write_text
+        from repro.atomic import atomic_write_text
 
         atomic_write_text(args.out, t.to_csv(index=False, float_format="%.4f"))
     return 0

@@ -11,7 +11,7 @@ import pandas as pd
 
 from repro.contracts import CLAIMS_COLUMNS as COLUMNS  # claims.csv, in order
 from repro.experiments import get_scale
-from repro.io import atomic_write_text
+from repro.atomic import atomic_write_text
 
 from .claims import EARLY, PAPER_STEPS, Verdict
 from .stats import OUTCOMES, RULE, Rule, fmt

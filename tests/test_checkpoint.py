@@ -157,12 +157,12 @@ def test_restored_arrays_are_placed_like_the_template(tmp_path):
 def test_save_replaces_atomically(tmp_path, monkeypatch):
     path = tmp_path / "c"
     checkpoint.save(path, _state(0), {"evaluations": 1})
-    import repro.io
+    import repro.atomic
 
     def fail(*args):
         raise OSError("killed during rename")
 
-    monkeypatch.setattr(repro.io.os, "replace", fail)
+    monkeypatch.setattr(repro.atomic.os, "replace", fail)
     with pytest.raises(OSError):
         checkpoint.save(path, _state(1), {"evaluations": 2})
     monkeypatch.undo()

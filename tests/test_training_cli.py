@@ -37,7 +37,7 @@ def without_timing(rows: list[dict]) -> list[dict]:
 
 
 def leftovers(folder: Path) -> list[str]:
-    """Temporary files a write left behind (repro.io writes .<name>.*.tmp), staging included."""
+    """Temporary files a write left behind (repro.atomic writes .<name>.*.tmp), staging included."""
     return [p.name for p in folder.rglob("*") if p.name.endswith(".tmp")]
 
 
@@ -177,7 +177,7 @@ def test_kill_leaves_whole_files_and_resume_finishes_the_same_run(tiny_ppo_confi
     assert (out / training.CHECKPOINT_NAME).exists()
 
     # A kill inside a write (the rename never happens) leaves the previous file whole.
-    import repro.io
+    import repro.atomic
 
     before = (staged / "metrics.csv").read_text()
     real_replace = os.replace
@@ -185,11 +185,11 @@ def test_kill_leaves_whole_files_and_resume_finishes_the_same_run(tiny_ppo_confi
     def failing_replace(src, dst):
         raise Killed
 
-    monkeypatch.setattr(repro.io.os, "replace", failing_replace)
+    monkeypatch.setattr(repro.atomic.os, "replace", failing_replace)
     with pytest.raises(Killed):
         training.run(tiny_ppo_config, 0, out, progress=None)
     assert (staged / "metrics.csv").read_text() == before and not leftovers(out)
-    monkeypatch.setattr(repro.io.os, "replace", real_replace)
+    monkeypatch.setattr(repro.atomic.os, "replace", real_replace)
 
     resumed = []
     agent, _ = training.make_agent(tiny_ppo_config)  # the cached agent every run here uses

@@ -130,7 +130,7 @@ def main(argv=None) -> int:
         table, notes = figure_table_and_notes(args.figure, args.runs, args.scale)
     except runs.RunError as err:
         parser.exit(2, f"{parser.prog}: error: {err}\n")
-    from repro.io import atomic_write_text
+    from repro.atomic import atomic_write_text
 
     atomic_write_text(args.out, table.to_csv(index=False))
     found = sorted(set(table["experiment"]))

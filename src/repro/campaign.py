@@ -391,10 +391,10 @@ def pack(jobs: list[Job], scale: str, root: Path, archive: Path, summary: dict,
     if len(data) > max_bytes:
         raise RuntimeError(f"the run files alone make {len(data) / MiB:.1f} MiB > "
                            f"{max_bytes / MiB:.0f} MiB")
-    from repro import io as repro_io
+    from repro import atomic
 
     archive.parent.mkdir(parents=True, exist_ok=True)
-    repro_io.atomic_write_bytes(archive, data)
+    atomic.atomic_write_bytes(archive, data)
     return {"archive": str(archive), "bytes": len(data), "runs": len(folders),
             "policies": len(kept), "policies_left_out": left_out}
 
@@ -485,9 +485,9 @@ def main(argv: list[str]) -> int:
                                      args.slots_per_gpu, calibration, say=say)
     rendered = render_finished(jobs, args.scale, root, t0 + budget_s, say) if args.render else []
     if calibration:
-        from repro import io as repro_io
+        from repro import atomic
 
-        repro_io.atomic_write_json(calibration_path, calibration)
+        atomic.atomic_write_json(calibration_path, calibration)
     summary = {"scale": args.scale, "figures": figures, "experiments": names,
                "budget_minutes": args.budget_minutes, "slots_per_gpu": args.slots_per_gpu,
                "wall_s": round(time.monotonic() - t0, 1), "notes": notes, "rendered": rendered,

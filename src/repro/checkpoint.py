@@ -2,7 +2,7 @@
 
 A training job on a cluster can be killed at any instant (preemption, time limit, node
 failure). `save` writes a checkpoint through a temporary file and a rename
-(`repro.io.atomic_write_bytes`), so the file on disk is always either the previous
+(`repro.atomic.atomic_write_bytes`), so the file on disk is always either the previous
 checkpoint or the new one. `load` returns ``None`` with a warning, never raises and never
 returns a state that mixes two runs, when the file is missing, truncated, corrupt, built
 for another pytree structure (leaf paths, shapes, dtypes) or written under another config.
@@ -34,7 +34,7 @@ from typing import Any
 import jax
 import numpy as np
 
-from repro.io import atomic_write_bytes
+from repro.atomic import atomic_write_bytes
 
 MAGIC = b"REPRO-CKPT-v1\x00\x00\n"
 assert len(MAGIC) == 16

@@ -208,9 +208,9 @@ def cmd_eval(args, parser) -> int:
         parser.error(str(err))
     print(policy.format_eval(report))
     if args.json:
-        from repro import io as repro_io
+        from repro import atomic
 
-        repro_io.atomic_write_json(args.json, report)
+        atomic.atomic_write_json(args.json, report)
     return 0
 
 

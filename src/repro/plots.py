@@ -331,7 +331,7 @@ def _save(fig, record, out: str, curves: str | None):
                                "Subject": f"scale {scale}" if scale else "benchmark"})
     plt.close(fig)
     if curves:
-        from repro.io import atomic_write_json
+        from repro.atomic import atomic_write_json
 
         atomic_write_json(curves, record)
 

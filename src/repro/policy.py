@@ -95,10 +95,10 @@ def save(path: str | os.PathLike, config: dict, seed: int, state, chunks: int,
 
     config: the resolved config as run.json records it (experiment, scale, agent dicts).
     """
-    from repro import io as repro_io
+    from repro import atomic
 
     data = policy_bytes(config, seed, state, chunks, env_steps)
-    repro_io.atomic_write_bytes(path, data)
+    atomic.atomic_write_bytes(path, data)
     return len(data)
 
 
@@ -293,7 +293,7 @@ def render(kept: KeptPolicy, path: str | os.PathLike, key, size=(480, 360),
     """
     import mujoco
 
-    from repro.io import atomic_write_bytes
+    from repro.atomic import atomic_write_bytes
     from repro.stacking import scene as stacking_scene
 
     path = Path(path)

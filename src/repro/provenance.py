@@ -83,7 +83,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
 
     table = provenance(args.figures, args.scale, args.seeds, args.root)
-    from repro.io import atomic_write_text
+    from repro.atomic import atomic_write_text
 
     atomic_write_text(args.out, table.to_csv(index=False))
     counts = table["status"].value_counts()

@@ -53,7 +53,7 @@ from pathlib import Path
 from typing import Iterable, Iterator, Mapping
 
 from repro import experiments
-from repro import io as repro_io
+from repro import atomic
 from repro import locks
 
 # The path contract, the metrics.csv columns and the states live in repro.contracts; these
@@ -619,8 +619,8 @@ def stage(folder: str | os.PathLike, files: Mapping[str, bytes | str], record: M
     files = {name: _encode(data) for name, data in files.items()}
     staging = staging_dir(folder)
     for name, data in files.items():
-        repro_io.atomic_write_bytes(staging / name, data)
-    repro_io.atomic_write_bytes(staging / MANIFEST, _manifest_bytes(record, files, "running"))
+        atomic.atomic_write_bytes(staging / name, data)
+    atomic.atomic_write_bytes(staging / MANIFEST, _manifest_bytes(record, files, "running"))
 
 
 def publish(folder: str | os.PathLike, files: Mapping[str, bytes | str], record: Mapping) -> None:
@@ -636,8 +636,8 @@ def publish(folder: str | os.PathLike, files: Mapping[str, bytes | str], record:
         raise ValueError(f"publish needs {METRICS} among the files and run.json as the record")
     staging = staging_dir(folder)
     for name, data in files.items():
-        repro_io.atomic_write_bytes(staging / name, data)
-    repro_io.atomic_write_bytes(staging / MANIFEST, _manifest_bytes(record, files, "complete"))
+        atomic.atomic_write_bytes(staging / name, data)
+    atomic.atomic_write_bytes(staging / MANIFEST, _manifest_bytes(record, files, "complete"))
     if not finish_publish(folder):  # pragma: no cover - the staged files were just written
         raise RunError(f"{staging}: the staged run does not verify after writing it")
 
@@ -663,8 +663,8 @@ def finish_publish(folder: str | os.PathLike) -> bool:
     with contextlib.suppress(FileNotFoundError):
         os.unlink(folder / MANIFEST)
     for name in listed:
-        repro_io.atomic_write_bytes(folder / name, (staging / name).read_bytes())
-    repro_io.atomic_write_bytes(folder / MANIFEST, manifest)
+        atomic.atomic_write_bytes(folder / name, (staging / name).read_bytes())
+    atomic.atomic_write_bytes(folder / MANIFEST, manifest)
     shutil.rmtree(staging, ignore_errors=True)
     remove_stale_temporaries(folder)
     return True
@@ -672,7 +672,7 @@ def finish_publish(folder: str | os.PathLike) -> bool:
 
 def remove_stale_temporaries(folder: str | os.PathLike) -> list[str]:
     """Remove the temporary files of atomic writes that a killed writer left in the folder
-    (`.<name>.<random>.tmp`, repro.io); call it holding the folder's lock."""
+    (`.<name>.<random>.tmp`, repro.atomic); call it holding the folder's lock."""
     removed = []
     for path in Path(folder).glob(".*.tmp"):
         with contextlib.suppress(FileNotFoundError):

@@ -184,7 +184,7 @@ def main(argv=None) -> int:
     except (OSError, StatusError) as err:
         parser.exit(2, f"{parser.prog}: error: {err}\n")
     if new != text:
-        from repro.io import atomic_write_text
+        from repro.atomic import atomic_write_text
 
         atomic_write_text(path, new)
         print(f"{path}: status table updated", file=sys.stderr)
