@@ -24,7 +24,7 @@ import jax
 import jax.numpy as jnp
 
 from repro import contracts, stacking
-from repro.io import atomic_write_text
+from repro.atomic import atomic_write_text
 
 ENV_FIELDS = list(contracts.BENCH_ENV_COLUMNS)
 
@@ -352,7 +352,7 @@ def render_scene(num_cubes: int, path: str, seed: int = 0, size=(480, 360)) -> N
         pixels = renderer.render()
     buf = io.BytesIO()
     image.imsave(buf, pixels, format="png")
-    from repro.io import atomic_write_bytes
+    from repro.atomic import atomic_write_bytes
 
     atomic_write_bytes(path, buf.getvalue())
 
