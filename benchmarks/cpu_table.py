@@ -1,10 +1,13 @@
 """The CPU throughput table (MJX against native MuJoCo), printed as markdown from the CSVs.
 
-    python benchmarks/cpu_table.py                 # results/bench/{env_sps_cpu,sps_cpu}.csv
-    python benchmarks/cpu_table.py --per-cpu       # rates per CPU-second instead of per second
+    python benchmarks/cpu_table.py             # results/bench/{env_sps_cpu,sps_cpu,sps_cpu_smoke}.csv
+    python benchmarks/cpu_table.py --per-cpu   # rates per CPU-second instead of per second
 
 Rows come from `python -m repro bench-env` (physics only: random PD-5 decisions, no agent)
-and `python -m repro bench` (one PPO or CRL training iteration after a warm-up one). Each
+and `python -m repro bench` (one PPO or CRL training iteration after a warm-up one) with
+the paper's networks (sps_cpu.csv, `--scale paper`) and with the smoke scale's, the
+networks a CPU run trains (sps_cpu_smoke.csv, `--scale smoke`). A column group appears
+where its CSV has at least one row. Each
 cell is decisions (agent steps; one PD-5 decision is 5 raw 0.02 s control steps) per wall
 second, or with --per-cpu per CPU-second of the benchmark process (the rate divided by the
 row's `cpu_share`), which is what to compare where the machine was shared: `load1` and
@@ -23,7 +26,7 @@ import sys
 CUBES = (1, 3, 5, 8, 9)
 ENVS = (64, 256)
 BACKENDS = ("host", "mjx")
-GROUPS = ("physics", "ppo", "crl")  # the `agent` column: physics rows come from bench-env
+AGENT_NAMES = {"physics": "physics", "ppo": "PPO", "crl": "CRL"}
 
 
 def read(path: str) -> list[dict]:
@@ -64,19 +67,19 @@ def fmt(row: dict | None, value: float | None) -> str:
     return f"{value:,.0f}"
 
 
-def table(table_cells: dict, per_cpu: bool) -> list[str]:
+def table(groups: list[tuple[str, str, dict]], per_cpu: bool) -> list[str]:
+    """groups: (title, agent, cells) per column group."""
     head = ["N", "envs"]
-    for g in GROUPS:
-        name = {"physics": "physics", "ppo": "PPO", "crl": "CRL"}[g]
-        head += [f"{name} host", f"{name} MJX", "host/MJX"]
+    for title, _, _ in groups:
+        head += [f"{title} host", f"{title} MJX", "host/MJX"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---:|" * len(head)]
     for n in CUBES:
         for b in ENVS:
             line = [str(n), str(b)]
-            for g in GROUPS:
+            for _, agent, group_cells in groups:
                 values = []
                 for backend in BACKENDS:
-                    row = table_cells.get((g, backend, n, b))
+                    row = group_cells.get((agent, backend, n, b))
                     value = rate(row, per_cpu)
                     values.append(value)
                     line.append(fmt(row, value))
@@ -97,22 +100,32 @@ def spread(rows: list[dict], column: str) -> str:
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--env-csv", default="results/bench/env_sps_cpu.csv")
-    p.add_argument("--train-csv", default="results/bench/sps_cpu.csv")
+    p.add_argument("--train-csv", default="results/bench/sps_cpu.csv",
+                   help="training rows with the paper's networks")
+    p.add_argument("--smoke-csv", default="results/bench/sps_cpu_smoke.csv",
+                   help="training rows with the smoke scale's networks (left out if absent)")
     p.add_argument("--per-cpu", action="store_true",
                    help="decisions per CPU-second of the process (rate / cpu_share)")
     args = p.parse_args(argv)
-    env_rows, train_rows = read(args.env_csv), read(args.train_csv)
-    table_cells = {**cells(env_rows), **cells(train_rows)}
-    used = list(table_cells.values())
+    env_cells, paper_cells = cells(read(args.env_csv)), cells(read(args.train_csv))
+    smoke_cells = cells(read(args.smoke_csv)) if os.path.exists(args.smoke_csv) else {}
+    groups = [("physics", "physics", env_cells)]
+    for suffix, group_cells in (("", paper_cells), (" smoke", smoke_cells)):
+        for agent in ("ppo", "crl"):
+            if any(key[0] == agent for key in group_cells):
+                groups.append((AGENT_NAMES[agent] + suffix, agent, group_cells))
+    used = [r for _, _, group_cells in groups for r in group_cells.values()]
+    sources = [args.env_csv, args.train_csv] + ([args.smoke_csv] if smoke_cells else [])
     unit = "per CPU-second of the process" if args.per_cpu else "per second (wall clock)"
     print(f"PD-5 decisions {unit}; physics: random actions; PPO/CRL: one training iteration "
-          "after a warm-up one (compile excluded).\n")
-    print("\n".join(table(table_cells, args.per_cpu)))
+          "after a warm-up one (compile excluded), paper networks; 'smoke': the smoke "
+          "scale's networks.\n")
+    print("\n".join(table(groups, args.per_cpu)))
     devices = sorted({r["device"] for r in used})
     versions = sorted({f"jax {r['jax']}, mujoco {r['mujoco']}" for r in used})
     print(f"\nDevice {', '.join(devices)} ({spread(used, 'cpu_count')} cores), "
           f"{'; '.join(versions)}; load1 {spread(used, 'load1')}, "
-          f"cpu_share {spread(used, 'cpu_share')}. Source: {args.env_csv}, {args.train_csv}.")
+          f"cpu_share {spread(used, 'cpu_share')}. Source: {', '.join(sources)}.")
     return 0
 
 
