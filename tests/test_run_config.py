@@ -128,3 +128,14 @@ def test_a_run_with_overrides_in_the_layout_is_invalid(tmp_path):
                            runs.Identity("smoke", "crl_4c_pd5", 1), rows,
                            config=run_config.resolve("crl_4c_pd5", "smoke").to_dict(), status="complete")
     assert plain.state == "complete", plain.reasons
+
+
+def test_the_backend_is_a_recorded_agent_field_and_reaches_the_env():
+    from repro.agents.base import task_env
+    from repro.stacking.host import HostStackingEnv
+
+    default = run_config.resolve("crl_3c_pd5", "smoke")
+    assert default.agent.backend == "mjx" and type(task_env(default.agent)) is not HostStackingEnv
+    fast = run_config.resolve("crl_3c_pd5", "smoke", ["backend=host"])
+    assert fast.to_dict()["agent"]["backend"] == "host" and fast.overrides == (("backend", "host"),)
+    assert type(task_env(fast.agent)) is HostStackingEnv

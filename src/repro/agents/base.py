@@ -30,14 +30,14 @@ class Agent(NamedTuple):
 
 def task_env(cfg, env=None):
     """`env` when given (tests pass a stand-in), else the plain stacking env of cfg's task:
-    num_cubes, control, pd_steps, goal, episode_steps, early_termination."""
+    num_cubes, control, pd_steps, goal, episode_steps, early_termination, backend."""
     if env is not None:
         return env
     from repro import stacking  # here, not at the top: importing an agent need not load MJX
 
     return stacking.env_for_task(cfg.num_cubes, cfg.control, cfg.pd_steps, cfg.episode_steps,
                                  early_termination=cfg.early_termination,
-                                 goal=cfg.goal)
+                                 goal=cfg.goal, backend=cfg.backend)
 
 
 def training_envs(cfg, env) -> tuple[Callable, Callable]:

@@ -36,6 +36,11 @@ class TaskConfig:
     """n of PD-n: raw control steps per decision."""
     goal: str = "tower"
     """Goal shape (`repro.stacking.goals.GOALS`): the paper's N-cube tower."""
+    backend: Literal["mjx", "host"] = "mjx"
+    """Where the physics runs: "mjx" (every registry run, CPU and GPU: one engine for all
+    results) or "host" (native MuJoCo on the CPU threads; several times faster on a CPU
+    from 3 cubes, results/bench/, so `--set backend=host` is the fast way to try a variant
+    on a CPU)."""
     episode_steps: int | None = None
     """Raw control steps per episode; None means the task's 100 + 50 N."""
     early_termination: bool = False
@@ -72,7 +77,7 @@ class TaskConfig:
 
     def __post_init__(self):
         allowed = {"control": contracts.CONTROLS, "auto_reset": contracts.AUTO_RESETS,
-                   "architecture": contracts.ARCHITECTURES}
+                   "architecture": contracts.ARCHITECTURES, "backend": contracts.BACKENDS}
         for name, values in allowed.items():
             contracts.check_choice(name, getattr(self, name), values)
         if self.num_evals < 2:

@@ -40,8 +40,9 @@ def make(num_cubes: int, control: str = "pd", pd_steps: int = 5, **overrides) ->
 
 @functools.lru_cache(maxsize=16)
 def env_for_task(num_cubes: int, control: str, pd_steps: int, episode_steps: int | None,
-                 early_termination: bool = False, goal: str = "tower") -> StackingEnv:
-    """The plain MJX env of an agent config's task, cached (building the model takes a second)."""
+                 early_termination: bool = False, goal: str = "tower",
+                 backend: str = "mjx") -> StackingEnv:
+    """The plain env of an agent config's task, cached (building the model takes a second)."""
     overrides = {} if episode_steps is None else {"episode_steps": episode_steps}
     return make(num_cubes, control=control, pd_steps=pd_steps, early_termination=early_termination,
-                goal=goal, **overrides)
+                goal=goal, backend=backend, **overrides)
