@@ -3,8 +3,9 @@
 Every caller that turns an agent name into a config or an agent (the training driver,
 `repro.config.resolve`, the policy loader and the benchmarks) looks the name up
 here, so adding an agent is one module plus one entry in `AGENTS` (docs/extending.md).
-Importing this module imports JAX (the agents' train modules); `repro.experiments` imports it
-inside `agent_config` only, so the experiment registry itself stays importable without JAX.
+Importing this module imports JAX (the agents' train modules); `repro.experiments` never
+imports it, so the experiment registry stays importable without JAX (it validates agent
+names against the JAX-free `repro.contracts.AGENTS`, which a test keeps equal to `AGENTS`).
 """
 
 from __future__ import annotations
