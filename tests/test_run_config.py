@@ -76,13 +76,10 @@ def test_set_reads_each_value_by_its_field_type(sets, expected):
     ("learning_rate", "wants field=value"),
     ("scale.env_steps=100", "only agent fields can be set"),
     ("num_minibatches=7", "must be divisible by num_minibatches"),
-    ("max_grad_norm=none", None),
+    ("max_grad_norm=", "cannot read ''"),
 ])
 def test_set_refuses_bad_items_naming_the_problem(item, message):
-    if message is None:  # a field typed float | None takes none
-        assert run_config.resolve("ppo_4c_pd5", "gpu", [item]).agent.max_grad_norm is None
-        return
-    with pytest.raises(ValueError, match=None) as err:
+    with pytest.raises(ValueError) as err:
         run_config.resolve("ppo_4c_pd5", "gpu", [item])
     assert message in str(err.value)
 
@@ -139,3 +136,17 @@ def test_the_backend_is_a_recorded_agent_field_and_reaches_the_env():
     fast = run_config.resolve("crl_3c_pd5", "smoke", ["backend=host"])
     assert fast.to_dict()["agent"]["backend"] == "host" and fast.overrides == (("backend", "host"),)
     assert type(task_env(fast.agent)) is HostStackingEnv
+
+
+def test_the_drivers_refuse_overrides_in_the_layout_before_creating_anything(tmp_path):
+    from repro import multiseed
+
+    cfg = run_config.resolve("crl_1c_pd5", "smoke", ["entropy_cost=0.05"])
+    inside = tmp_path / runs.run_dir("smoke", "crl_1c_pd5", 0, root="results")
+    with pytest.raises(runs.RunError, match="not the registry's crl_1c_pd5"):
+        training.run(cfg, 0, inside, progress=None)
+    with pytest.raises(runs.RunError, match="not the registry's crl_1c_pd5"):
+        multiseed.run_seeds(cfg, [0, 1], inside.parent.parent, progress=None)
+    assert not (tmp_path / "results").exists()
+    assert runs.overrides_problem(tmp_path / "variant", cfg.to_dict()) is None
+    assert runs.overrides_problem(inside, run_config.resolve("crl_1c_pd5", "smoke").to_dict()) is None

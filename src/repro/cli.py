@@ -97,13 +97,10 @@ def _run_config(args, parser):
 
 
 def _refuse_overrides_in_layout(config, folder: Path, parser) -> None:
-    """A run with --set overrides is not the registry's experiment: it must not land where
-    the pipeline reads the experiment's results."""
-    if config.overrides and contracts.identity_of(folder) is not None:
-        sets = ", ".join(f"{k}={v}" for k, v in config.overrides)
-        parser.error(f"--set {sets}: a run with overrides is not the registry's "
-                     f"{config.name}, so it cannot go to {folder} (the results/<scale>/runs "
-                     "layout the pipeline reads); give --out (or --out-root) outside it")
+    """repro.runs.overrides_problem, as a usage error before anything is compiled."""
+    problem = runs.overrides_problem(folder, config.to_dict())
+    if problem:
+        parser.error(problem)
 
 
 def _train_seed_group(args, parser, config) -> int:
@@ -118,7 +115,7 @@ def _train_seed_group(args, parser, config) -> int:
     except ValueError as err:
         parser.error(str(err))
     out_root = Path(args.out_root) if args.out_root else Path(contracts.runs_root(args.scale))
-    _refuse_overrides_in_layout(config, out_root / args.experiment / f"seed{seeds[0]}", parser)
+    _refuse_overrides_in_layout(config, multiseed.run_dir(out_root, args.experiment, seeds[0]), parser)
     from repro import training
 
     progress = None if args.quiet else training.print_to_stderr

@@ -67,8 +67,7 @@ class RunConfig:
         else:
             base = dataclasses.asdict(spec.config_for(exp, scale))
             agent = spec.config_class.from_dict({**base, **fields})
-        overrides = tuple((k, agent_value) for k, agent_value in (d.get("overrides") or {}).items())
-        return cls(exp, scale, agent, overrides)
+        return cls(exp, scale, agent, tuple((d.get("overrides") or {}).items()))
 
     def with_overrides(self, sets: Mapping[str, object]) -> "RunConfig":
         """This config with agent fields replaced (values already typed)."""

@@ -34,7 +34,7 @@ from typing import Callable
 import jax
 import jax.numpy as jnp
 
-from repro import runs, training
+from repro import contracts, runs, training
 from repro.config import as_run_config
 
 
@@ -59,7 +59,7 @@ def parse_seeds(text: str) -> list[int]:
 
 def run_dir(out_root, experiment: str, seed: int) -> Path:
     """The folder of one seed: out_root/<experiment>/seed<k> (out_root = results/<scale>/runs)."""
-    return Path(out_root) / experiment / f"seed{seed}"
+    return Path(out_root) / experiment / contracts.seed_dir_name(seed)
 
 
 # ---------------------------------------------------------------- vmapping
@@ -130,7 +130,7 @@ def run_seeds(
     name, scale = resolved["experiment"]["name"], resolved["scale"]["name"]
     dirs = {s: run_dir(out_root, name, s) for s in seeds}
     for d in dirs.values():
-        problem = runs.out_dir_problem(d)
+        problem = runs.out_dir_problem(d) or runs.overrides_problem(d, resolved)
         if problem:
             raise runs.RunError(problem)
     with contextlib.ExitStack() as stack:

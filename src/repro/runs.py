@@ -128,6 +128,21 @@ def out_dir_problem(folder: str | os.PathLike) -> str | None:
     return None
 
 
+def overrides_problem(folder: str | os.PathLike, config: Mapping | None) -> str | None:
+    """Why a run of `config` (a run.json "config") must not be in `folder`, or None: a run
+    trained with `--set` overrides is not the registry's experiment, so it may not sit in
+    the results layout the pipeline reads. The one rule: `repro train` refuses to write such
+    a folder and `inspect` calls one found there invalid."""
+    overrides = config.get("overrides") if isinstance(config, Mapping) else None
+    if not overrides or identity_of(folder) is None:
+        return None
+    experiment = (config.get("experiment") or {}).get("name")
+    sets = ", ".join(f"{k}={v}" for k, v in overrides.items())
+    return (f"--set {sets}: a run with overrides is not the registry's {experiment}, so it "
+            f"cannot be {folder} (the results/<scale>/runs layout the pipeline reads); "
+            "give --out (or --out-root) outside it")
+
+
 # ---------------------------------------------------------------- the plan
 
 
@@ -475,10 +490,11 @@ def inspect(folder: str | os.PathLike, expect: Identity | None = None) -> RunSta
     found, problems = record_identity(record)
     if found is not None and expected is not None:
         problems += [f"{m} (run.json != folder)" for m in identity_mismatch(found, expected)]
-    overrides = (record.get("config") or {}).get("overrides") if isinstance(record.get("config"), Mapping) else None
-    if overrides and identity_of(folder) is not None:
-        problems.append(f"trained with --set overrides {overrides}: not the registry's "
-                        f"{(found or expected).experiment}, so not a result of the results layout")
+    config = record.get("config") if isinstance(record.get("config"), Mapping) else {}
+    overrides = config.get("overrides")
+    misplaced = overrides_problem(folder, config)
+    if misplaced:
+        problems.append(misplaced)
     if problems:
         status.state, status.reasons = "invalid", problems
         return status

@@ -281,11 +281,11 @@ def run(
     """
     seed = runs.check_seed(seed)
     out_dir = Path(out_dir)
-    problem = runs.out_dir_problem(out_dir)
+    resolved = as_run_config(config).to_dict()
+    problem = runs.out_dir_problem(out_dir) or runs.overrides_problem(out_dir, resolved)
     if problem:
         raise runs.RunError(problem)
     say = progress or (lambda line: None)
-    resolved = as_run_config(config).to_dict()
     identity = runs.Identity(resolved["scale"]["name"], resolved["experiment"]["name"], seed)
     wanted = runs.fingerprint(resolved, seed)
     with runs.locked(out_dir):

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import types
 import typing
 from dataclasses import dataclass
 from typing import Literal
@@ -172,7 +173,7 @@ def coerce(cls, name: str, text: str):
     if name not in fields:
         raise ValueError(f"{cls.__name__} has no field {name!r}; allowed: {', '.join(sorted(fields))}")
     hint = typing.get_type_hints(cls)[name]
-    options = typing.get_args(hint) if typing.get_origin(hint) in (typing.Union, _union_type()) else (hint,)
+    options = typing.get_args(hint) if typing.get_origin(hint) in (typing.Union, types.UnionType) else (hint,)
     if text.strip().lower() in ("none", "null") and type(None) in options:
         return None
     errors = []
@@ -184,12 +185,6 @@ def coerce(cls, name: str, text: str):
         except ValueError as err:
             errors.append(str(err))
     raise ValueError(f"{cls.__name__}.{name}: cannot read {text!r} ({'; '.join(errors)})")
-
-
-def _union_type():
-    import types
-
-    return types.UnionType
 
 
 def _parse(kind, text: str):
