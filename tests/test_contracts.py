@@ -57,6 +57,8 @@ def test_run_dir_takes_numpy_and_digit_seeds(tmp_path):
     "results/smoke/runs/crl_4c_pd5",           # the experiment, not a seed
     "results/smoke/runs/crl_4c_pd5/seed0/policy.msgpack",
     "/runs/crl_4c_pd5/seed0",                  # no scale above runs/
+    "elsewhere/runs/crl_4c_pd5/seed0",         # not under a results root: not scale "elsewhere"
+    "out/smoke/runs/crl_4c_pd5/seed0",
 ])
 def test_parse_run_path_refuses_other_paths(path):
     with pytest.raises(RunPathError, match=re.escape(path)) as err:
@@ -197,6 +199,7 @@ def _rows(steps, reward_last=0.5):
 
 def test_is_done_is_the_runs_rule(tmp_path):
     budget = experiments.SCALES["smoke"].env_steps
+    tmp_path = tmp_path / "results"  # the results layout is a folder named results
     done = contracts.run_dir("smoke", "crl_4c_pd5", 0, tmp_path)
     runs.write_run(done, Identity("smoke", "crl_4c_pd5", 0), _rows([0, budget // 2, budget]))
     short = contracts.run_dir("smoke", "crl_4c_pd5", 1, tmp_path)

@@ -57,6 +57,9 @@ def cmd_train(args, parser: argparse.ArgumentParser) -> int:
         parser.error(f"--checkpoint-every must be >= 0, got {args.checkpoint_every}")
     if (args.seed is None) == (args.seeds is None):
         parser.error("give one of --seed K (one run) or --seeds A-B (a vmapped seed group)")
+    if args.out_root is not None and args.seeds is None:
+        parser.error("--out-root is the folder of a seed group's <experiment>/seed<k> folders: "
+                     "give it with --seeds A-B; with --seed K use --out (one run folder)")
     config = _run_config(args, parser)
     if args.seeds is not None:
         return _train_seed_group(args, parser, config)

@@ -7,8 +7,8 @@ Snakefile and its rules, repro.runs, aggregate, plots, report, bench, paper_chec
 change here is a change everywhere, and a test that compares two of them compares one
 thing with itself only where that is true.
 
-- **Paths**: a run folder is `<root>/<scale>/runs/<experiment>/seed<k>` (`run_dir`); its
-  path names the run, and `parse_run_path` reads it back, refusing any other path with the
+- **Paths**: a run folder is `<root>/<scale>/runs/<experiment>/seed<k>` (`run_dir`), the
+  root a folder named `results`; its path names the run, and `parse_run_path` reads it back, refusing any other path with the
   layout it expected. A figure's CSV is `<root>/<scale>/<figure>.csv`, the claims table
   `<root>/<scale>/claims.csv`, the provenance table `<root>/<scale>/provenance.csv`, the
   throughput table `<root>/bench/sps.csv`.
@@ -155,9 +155,15 @@ def folder_of(path: str | os.PathLike) -> Path:
 
 
 def identity_of(folder: str | os.PathLike) -> Identity | None:
-    """The run a folder's path names, or None for a folder outside the layout."""
+    """The run a folder's path names, or None for a folder outside the results layout.
+
+    Only folders under a results root (a folder named `results`, RESULTS) are the layout:
+    `results/<scale>/runs/<experiment>/seed<k>`. Anything else (`--out-root $OUT/runs`,
+    a scratch copy) is a folder of its own, whose run is the one its run.json or the
+    caller names, so a path that merely ends in `<name>/runs/<experiment>/seed<k>` is never
+    read as scale `<name>`."""
     parts = Path(os.path.abspath(folder)).parts
-    if len(parts) < 5 or parts[-3] != RUNS:
+    if len(parts) < 6 or parts[-5] != Path(RESULTS).name or parts[-3] != RUNS:
         return None
     seed = seed_of_dir(parts[-1])
     if seed is None:
@@ -171,7 +177,8 @@ def parse_run_path(path: str | os.PathLike) -> Identity:
     found = identity_of(folder_of(path))
     if found is None:
         raise RunPathError(f"{os.fspath(path)} is not a run folder: expected "
-                           f"{run_dir_pattern('<root>')} (seed a whole number >= 0 without "
+                           f"{run_dir_pattern('<root>')} with <root> a folder named "
+                           f"{Path(RESULTS).name} (seed a whole number >= 0 without "
                            f"leading zeros), or its {METRICS} or {MANIFEST}")
     return found
 

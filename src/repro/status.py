@@ -103,10 +103,10 @@ def rows(root: str | os.PathLike = contracts.RESULTS) -> list[Row]:
         out.append(_row(scale, ALL, statuses))
         extra = {}
         for folder in found:
-            identity = contracts.identity_of(folder)
+            identity = contracts.Identity(scale, folder.parent.name, contracts.seed_of_dir(folder.name))
             key = (identity.experiment, identity.seed)
             if key not in statuses:
-                status = runs.inspect(folder)
+                status = runs.inspect(folder, identity)
                 if status.state != "absent":
                     extra[key] = status
         if extra:
