@@ -115,6 +115,37 @@ def test_every_trajectory_contributes_exactly_r_rows(wrapped):
     assert np.mean(distinct) > 2
 
 
+def test_r1_batch_takes_every_column_once(law_buffer):
+    """At r = 1 with B = num_envs every row comes from a different env column (the authors'
+    buffer takes one window from each column, without replacement), so no row has a
+    negative from its own environment. With replacement, 16 rows from 16 columns are all
+    distinct with probability 16! / 16^16 (about 1e-6)."""
+    for seed in range(5):
+        b = _np(_sample(law_buffer, jax.random.key(40 + seed), 16, 1, 0.99))
+        assert b.valid.all()
+        np.testing.assert_array_equal(np.sort(b.env), np.arange(16))
+        np.testing.assert_array_equal(b.obs[:, 1].astype(int), b.env)  # decoded from the obs
+
+
+def test_trajectories_take_distinct_columns_until_all_are_used(law_buffer):
+    """r > 1: the B / r trajectories sit in distinct columns (the authors' first B / r
+    windows of a permutation); more trajectories than columns use each column floor or
+    ceil(n / num_envs) times."""
+    b = _np(_sample(law_buffer, jax.random.key(50), 5, 12, 0.99))
+    assert len(set(b.env[::12])) == 5
+    b = _np(_sample(law_buffer, jax.random.key(51), 40, 2, 0.99))
+    counts = np.bincount(b.env[::2], minlength=16)
+    assert counts.min() == 2 and counts.max() == 3 and counts.sum() == 40
+
+
+def test_distinct_columns_is_a_permutation_prefix():
+    cols = np.asarray(rb.distinct_columns(jax.random.key(9), 20, 8))
+    assert len(cols) == 20
+    for lo in (0, 8):
+        np.testing.assert_array_equal(np.sort(cols[lo:lo + 8]), np.arange(8))
+    assert len(set(cols[16:])) == 4
+
+
 def test_batch_rows_when_not_divisible():
     assert rb.trajectories_per_batch(1024, 1) == 1024
     assert rb.trajectories_per_batch(1024, 12) == 85  # 1020 rows: the 4 left over are dropped

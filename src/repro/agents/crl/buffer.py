@@ -9,9 +9,15 @@ state donated to the jitted chunk, XLA updates the arrays in place.
 Sampling a batch (`sample_goal_batch`) follows CRL's hindsight relabelling with the
 in-trajectory negatives of Ziarko et al. (2025), paper Section 4.2:
 
-1. draw `num_trajectories` trajectories: a uniformly random stored (environment, time)
-   slot names the episode it belongs to (so an episode is drawn in proportion to how much
-   of it is stored), redrawn if that episode has fewer than two stored states;
+1. draw `num_trajectories` trajectories, each from its own environment column: the columns
+   are a random permutation of the `num_envs` columns, drawn without replacement as the
+   authors' `utils/buffer.py` (`sample`) takes one window from each column, so at r = 1
+   with B = num_envs no two rows share a column and no row has a negative from its own
+   environment (a batch of more trajectories than columns takes further independent
+   permutations: each column then gives floor or ceil(num_trajectories / num_envs));
+   within its column, a uniformly random stored time slot names the episode it belongs to
+   (so an episode is drawn in proportion to how much of it is stored), redrawn in the same
+   column if that episode has fewer than two stored states;
 2. draw `repetition_factor` = r anchors independently and uniformly among the episode's
    stored states that have a strictly later stored state in the same episode (every state
    but its last);
@@ -178,6 +184,16 @@ def truncated_geometric_offset(key: jax.Array, horizon: jax.Array, discount: flo
     return jnp.clip(k.astype(jnp.int32), 1, horizon)
 
 
+def distinct_columns(key: jax.Array, count: int, num_envs: int) -> jax.Array:
+    """(count,) environment columns without replacement: the first `count` entries of
+    ceil(count / num_envs) concatenated independent random permutations of 0 .. num_envs - 1
+    (all distinct when count <= num_envs)."""
+    copies = -(-count // num_envs)
+    keys = jax.random.split(key, copies)
+    perms = jax.vmap(lambda k: jax.random.permutation(k, num_envs))(keys)
+    return perms.reshape(-1)[:count].astype(jnp.int32)
+
+
 def sample_goal_batch(
     buffer: TrajectoryBuffer,
     key: jax.Array,
@@ -191,14 +207,16 @@ def sample_goal_batch(
     """num_trajectories * repetition_factor (state, action, future goal) rows (see module doc).
 
     The goal is `obs[..., :goal_size]` of the future state (the cube positions, as
-    `StackingEnv.achieved_goal`). `max_tries` candidate slots are drawn per trajectory and the
-    first whose episode holds two or more stored states is kept; all tries fail only when
-    (almost) no stored episode has two states, and such rows are marked invalid.
+    `StackingEnv.achieved_goal`). `max_tries` candidate time slots are drawn per trajectory, in
+    its own column, and the first whose episode holds two or more stored states is kept; all
+    tries fail only when (almost) no stored episode of that column has two states, and such
+    rows are marked invalid.
     """
     r = repetition_factor
     key_env, key_time, key_anchor, key_offset = jax.random.split(key, 4)
     shape = (num_trajectories, max_tries)
-    cand_env = jax.random.randint(key_env, shape, 0, buffer.num_envs)
+    columns = distinct_columns(key_env, num_trajectories, buffer.num_envs)
+    cand_env = jnp.broadcast_to(columns[:, None], shape)
     cand_time = jax.random.randint(key_time, shape, 0, jnp.maximum(buffer.size, 1))
     own = _episode_at(buffer, cand_env, cand_time)
     has_next = (cand_time + 1 < buffer.size) & (
