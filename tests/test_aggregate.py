@@ -22,7 +22,7 @@ def write_run(root, scale, experiment, seed, offset=0.0, steps=STEPS, override=N
     for i, step in enumerate(steps):
         frac = i / (len(steps) - 1)
         row = {"env_steps": step, "raw_steps": 5 * step, "reward": frac + offset,
-               "success": 0.5 * frac + offset, "easy_success": 0.8 * frac + offset,
+               "success": 0.5 * frac + offset, "easy_success": min(1.0, 0.8 * frac + offset),
                "sps": None if i == 0 else 1000.0 + offset}
         if crl:
             row.update(critic_accuracy=0.5 + offset, shortcut_accuracy=0.9, distance_ratio=2.0 + offset)
@@ -112,7 +112,9 @@ def test_diverged_seed_keeps_its_last_finite_value_and_is_named(tmp_path, capsys
         assert reward.loc[step, "std"] == pytest.approx(expected.std(ddof=1))
         assert reward.loc[step, "n_seeds"] == 3 and reward.loc[step, "diverged"] == "1"
     assert reward.loc[0, "diverged"] == ""
-    assert (table[table.metric == "success"]["diverged"] == "").all()  # only the diverged metric carries
+    # the seed is named diverged in every metric from that evaluation on, not only in reward
+    success = table[(table.experiment == "crl_4c_pd5") & (table.metric == "success")].set_index("env_steps")
+    assert list(success["diverged"]) == ["", "1", "1"]
 
 
 def test_only_complete_runs_of_one_scale_each_once(tmp_path):

@@ -11,9 +11,11 @@ columns `COLUMNS`:
   figure draws no band there and says how many seeds it has);
 - `n_seeds`: the seeds with a value at that point, so a metric an agent does not log (PPO
   has no `critic_accuracy`) has no rows rather than empty ones;
-- `diverged`: the seeds (space-separated) whose value at that point is carried forward
-  from before a non-finite evaluation (docs/statistics.md, "Diverged seeds":
-  `repro.runs.carry_forward`). Each such seed is also named in the log.
+- `diverged`: the seeds (space-separated) that had diverged by that point: from the first
+  evaluation with a non-finite value in any column (`repro.runs.divergence`) the seed is
+  named in every metric's rows, and its non-finite values carry its last finite ones
+  (docs/statistics.md, "Diverged seeds": `repro.runs.carry_forward`). Each such seed is
+  also named in the log.
 
     python -m repro.aggregate --figure fig6 --scale smoke --out results/smoke/fig6.csv \
         results/smoke/runs/*/seed*
@@ -68,6 +70,8 @@ def load_runs(paths, scale: str | None = None) -> tuple[pd.DataFrame, list[str]]
             if metric == "env_steps":
                 continue
             flags = carried.get(metric, [False] * len(steps))
+            if status.diverged:  # the seed is diverged in every metric, whichever column holds it
+                flags = [f or step >= status.diverged.env_steps for f, step in zip(flags, steps)]
             values = [row[metric] for row in metrics.rows]
             keep = [i for i, v in enumerate(values) if v is not None]
             if not keep:

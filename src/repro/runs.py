@@ -46,6 +46,7 @@ import io
 import json
 import math
 import os
+import re
 import shutil
 import tempfile
 from dataclasses import dataclass, field
@@ -62,6 +63,8 @@ from repro.contracts import (MANIFEST, METRICS, RESULTS, SHARED_COLUMNS, TIMING_
                              Identity, folder_of, identity_of, run_dir)
 from repro.contracts import RUN_STATES as STATES  # noqa: F401
 
+RATE_COLUMNS = ("success", "easy_success")
+"""metrics.csv columns that are fractions of episodes: in [0, 1] (or non-finite: diverged)."""
 CHECKPOINT_NAME = "checkpoint.ckpt"
 """The training state of an unfinished run (repro.checkpoint), removed once it is complete."""
 STAGING = ".staging"
@@ -136,7 +139,9 @@ def overrides_problem(folder: str | os.PathLike, config: Mapping | None) -> str 
     overrides = config.get("overrides") if isinstance(config, Mapping) else None
     if not overrides or identity_of(folder) is None:
         return None
-    experiment = (config.get("experiment") or {}).get("name")
+    experiment = _mapping(config.get("experiment")).get("name")
+    if not isinstance(overrides, Mapping):
+        return f"run.json's config.overrides {overrides!r} is not a mapping"
     sets = ", ".join(f"{k}={v}" for k, v in overrides.items())
     return (f"--set {sets}: a run with overrides is not the registry's {experiment}, so it "
             f"cannot be {folder} (the results/<scale>/runs layout the pipeline reads); "
@@ -269,6 +274,12 @@ def parse_metrics(text: str, path: str | os.PathLike = METRICS) -> Metrics:
                                "is not a whole number >= 0")
         row["env_steps"] = int(steps)
         rows.append(row)
+    for name in RATE_COLUMNS:
+        for (line, _), row in zip(body, rows):
+            value = row[name]
+            if value is not None and math.isfinite(value) and not 0.0 <= value <= 1.0:
+                raise MetricsError(f"{path}: line {line}, column {name}: {value!r} is not a rate "
+                                   "in [0, 1]")
     steps = [r["env_steps"] for r in rows]
     repeated = sorted({s for s in steps if steps.count(s) > 1})
     if repeated:
@@ -364,9 +375,9 @@ def record_identity(record: Mapping) -> tuple[Identity | None, list[str]]:
     """The run a run.json names, and what is inconsistent or missing in it."""
     problems = []
     scale, experiment, seed = record.get("scale"), record.get("experiment"), record.get("seed")
-    config = record.get("config") if isinstance(record.get("config"), dict) else {}
-    for key, top, inner in (("experiment", experiment, (config.get("experiment") or {}).get("name")),
-                            ("scale", scale, (config.get("scale") or {}).get("name"))):
+    config = record.get("config") if isinstance(record.get("config"), Mapping) else {}
+    for key, top, inner in (("experiment", experiment, _mapping(config.get("experiment")).get("name")),
+                            ("scale", scale, _mapping(config.get("scale")).get("name"))):
         if top is not None and inner is not None and top != inner:
             problems.append(f"{key}: run.json says {top!r} but its config {inner!r}")
     missing = [k for k, v in (("scale", scale), ("experiment", experiment), ("seed", seed)) if v is None]
@@ -376,7 +387,61 @@ def record_identity(record: Mapping) -> tuple[Identity | None, list[str]]:
     if isinstance(seed, bool) or not isinstance(seed, int):
         problems.append(f"run.json's seed {seed!r} is not an integer")
         return None, problems
-    return Identity(str(scale), str(experiment), seed), problems
+    for key, value in (("scale", scale), ("experiment", experiment)):
+        if not isinstance(value, str):
+            problems.append(f"run.json's {key} {value!r} is not a name")
+            return None, problems
+    return Identity(scale, experiment, seed), problems
+
+
+def _mapping(value) -> Mapping:
+    """`value` if it is a mapping, else an empty one (a malformed field reads as absent;
+    `record_problems` reports it)."""
+    return value if isinstance(value, Mapping) else {}
+
+
+_DIGEST = re.compile(r"sha256:[0-9a-f]{64}")
+
+
+def record_problems(record: Mapping) -> list[str]:
+    """What is malformed in a published run.json, field by field (empty: nothing): the
+    manifest `files` (a mapping of plain file names to SHA-256 digests, metrics.csv among
+    them), `num_evals` and `evaluations` (whole numbers >= 1), `columns` (a list of names),
+    `status` (a name) and `config` (a mapping whose experiment, scale and agent are
+    mappings, and whose overrides, if any, are a mapping)."""
+    problems = []
+    files = record.get("files")
+    if not isinstance(files, Mapping):
+        problems.append(f"run.json's files {files!r} is not a mapping of file names to SHA-256 "
+                        "digests (the manifest)")
+    else:
+        for name, digest in files.items():
+            if not isinstance(name, str) or not name or "/" in name or name in (".", "..", MANIFEST):
+                problems.append(f"run.json's files lists {name!r}, not a file name of the folder")
+            elif not isinstance(digest, str) or not _DIGEST.fullmatch(digest):
+                problems.append(f"run.json's files[{name!r}] {digest!r} is not a sha256:<64 hex> digest")
+        if METRICS not in files:
+            problems.append(f"run.json's files does not list {METRICS}")
+    for key in ("num_evals", "evaluations"):
+        value = record.get(key)
+        if (key == "num_evals" or value is not None) and (
+                isinstance(value, bool) or not isinstance(value, int) or value < 1):
+            problems.append(f"run.json's {key} {value!r} is not a whole number >= 1")
+    columns = record.get("columns")
+    if columns is not None and (not isinstance(columns, list)
+                                or not all(isinstance(c, str) and c for c in columns)):
+        problems.append(f"run.json's columns {columns!r} is not a list of column names")
+    if not isinstance(record.get("status"), str):
+        problems.append(f"run.json's status {record.get('status')!r} is not a name")
+    config = record.get("config")
+    if config is not None:
+        if not isinstance(config, Mapping):
+            problems.append(f"run.json's config {config!r} is not a mapping")
+        else:
+            for key in ("experiment", "scale", "agent", "overrides"):
+                if key in config and not isinstance(config[key], Mapping):
+                    problems.append(f"run.json's config.{key} {config[key]!r} is not a mapping")
+    return problems
 
 
 def identity_mismatch(found: Identity, expected: Identity) -> list[str]:
@@ -488,10 +553,11 @@ def inspect(folder: str | os.PathLike, expect: Identity | None = None) -> RunSta
         return status
     status.record = record
     found, problems = record_identity(record)
+    problems += record_problems(record) if record.get("status") == "complete" else []
     if found is not None and expected is not None:
         problems += [f"{m} (run.json != folder)" for m in identity_mismatch(found, expected)]
-    config = record.get("config") if isinstance(record.get("config"), Mapping) else {}
-    overrides = config.get("overrides")
+    config = _mapping(record.get("config"))
+    overrides = _mapping(config.get("overrides"))
     misplaced = overrides_problem(folder, config)
     if misplaced:
         problems.append(misplaced)
@@ -502,14 +568,20 @@ def inspect(folder: str | os.PathLike, expect: Identity | None = None) -> RunSta
         return incomplete(f"run.json status {record.get('status')!r}")
     if not metrics_path.is_file():
         return incomplete("run.json without metrics.csv")
-    listed = (record.get("files") or {}).get(METRICS)
-    if listed is not None and sha256_file(metrics_path) != listed:
+    listed = record["files"][METRICS]
+    if sha256_file(metrics_path) != listed:
         return incomplete("metrics.csv is not the file run.json lists (an interrupted publish, "
                           "or an edit)")
     try:
         metrics = read_metrics(metrics_path)
     except MetricsError as err:
         status.state, status.reasons = "invalid", [str(err)]
+        return status
+    named = record.get("columns") or []
+    lacking = [c for c in named if c not in metrics.columns]
+    if lacking:
+        status.state = "invalid"
+        status.reasons = [f"{metrics_path}: lacks the columns {lacking} that run.json's columns name"]
         return status
     status.metrics, status.diverged = metrics, divergence(metrics)
     scale_name = (found or expected).scale if (found or expected) else None
@@ -520,13 +592,18 @@ def inspect(folder: str | os.PathLike, expect: Identity | None = None) -> RunSta
         return status
     last = metrics.rows[-1]["env_steps"]
     budget = scale.env_steps
-    if overrides and "env_steps" in overrides:  # a run outside the layout, with its own budget
-        budget = int(overrides["env_steps"])
+    if "env_steps" in overrides:  # a run outside the layout, with its own budget
+        budget = overrides["env_steps"]
+        if isinstance(budget, bool) or not isinstance(budget, int) or budget < 1:
+            status.state = "invalid"
+            status.reasons = [f"{manifest}: config.overrides.env_steps {budget!r} is not a whole "
+                              "number >= 1"]
+            return status
     if last < budget:
         return incomplete(f"metrics.csv reached {last:,} of the {scale.name} scale's "
                           f"{budget:,} steps")
-    planned = record.get("num_evals")
-    if isinstance(planned, int) and len(metrics.rows) < planned:
+    planned = record["num_evals"]
+    if len(metrics.rows) < planned:
         return incomplete(f"{len(metrics.rows)} of {planned} evaluations")
     status.state = "complete"
     return status
@@ -665,11 +742,9 @@ def finish_publish(folder: str | os.PathLike) -> bool:
     folder = Path(folder)
     staging = staging_dir(folder)
     record = staged_record(folder)
-    if record is None or record.get("status") != "complete":
+    if record is None or record.get("status") != "complete" or record_problems(record):
         return False
-    listed = record.get("files") or {}
-    if METRICS not in listed:
-        return False
+    listed = record["files"]
     for name, digest in listed.items():
         if not (staging / name).is_file() or sha256_file(staging / name) != digest:
             return False
