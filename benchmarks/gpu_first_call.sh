@@ -1,17 +1,32 @@
 #!/bin/bash
-# One GPU call: positive controls on the authors' task (PPO and StableCRL, 3 cubes PD-5,
-# 3 vmapped seeds each, side by side), then the throughput table of
-# benchmarks/gpu_throughput.py (4-cube PD-5 CRL and PPO: alone, 3 vmapped seeds, 3
-# processes, physics ceiling, breakdown). Results under $OUT (default ./gpu_out).
+# One GPU call, in stages (default: all, in this order; name some to run only those):
+#   controls    positive controls on the authors' task: PPO and StableCRL, 3 cubes PD-5,
+#               3 vmapped seeds each, side by side, at $SCALE, into $OUT/results/$SCALE/runs
+#   throughput  the throughput table of benchmarks/gpu_throughput.py (4-cube PD-5 CRL and
+#               PPO: alone, 3 vmapped seeds, 3 processes, physics ceiling, breakdown)
+# Results under $OUT (default ./gpu_out); runs packed in $OUT/runs.tgz with the logs.
+#   SCALE=smoke CUBES=1 bash benchmarks/gpu_first_call.sh   # the CPU rehearsal of the same commands
+# Size knobs (the only things a rehearsal changes): SCALE, CUBES (throughput scene),
+# REPEATS, and the time limits CONTROL_S, THROUGHPUT_S, WORKER_S.
 . "$(dirname "$0")/gpu_prologue.sh"
-for e in ppo_3c_pd5 stablecrl_3c_pd5; do
-  XLA_PYTHON_CLIENT_PREALLOCATE=false timeout ${CONTROL_S:-250} python3 -m repro train --experiment $e --seeds 0-2 --scale gpu \
-    --out-root $OUT/runs --checkpoint-every 0 > $OUT/logs/$e.log 2>&1 &
+STAGES=${*:-controls throughput}
+for stage in $STAGES; do
+  case $stage in controls|throughput) ;; *) echo "unknown stage $stage: allowed controls, throughput" >&2; exit 2;; esac
 done
-wait
-tail -n 5 $OUT/logs/*.log
-timeout ${THROUGHPUT_S:-280} python3 benchmarks/gpu_throughput.py --agents crl,ppo --seeds 3 --repeats 2 \
-  --timeout 120 --out $OUT/gpu_throughput.csv > $OUT/logs/throughput.log 2>&1
-tail -n 40 $OUT/logs/throughput.log
-tar czf $OUT/runs.tgz -C $OUT runs logs && rm -rf $OUT/runs
+[ $SCALE = smoke ] && TINY=--tiny || TINY=
+for stage in $STAGES; do case $stage in
+controls)
+  for e in ppo_3c_pd5 stablecrl_3c_pd5; do
+    XLA_PYTHON_CLIENT_PREALLOCATE=false timeout ${CONTROL_S:-330} python3 -m repro train --experiment $e \
+      --seeds 0-2 --scale $SCALE --out-root $RUNS > $OUT/logs/$e.log 2>&1 &
+  done
+  wait
+  tail -n 5 $OUT/logs/ppo_3c_pd5.log $OUT/logs/stablecrl_3c_pd5.log
+  python3 -m repro.runs $RUNS/*/* | tee $OUT/logs/controls_state.txt
+  tar czf $OUT/runs.tgz -C $OUT results logs ;;
+throughput)
+  timeout ${THROUGHPUT_S:-330} python3 benchmarks/gpu_throughput.py $TINY --agents crl,ppo --seeds 3 \
+    --num-cubes ${CUBES:-4} --repeats ${REPEATS:-2} --timeout ${WORKER_S:-120} --out $OUT/gpu_throughput.csv > $OUT/logs/throughput.log 2>&1
+  tail -n 40 $OUT/logs/throughput.log ;;
+esac; done
 ls -la $OUT

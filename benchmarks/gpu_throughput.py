@@ -319,8 +319,37 @@ def collect(proc: subprocess.Popen, timeout: float) -> list[dict]:
     return json.loads(lines[-1][5:])
 
 
-def run_all(args) -> list[dict]:
+def _procs_row(parts: list[dict], seeds: int) -> dict:
+    """`seeds` processes side by side, summed into one row."""
+    total = sum(r["decisions_per_s"] for r in parts)
+    peaks = [r["peak_mem_mb"] for r in parts if r["peak_mem_mb"] is not None]
+    return {**parts[0], "seeds": seeds, "processes": seeds,
+            "decisions_per_s": total, "decisions_per_s_per_seed": total / seeds,
+            "seconds_per_iteration": max(r["seconds_per_iteration"] for r in parts),
+            "peak_mem_mb": sum(peaks) if peaks else None,
+            "compile_s": max(r["compile_s"] for r in parts)}
+
+
+def with_fractions(rows: list[dict]) -> list[dict]:
+    """Fractions of the ceiling of the same batch (1 seed: num_envs; vmap/procs: seeds x num_envs)."""
+    out = []
+    for r in rows:
+        r = dict(r)
+        if r["mode"] in ("alone", "vmap", "procs") and r.get("decisions_per_s"):
+            ceiling = [c for c in rows if c["mode"] == "physics" and c["agent"] == r["agent"]
+                       and c["seeds"] == r["seeds"]]
+            if ceiling:
+                r["fraction_of_ceiling"] = r["decisions_per_s"] / ceiling[0]["decisions_per_s"]
+        out.append(r)
+    return out
+
+
+def run_all(args, on_rows=None) -> tuple[list[dict], list[str]]:
+    """(rows, failures). `on_rows(rows)` is called after every mode with all rows so far, so
+    a call cut short by its time limit still leaves every finished measurement behind; a
+    worker that fails or times out is reported and the next mode runs."""
     rows: list[dict] = []
+    failures: list[str] = []
     # Peak memory is what is used; the workers of one program (alone, procs, breakdown)
     # share their compilation through a persistent cache.
     memory = {"XLA_PYTHON_CLIENT_PREALLOCATE": "false",
@@ -328,28 +357,22 @@ def run_all(args) -> list[dict]:
     for agent in args.agents:
         for mode in args.modes:
             print(f"[gpu_throughput] {agent} {mode} ...", file=sys.stderr, flush=True)
-            if mode == "procs":
-                with tempfile.TemporaryDirectory() as barrier:
-                    procs = [spawn(args, mode, agent, memory, barrier, args.seeds) for _ in range(args.seeds)]
-                    got = [collect(p, args.timeout) for p in procs]
-                parts = [r for g in got for r in g]
-                total = sum(r["decisions_per_s"] for r in parts)
-                peaks = [r["peak_mem_mb"] for r in parts if r["peak_mem_mb"] is not None]
-                rows.append({**parts[0], "seeds": args.seeds, "processes": args.seeds,
-                             "decisions_per_s": total, "decisions_per_s_per_seed": total / args.seeds,
-                             "seconds_per_iteration": max(r["seconds_per_iteration"] for r in parts),
-                             "peak_mem_mb": sum(peaks) if peaks else None,
-                             "compile_s": max(r["compile_s"] for r in parts)})
-            else:
-                rows += collect(spawn(args, mode, agent, memory), args.timeout)
-    # Fractions of the ceiling of the same batch (1 seed: num_envs; vmap/procs: seeds x num_envs).
-    for r in rows:
-        if r["mode"] in ("alone", "vmap", "procs") and r.get("decisions_per_s"):
-            ceiling = [c for c in rows if c["mode"] == "physics" and c["agent"] == r["agent"]
-                       and c["seeds"] == r["seeds"]]
-            if ceiling:
-                r["fraction_of_ceiling"] = r["decisions_per_s"] / ceiling[0]["decisions_per_s"]
-    return rows
+            try:
+                if mode == "procs":
+                    with tempfile.TemporaryDirectory() as barrier:
+                        procs = [spawn(args, mode, agent, memory, barrier, args.seeds)
+                                 for _ in range(args.seeds)]
+                        got = [collect(p, args.timeout) for p in procs]
+                    rows.append(_procs_row([r for g in got for r in g], args.seeds))
+                else:
+                    rows += collect(spawn(args, mode, agent, memory), args.timeout)
+            except RuntimeError as err:
+                failures.append(f"{agent} {mode}: {err}")
+                print(f"[gpu_throughput] {agent} {mode} FAILED: {err}", file=sys.stderr, flush=True)
+                continue
+            if on_rows is not None:
+                on_rows(with_fractions(rows))
+    return with_fractions(rows), failures
 
 
 def provenance() -> dict:
@@ -391,18 +414,21 @@ def main(argv=None) -> int:
                       args.repeats, args.barrier, args.barrier_count)
         print("ROWS " + json.dumps(rows), flush=True)
         return 0
-    rows = run_all(args)
     extra = provenance()
-    rows = [{**r, **extra} for r in rows]
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=FIELDS, extrasaction="ignore", lineterminator="\n")
-    w.writeheader()
-    for r in rows:
-        w.writerow({k: (f"{v:.4g}" if isinstance(v, float) else v) for k, v in r.items()})
-    from repro.atomic import atomic_write_text
 
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(args.out, buf.getvalue())
+    def write(rows: list[dict]) -> None:
+        from repro.atomic import atomic_write_text
+
+        buf = io.StringIO()
+        w = csv.DictWriter(buf, fieldnames=FIELDS, extrasaction="ignore", lineterminator="\n")
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: (f"{v:.4g}" if isinstance(v, float) else v) for k, v in {**r, **extra}.items()})
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(args.out, buf.getvalue())
+
+    rows, failures = run_all(args, on_rows=write)
+    write(rows)
     cols = ["agent", "mode", "seeds", "processes", "part", "decisions_per_s", "fraction_of_ceiling",
             "seconds_per_iteration", "share_of_iteration", "peak_mem_mb"]
     widths = {c: max(len(c), *(len(_fmt(r.get(c))) for r in rows)) for c in cols}
@@ -410,7 +436,9 @@ def main(argv=None) -> int:
     for r in rows:
         print("  ".join(_fmt(r.get(c)).rjust(widths[c]) for c in cols))
     print(f"wrote {args.out} ({rows[0]['device'] if rows else '?'})")
-    return 0
+    for f in failures:
+        print(f"FAILED {f[:300]}")
+    return 1 if failures else 0
 
 
 def _fmt(v) -> str:
