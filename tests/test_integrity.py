@@ -148,3 +148,66 @@ def test_a_nan_in_any_column_marks_the_seed_diverged_everywhere(tmp_path):
     assert "crl_4c_pd5 seed 0 diverged at env_steps 4,000 (non-finite reward)" in notes[0]
     row = provenance.provenance_row(SCALE, "crl_4c_pd5", 0, root=str(tmp_path / "results"))
     assert row["status"] == "done" and "diverged at env_steps 4,000" in row["diverged"]
+
+
+# ---------------------------------------------------------------- bad input at the door
+
+
+# FAULT: `--set` learning_rate=nan / inf / -1, num_minibatches=0 / -4, discount=5, clip_epsilon=-1, num_epochs=0, width=1e9, env_steps=1e30, pd_steps=0, num_cubes=0, episode_steps=0, goal=../../etc, experiment=x | exit 2 naming the field and its range (docs/interfaces.md, "--set ranges"), nothing created or compiled
+@pytest.mark.parametrize("item, says", [
+    ("learning_rate=nan", "learning_rate=nan must be finite, (0, 1]"),
+    ("learning_rate=inf", "must be finite"),
+    ("learning_rate=-1", "learning_rate=-1.0 must be (0, 1]"),
+    ("num_minibatches=0", "num_minibatches=0 must be [1,"),
+    ("num_minibatches=-4", "num_minibatches=-4 must be [1,"),
+    ("num_minibatches=3", "must be divisible by num_minibatches"),
+    ("discount=5", "discount=5.0 must be (0, 1]"),
+    ("clip_epsilon=-1", "clip_epsilon=-1.0 must be (0, 10]"),
+    ("num_epochs=0", "num_epochs=0 must be [1, 1000]"),
+    ("width=1e9", "width=1000000000 must be [1, 16384]"),
+    ("env_steps=1e30", "must be [1, 1000000000000]"),
+    ("pd_steps=0", "pd_steps=0 must be [1, 100]"),
+    ("num_cubes=0", "num_cubes=0 must be [1, 9]"),
+    ("episode_steps=0", "episode_steps=0 must be [1, 100000] or none"),
+    ("goal=../../etc", "goal='../../etc' must be one of tower"),
+    ("experiment=x", "not settable"),
+])
+def test_set_values_outside_their_range_stop_at_the_door(tmp_path, capsys, monkeypatch, item, says):
+    from repro import training
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(training, "make_agent", lambda *a, **k: pytest.fail("an agent was built"))
+    with pytest.raises(SystemExit) as exit_:
+        cli.main(["train", "--experiment", EXPERIMENT, "--seed", "0", "--scale", SCALE,
+                  "--out", "variant", "--set", item])
+    err = capsys.readouterr().err
+    assert exit_.value.code == 2 and says in err, err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_every_registry_config_is_inside_the_set_ranges():
+    from repro import config, experiments
+    from repro.agents import registry
+
+    for name in registry.AGENTS:
+        fields = {f.name for f in __import__("dataclasses").fields(registry.get(name).config_class)}
+        assert fields <= set(config.RANGES), f"fields of {name} without a range: {fields - set(config.RANGES)}"
+    for experiment in experiments.EXPERIMENTS:
+        for scale in experiments.SCALES:
+            assert config.set_problems(config.resolve(experiment, scale).agent) == [], (experiment, scale)
+
+
+# FAULT: `--seeds 0-4294967296` (MemoryError), `--seeds 0-30000000` (hung at 3 GB) | exit 2 at once: bounds and the group size (multiseed.MAX_GROUP) are checked before the range is expanded
+@pytest.mark.parametrize("seeds, says", [
+    ("0-4294967296", "below 2**32"), ("0-30000000", "30,000,001 seeds, more than the 1024"),
+    ("0-99999999999999999999999", "use a range"), ("5-1", "below the start"), ("0-2,1", "twice"),
+])
+def test_seed_ranges_are_checked_before_expansion(tmp_path, capsys, monkeypatch, seeds, says):
+    import time
+
+    monkeypatch.chdir(tmp_path)
+    start = time.perf_counter()
+    with pytest.raises(SystemExit) as exit_:
+        cli.main(["train", "--experiment", EXPERIMENT, "--seeds", seeds, "--scale", SCALE])
+    assert exit_.value.code == 2 and says in capsys.readouterr().err
+    assert time.perf_counter() - start < 5 and list(tmp_path.iterdir()) == []

@@ -15,10 +15,11 @@ there invalid, so no figure or verdict ever reads it as the experiment's result.
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 from typing import Iterable, Mapping
 
-from repro import experiments
+from repro import contracts, experiments
 from repro.agents import registry
 from repro.agents.task_config import TaskConfig, coerce
 
@@ -79,6 +80,138 @@ class RunConfig:
         return dataclasses.replace(self, agent=agent, overrides=tuple(merged.items()))
 
 
+# ---------------------------------------------------------------- the allowed values of --set
+
+
+@dataclass(frozen=True)
+class Range:
+    """The values a `--set` field may take: a number in [low, high] (`open_low`: low itself
+    excluded), finite, or None where `none` allows it; `choices` for a name."""
+
+    low: float | None = None
+    high: float | None = None
+    open_low: bool = False
+    none: bool = False
+    choices: tuple | None = None
+    settable: bool = True
+
+    def problem(self, value) -> str | None:
+        """Why `value` is outside the range (None: inside)."""
+        if not self.settable:
+            return "is not settable (the experiment's name is the registry's)"
+        if value is None:
+            return None if self.none else "may not be none"
+        if self.choices is not None:
+            return None if value in self.choices else f"must be one of {', '.join(map(str, self.choices))}"
+        if isinstance(value, bool) or self.low is None:
+            return None
+        if not math.isfinite(value):
+            return f"must be finite, {self.describe()}"
+        if value < self.low or (self.open_low and value == self.low) or value > self.high:
+            return f"must be {self.describe()}"
+        return None
+
+    def describe(self) -> str:
+        if not self.settable:
+            return "not settable"
+        if self.choices is not None:
+            return "one of " + ", ".join(map(str, self.choices))
+        if self.low is None:
+            return "true or false"
+        text = f"{'(' if self.open_low else '['}{_number(self.low)}, {_number(self.high)}]"
+        return text + (" or none" if self.none else "")
+
+
+def _number(value) -> str:
+    return str(value) if isinstance(value, int) else f"{value:g}"
+
+
+def _whole(low, high, none=False) -> Range:
+    return Range(low, high, none=none)
+
+
+LEARNING_RATE = Range(0.0, 1.0, open_low=True)
+RANGES: dict[str, Range] = {
+    # the task
+    "experiment": Range(settable=False),
+    "num_cubes": _whole(1, 9),
+    "control": Range(choices=contracts.CONTROLS),
+    "pd_steps": _whole(1, 100),
+    "goal": Range(choices=None),  # filled below from repro.stacking.goals.GOALS
+    "backend": Range(choices=contracts.BACKENDS),
+    "episode_steps": _whole(1, 100_000, none=True),
+    "early_termination": Range(),
+    "auto_reset": Range(choices=contracts.AUTO_RESETS),
+    "hard_reset_interval": _whole(0, 10**9),
+    # the budget
+    "env_steps": _whole(1, 10**12),
+    "num_evals": _whole(2, 10_000),
+    "eval_episodes": _whole(1, 100_000),
+    # the rollout and the towers
+    "num_envs": _whole(1, 2**20),
+    "unroll_length": _whole(1, 10_000),
+    "architecture": Range(choices=contracts.ARCHITECTURES),
+    "depth": _whole(1, 64),
+    "width": _whole(1, 16_384),
+    # PPO
+    "num_minibatches": _whole(1, 2**20),
+    "num_epochs": _whole(1, 1_000),
+    "learning_rate": LEARNING_RATE,
+    "entropy_cost": Range(0.0, 100.0),
+    "discount": Range(0.0, 1.0, open_low=True),
+    "gae_lambda": Range(0.0, 1.0),
+    "clip_epsilon": Range(0.0, 10.0, open_low=True),
+    "value_cost": Range(0.0, 1_000.0),
+    "normalize_advantage": Range(),
+    "normalize_observations": Range(),
+    "reward_scaling": Range(0.0, 1e6, open_low=True),
+    "max_grad_norm": Range(0.0, 1e6, open_low=True, none=True),
+    "layer_norm": Range(),
+    "min_std": Range(0.0, 10.0, open_low=True),
+    # CRL
+    "buffer_capacity": _whole(1, 2**31 - 1),
+    "min_replay_size": _whole(0, 2**31 - 1),
+    "batch_size": _whole(1, 2**20),
+    "gradient_steps_per_iteration": _whole(1, 10_000),
+    "actor_learning_rate": LEARNING_RATE,
+    "critic_learning_rate": LEARNING_RATE,
+    "logsumexp_cost": Range(0.0, 1_000.0),
+    "repetition_factor": _whole(1, 1_000),
+    "rep_size": _whole(1, 16_384),
+    "scale_actor_branches": Range(),
+    "scale_critic_branches": Range(),
+}
+"""The range of every agent config field that `--set` may change (docs/interfaces.md,
+"--set ranges"); a field of an agent config missing here cannot be set."""
+
+
+def _goals() -> tuple[str, ...]:
+    from repro.stacking.goals import GOALS
+
+    return tuple(GOALS)
+
+
+def set_problems(agent) -> list[str]:
+    """Why an agent config (after `--set` overrides) is outside the allowed values, field by
+    field against RANGES. The rules between fields (PPO's minibatches dividing the rollout)
+    are the agent config's own checks, which `resolve` reports the same way."""
+    problems = []
+    for f in dataclasses.fields(agent):
+        value = getattr(agent, f.name)
+        rule = RANGES.get(f.name)
+        if f.name == "goal":
+            rule = Range(choices=_goals())
+        if rule is None:
+            problems.append(f"{f.name} has no documented range (repro.config.RANGES)")
+            continue
+        if f.name == "experiment":
+            continue
+        problem = rule.problem(value)
+        if problem:
+            problems.append(f"{f.name}={value!r} {problem}")
+    return problems
+
+
 def _build(cls, fields: Mapping):
     names = {f.name for f in dataclasses.fields(cls)}
     unknown = set(fields) - names
@@ -104,6 +237,8 @@ def parse_sets(agent: str, sets: Iterable[str]) -> dict[str, object]:
             raise ValueError(f"--set {key}: only agent fields can be set (the experiment and "
                              "the scale are registry entries: add one to repro.experiments)")
         key = key.removeprefix("agent.")
+        if key in RANGES and not RANGES[key].settable:
+            raise ValueError(f"--set {key}: {RANGES[key].problem(None)}")
         out[key] = coerce(cls, key, text)
     return out
 
@@ -113,7 +248,21 @@ def resolve(experiment: str, scale: str, sets: Iterable[str] = ()) -> RunConfig:
     `--set field=value` overrides `sets` applied (validated by the agent config)."""
     exp, sc = experiments.get_experiment(experiment), experiments.get_scale(scale)
     base = RunConfig(exp, sc, registry.config_for(exp, sc))
-    return base.with_overrides(parse_sets(exp.agent, sets))
+    sets = parse_sets(exp.agent, sets)
+    if not sets:
+        return base
+    problems = [f"{k}={v!r} {RANGES[k].problem(v)}" for k, v in sets.items()
+                if k in RANGES and k != "goal" and RANGES[k].problem(v)]
+    if problems:  # before the agent config's own checks, which may divide by a field
+        raise ValueError("; ".join(problems) + " (the ranges: docs/interfaces.md, \"--set ranges\")")
+    try:
+        config = base.with_overrides(sets)
+    except (TypeError, ValueError, ZeroDivisionError) as err:  # the agent config's own checks
+        raise ValueError(f"{', '.join(f'{k}={v!r}' for k, v in sets.items())}: {err}") from None
+    problems = set_problems(config.agent)
+    if problems:
+        raise ValueError("; ".join(problems) + " (the ranges: docs/interfaces.md, \"--set ranges\")")
+    return config
 
 
 def as_run_config(config: "RunConfig | Mapping") -> RunConfig:

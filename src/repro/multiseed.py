@@ -38,22 +38,35 @@ from repro import contracts, runs, training
 from repro.config import as_run_config
 
 
+MAX_GROUP = 1024
+"""The most seeds one vmapped group may train (each is a copy of the whole training state on
+one device; the paper's largest figure has 10)."""
+
+
 def parse_seeds(text: str) -> list[int]:
-    """"0-2" -> [0, 1, 2]; "0,3,5" -> [0, 3, 5]; ranges and lists mix ("0-1,4")."""
-    seeds: list[int] = []
+    """"0-2" -> [0, 1, 2]; "0,3,5" -> [0, 3, 5]; ranges and lists mix ("0-1,4").
+
+    Every bound is checked (0 <= seed < 2**32) and the group's size counted (at most
+    MAX_GROUP seeds) before any range is expanded: `0-4294967296` is refused at once."""
+    bounds: list[tuple[int, int]] = []
     for part in str(text).split(","):
         part = part.strip()
-        m = re.fullmatch(r"(\d+)(?:-(\d+))?", part)
+        m = re.fullmatch(r"(\d{1,20})(?:-(\d{1,20}))?", part)
         if not m:
             raise ValueError(f"invalid seeds {text!r}: use a range 0-2, a list 0,3,5 or both (0-1,4)")
         lo, hi = int(m.group(1)), int(m.group(2) or m.group(1))
         if hi < lo:
             raise ValueError(f"invalid seed range {part!r}: the end is below the start")
-        seeds.extend(range(lo, hi + 1))
+        if hi >= runs.SEED_LIMIT:
+            raise ValueError(f"invalid seeds {text!r}: seeds must be below 2**32 (4294967296)")
+        bounds.append((lo, hi))
+    size = sum(hi - lo + 1 for lo, hi in bounds)
+    if size > MAX_GROUP:
+        raise ValueError(f"invalid seeds {text!r}: {size:,} seeds, more than the {MAX_GROUP} one "
+                         "vmapped group may train; split them into several --seeds groups")
+    seeds = [s for lo, hi in bounds for s in range(lo, hi + 1)]
     if len(set(seeds)) != len(seeds):
         raise ValueError(f"invalid seeds {text!r}: a seed appears twice")
-    if any(s >= runs.SEED_LIMIT for s in seeds):
-        raise ValueError(f"invalid seeds {text!r}: seeds must be below 2**32")
     return seeds
 
 
