@@ -214,6 +214,8 @@ def test_config_for_applies_overrides_and_scale_caps():
         config_for(experiments.get_experiment("crl_4c_pd5"), experiments.get_scale("smoke"))
     with pytest.raises(ValueError, match="divisible"):
         PPOConfig(num_envs=10, unroll_length=3, num_minibatches=4)
+    with pytest.raises(ValueError, match="whole time steps"):  # 8 x 6 = 48 transitions: not enough
+        PPOConfig(num_envs=8, unroll_length=6, num_minibatches=4)
 
 
 def test_every_ppo_experiment_resolves():
@@ -221,7 +223,29 @@ def test_every_ppo_experiment_resolves():
         if exp.agent == "ppo":
             for scale in experiments.SCALES:
                 cfg = PPOConfig.from_dict(run_config.resolve(name, scale).to_dict()["agent"])
-                assert cfg.experiment == name and cfg.steps_per_iteration % cfg.num_minibatches == 0
+                assert cfg.experiment == name and cfg.unroll_length % cfg.num_minibatches == 0
+
+
+def test_minibatches_are_whole_time_steps():
+    """The authors' shuffle_and_reshape: each epoch permutes the time axis only, so a
+    minibatch holds T / M whole time steps of all N environments, and the M minibatches
+    together hold every time step once. A shuffle of all T x N transitions fails this."""
+    from repro.agents.ppo.train import time_step_minibatches
+
+    T, N, M = 12, 7, 4
+    t, n = np.meshgrid(np.arange(T), np.arange(N), indexing="ij")
+    batch = {"code": jnp.asarray(np.stack([t, n], -1)), "value": jnp.asarray(t * 100.0 + n)}
+    for seed in range(3):
+        mb = jax.tree.map(np.asarray, time_step_minibatches(batch, jax.random.key(seed), M))
+        assert mb["code"].shape == (M, T // M, N, 2)
+        steps = mb["code"][..., 0]
+        assert (steps == steps[..., :1]).all(), "a row of a minibatch mixes time steps"
+        np.testing.assert_array_equal(mb["code"][..., 1], np.broadcast_to(np.arange(N), (M, T // M, N)))
+        np.testing.assert_array_equal(np.sort(steps[..., 0].reshape(-1)), np.arange(T))
+        np.testing.assert_array_equal(mb["value"], steps * 100.0 + mb["code"][..., 1])  # one permutation for all fields
+    orders = [np.asarray(time_step_minibatches(batch, jax.random.key(s), M)["code"])[..., 0, 0].reshape(-1)
+              for s in range(3)]
+    assert not all(np.array_equal(orders[0], o) for o in orders[1:]), "the time order is not shuffled"
 
 
 # ---------------------------------------------------------------- the agent (stand-in env)

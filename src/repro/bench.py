@@ -238,7 +238,12 @@ def bench_train_row(agent_name: str, num_cubes: int, backend: str, unroll: int |
                                  num_cubes=num_cubes, control="pd", pd_steps=5)
     cfg = registry.config_for(exp, experiments.SCALES[scale])
     if unroll is not None:
-        cfg = dataclasses.replace(cfg, unroll_length=unroll)
+        extra = {}
+        if hasattr(cfg, "num_minibatches") and unroll % cfg.num_minibatches:
+            # PPO minibatches are whole time steps (issue 24): as many as the unroll allows.
+            import math
+            extra["num_minibatches"] = math.gcd(cfg.num_minibatches, unroll)
+        cfg = dataclasses.replace(cfg, unroll_length=unroll, **extra)
     if num_envs is not None:
         cfg = dataclasses.replace(cfg, num_envs=num_envs)
     if hasattr(cfg, "min_replay_size"):

@@ -33,7 +33,8 @@ class PPOConfig(TaskConfig):
 
     # --- PPO (BuilderBench defaults, docs/agents_reference.md) ---
     num_minibatches: int = 32
-    """Minibatches the iteration's transitions are shuffled into, per epoch."""
+    """Minibatches per epoch, each unroll_length / num_minibatches whole time steps of all
+    environments (the time axis is permuted, not the transitions)."""
     num_epochs: int = 8
     """Passes over the iteration's transitions (Brax's num_updates_per_batch)."""
     learning_rate: float = 1e-4
@@ -66,14 +67,15 @@ class PPOConfig(TaskConfig):
 
     def __post_init__(self):
         super().__post_init__()
-        if self.steps_per_iteration % self.num_minibatches:
+        if self.unroll_length % self.num_minibatches:
             raise ValueError(
-                f"num_envs * unroll_length ({self.steps_per_iteration}) must be divisible by "
-                f"num_minibatches ({self.num_minibatches})"
+                f"unroll_length ({self.unroll_length}) must be divisible by num_minibatches "
+                f"({self.num_minibatches}): a minibatch is whole time steps across all envs"
             )
 
     @property
     def minibatch_size(self) -> int:
+        """Transitions per minibatch: unroll_length / num_minibatches time steps x num_envs."""
         return self.steps_per_iteration // self.num_minibatches
 
 

@@ -73,7 +73,7 @@ def normalize_advantages(advantages: jax.Array) -> jax.Array:
 
 
 class Minibatch(NamedTuple):
-    """Transitions of one SGD step, flattened to (B, ...)."""
+    """Transitions of one SGD step; B is any batch shape (the agent's is (steps, envs))."""
 
     inputs: jax.Array
     """(B, obs + goal) normalised network input."""

@@ -11,9 +11,11 @@ One iteration:
    terminal step, `info["termination"]`: non-finite physics or, with early termination, a
    cube out of the workspace, is not bootstrapped) and standardise the advantages over the
    whole batch;
-4. `num_epochs` passes of `num_minibatches` shuffled minibatches of Adam steps on the
+4. `num_epochs` passes of `num_minibatches` minibatches of Adam steps on the
    clipped-surrogate loss (losses.ppo_loss), the ratio taken against the rollout's own
-   log-probabilities;
+   log-probabilities; each epoch permutes the time axis only, so a minibatch is
+   unroll_length / num_minibatches whole time steps across all environments (the authors'
+   `shuffle_and_reshape`; 5 steps x 2048 envs at the paper's 160 / 32);
 5. every `hard_reset_interval` iterations, a hard reset of every environment
    (`repro.agents.resets`).
 
@@ -85,6 +87,18 @@ class Transition(NamedTuple):
 class _RolloutCarry(NamedTuple):
     env_state: object
     key: jax.Array
+
+
+def time_step_minibatches(batch, key: jax.Array, num_minibatches: int):
+    """A time-major batch (T, N, ...) -> (num_minibatches, T / num_minibatches, N, ...):
+    the time axis permuted, each minibatch whole time steps across all N environments (the
+    authors' ppo.py `shuffle_and_reshape`), not transitions shuffled one by one."""
+    def split(x):
+        steps = x.shape[0]
+        x = jax.random.permutation(key, x, axis=0)
+        return x.reshape((num_minibatches, steps // num_minibatches) + x.shape[1:])
+
+    return jax.tree.map(split, batch)
 
 
 def _policy(cfg: PPOConfig, nets: ppo_networks.PPONetworks):
@@ -196,8 +210,7 @@ def make_agent(cfg: PPOConfig, env=None) -> Agent:
             advantages=advantages,
             value_targets=adv.value_targets,
         )
-        flat = lambda x: x.reshape((-1,) + x.shape[2:])  # noqa: E731  (T, N, ...) -> (T N, ...)
-        return jax.tree.map(lambda x: jax.lax.stop_gradient(flat(x)), batch)
+        return jax.tree.map(jax.lax.stop_gradient, batch)  # time-major (T, N, ...)
 
     # ------------------------------------------------------------ UPDATE NETWORKS
     def sgd_step(carry, step):
@@ -210,11 +223,7 @@ def make_agent(cfg: PPOConfig, env=None) -> Agent:
     def sgd_epoch(carry, key):
         params, opt_state, batch = carry
         perm_key, loss_key = jax.random.split(key)
-        perm = jax.random.permutation(perm_key, cfg.steps_per_iteration)
-        shuffled = jax.tree.map(
-            lambda x: x[perm].reshape((cfg.num_minibatches, cfg.minibatch_size) + x.shape[1:]),
-            batch,
-        )
+        shuffled = time_step_minibatches(batch, perm_key, cfg.num_minibatches)
         step_keys = jax.random.split(loss_key, cfg.num_minibatches)
         (params, opt_state), metrics = jax.lax.scan(sgd_step, (params, opt_state), (shuffled, step_keys))
         return (params, opt_state, batch), metrics
