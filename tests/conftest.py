@@ -41,9 +41,9 @@ def tiny_ppo_config() -> dict:
 
     For CI only, and said so: the episode is shortened to 100 raw steps (20 decisions; the
     task's own is 150: long enough to carry the cube from the authors' start row to the
-    goal box and earn reward there), the rollout and towers are small (64 envs x 10 decisions, 4
-    minibatches, 2 x 64 swish towers) and Adam's step is 3e-4 (the default 1e-4 needs about
-    three times the steps). Everything else is the BuilderBench default.
+    goal box and earn reward there), the rollout and towers are small (64 envs x 10 decisions, 5
+    minibatches of 2 whole time steps, 2 x 64 swish towers) and Adam's step is 3e-4 (the
+    default 1e-4 needs about three times the steps). Everything else is the BuilderBench default.
     """
     from repro import config as run_config
 
@@ -52,7 +52,7 @@ def tiny_ppo_config() -> dict:
         "experiment": {**base["experiment"], "name": "ppo_1c_pd5_tiny", "num_cubes": 1},
         "scale": {**base["scale"], "name": "smoke", "env_steps": TINY_PPO_STEPS,
                   "num_evals": TINY_PPO_EVALS, "episode_steps": 100, "eval_episodes": 128},
-        "agent": {"num_envs": 64, "unroll_length": 10, "num_minibatches": 4, "width": 64,
+        "agent": {"num_envs": 64, "unroll_length": 10, "num_minibatches": 5, "width": 64,
                   "depth": 2, "learning_rate": 3e-4},
     }
 
