@@ -15,7 +15,7 @@ from snakemake.exceptions import WorkflowError
 from snakemake.utils import min_version, validate
 
 from repro import contracts, runs
-from repro.experiments import EXPERIMENTS, FIGURES, SCALES, get_scale
+from repro.experiments import EXPERIMENTS, FIGURES, SCALES, figures_for, get_scale
 from repro.captions import caption, section
 
 min_version("9.27")
@@ -35,6 +35,8 @@ for key, value in list(config.items()):
 validate(config, "config/schema.yaml", set_default=False)
 
 SCALE = config["scale"]
+if config["figures"] is None:  # the scale's own figures (the cpu scale names its two)
+    config["figures"] = figures_for(SCALE)
 SEEDS = config["seeds"]
 TRAINED = [f for f in config["figures"] if f in FIGURES]
 BENCH = contracts.BENCH_CSV

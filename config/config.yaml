@@ -6,6 +6,8 @@
 #   smoke  seconds per run on a CPU; proves the pipeline, not the science (2 seeds)
 #   gpu    a few minutes per run on one H100, 5e6 steps = 2.5% of the paper's (2 seeds)
 #   paper  the paper's protocol: 2e8 steps, 3 seeds (10 for StableCRL-Scaled)
+#   cpu    native MuJoCo and 2 x 256 towers on a CPU, 3 seeds: the one-cube controls
+#          (cpu_controls) and the paper's trends at 2 cubes (cpu_trends), in about an hour
 # Results live in results/<scale>/; figures/figN.pdf shows the scale in its footer.
 scale: smoke
 
@@ -13,12 +15,13 @@ scale: smoke
 # seeds 0 .. n-1 of every experiment; raising it adds only the new seeds' jobs.
 seeds: null
 
-# Figures that `snakemake` (no target) builds (ext_reset: beyond the paper, first-state
-# against fresh auto-resets). fig2 (throughput) is drawn from
-# results/bench/sps.csv, which `python -m repro bench` writes on a GPU; while that
-# file is missing, fig2 is left out of the default target (with a notice) and
-# `snakemake figures/fig2.pdf` fails with a message saying so.
-figures: [fig1, fig2, fig3, fig4, fig5, fig6, fig7, fig8, ext_reset]
+# Figures that `snakemake` (no target) builds. null: the scale's own (smoke, gpu and
+# paper: fig1-fig8 and ext_reset, beyond the paper, first-state against fresh
+# auto-resets; cpu: cpu_controls and cpu_trends), or a list, e.g. [fig6, fig3].
+# fig2 (throughput) is drawn from results/bench/sps.csv, which `python -m repro bench`
+# writes on a GPU; while that file is missing, fig2 is left out of the default target
+# (with a notice) and `snakemake figures/fig2.pdf` fails with a message saying so.
+figures: null
 
 # true: train every missing run. false: never train; build figures, claims and the
 # report from the run folders present under results/<scale>/runs/ and list the

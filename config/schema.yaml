@@ -11,17 +11,17 @@ properties:
   scale:
     description: Budget of every training run (repro.experiments.SCALES).
     type: string
-    enum: [smoke, gpu, paper]
+    enum: [smoke, gpu, paper, cpu]
   seeds:
     description: Seeds per experiment; null means the scale's own count.
     type: ["integer", "null"]
     minimum: 1
   figures:
-    description: Figures built by the default target.
-    type: array
+    description: Figures built by the default target; null means the scale's own.
+    type: ["array", "null"]
     items:
       type: string
-      enum: [fig1, fig2, fig3, fig4, fig5, fig6, fig7, fig8, ext_reset]
+      enum: [fig1, fig2, fig3, fig4, fig5, fig6, fig7, fig8, ext_reset, cpu_controls, cpu_trends]
     uniqueItems: true
   train:
     description: Train missing runs (true) or build from the runs present (false).

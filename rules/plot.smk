@@ -1,5 +1,6 @@
 # figures/<scale>/figN.pdf from the figure CSV of that scale, with a JSON sidecar of the
-# panels and curves drawn. The scale is in the path (a figure of one scale never stands for
+# panels and curves drawn and a PNG of the same figure (for pages: the README shows the cpu
+# scale's). The scale is in the path (a figure of one scale never stands for
 # another's, whatever the rerun triggers), in the title and in the PDF's metadata, and
 # repro.plots refuses a CSV of another scale than the one it is asked to draw.
 
@@ -15,6 +16,7 @@ rule plot:
             labels={"figure": "{figure}"},
         ),
         curves="figures/{scale}/{figure}.json",
+        png="figures/{scale}/{figure}.png",
     params:
         caption=lambda wc: caption(wc.figure),
     log:
@@ -23,7 +25,7 @@ rule plot:
         "../envs/repro.yaml"
     shell:
         "python -m repro.plots --figure {wildcards.figure} --scale {wildcards.scale} "
-        "--csv {input} --out {output.pdf} --curves {output.curves} > {log} 2>&1 "
+        "--csv {input} --out {output.pdf} --curves {output.curves} --png {output.png} > {log} 2>&1 "
         "|| (cat {log} >&2; exit 1)"
 
 

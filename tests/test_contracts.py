@@ -117,7 +117,7 @@ def test_schema_keys_are_the_config_files_keys():
     assert set(schema["propertyNames"]["enum"]) == set(schema["properties"]) == set(schema["required"])
     assert set(config) == set(schema["properties"])
     assert config["scale"] in experiments.SCALES
-    assert set(config["figures"]) <= set(experiments.ALL_FIGURES)
+    assert config["figures"] is None or set(config["figures"]) <= set(experiments.ALL_FIGURES)
 
 
 # ---------------------------------------------------------------- allowed values

@@ -55,10 +55,25 @@ CAPTIONS: dict[str, str] = {
                  "first-state auto-reset (solid, the runs of Figures 6-7) and with a fresh "
                  "start and goal at every auto-reset (dashed). Success, easy success, shortcut "
                  "accuracy and the raw-space distance ratio.",
+    "cpu_controls": "Positive controls of the cpu scale (not a figure of the paper): PPO "
+                    "(dashed, trained on the dense reward), CRL and StableCRL (goals only) on "
+                    "one cube with PD-5, native MuJoCo and 2 x 256 towers on a 2-core CPU. "
+                    "Each agent must end far above its untrained first evaluation; if one does "
+                    "not, the pipeline is broken, and no analogue claim that needs it as a "
+                    "control is judged.",
+    "cpu_trends": "Beyond the paper: the trends of Figures 6, 1 and 3 at 2 cubes (PD-5 unless "
+                  "said), the smallest task that separates the arms within a CPU budget of "
+                  "about an hour for the whole scale (the paper's smallest is 3 cubes). Top: "
+                  "easy success and success of CRL with repetition factor r = 1, 2, 12 "
+                  "(entropy 0.1; PPO dashed), and of PPO, CRL and StableCRL (r = 12, entropy "
+                  "0.01). Bottom: easy success and reward of PPO and CRL with raw actions, "
+                  "PD-1 and PD-5. Analogues of the paper's claims, judged as such "
+                  "(paper_checks/cpu_analogues.py); they test the trends at 2 cubes, not the "
+                  "paper's numbers.",
 }
 
 
-BEYOND_THE_PAPER = ("ext_reset",)
+BEYOND_THE_PAPER = ("ext_reset", "cpu_controls", "cpu_trends")
 """Figures this package adds; the report shows them in their own section."""
 
 

@@ -37,6 +37,12 @@ REFERENCE_EARLY_TERMINATION = {
 """env_early_termination as each of the authors' training scripts defaults it (Args)."""
 
 
+CPU_CUBES = 2
+"""Cubes of the cpu scale's trend runs (cpu_trends): the paper's smallest task is 3 cubes
+(Figure 1), but on the 2-core CPU one 3-cube run needs about 17 minutes to reach 0.3 easy
+success (issue 25's table), more than the whole scale's hour allows for nine arms."""
+
+
 def reference_hard_reset_decisions(num_envs: int, unroll_length: int) -> int:
     """Decisions per environment between two hard resets in the authors' schedule at their
     budget: (REFERENCE_ENV_STEPS // (num_envs * unroll_length)) // HARD_RESETS_PER_RUN
@@ -143,6 +149,9 @@ class Scale:
     """Wall-time request of one training job on a cluster (SLURM profile)."""
     mem_mb: int = 16000
     """Host memory request of one training job."""
+    figures: tuple[str, ...] | None = None
+    """Figures the pipeline builds at this scale when the config leaves `figures` null;
+    None means the paper's figures and ext_reset (the cpu scale names its own)."""
     agent_overrides: dict = field(default_factory=dict, hash=False)
     """Agent name -> agent config fields this scale changes (smoke: smaller rollouts and
     replay), applied by every agent's `config_for` after the task and budget. They change
@@ -199,6 +208,25 @@ SCALES: dict[str, Scale] = {
             # One before training and the authors' 50 (num_eval_steps, every script).
             doc="the paper's protocol: 2e8 steps, 3 seeds (10 for StableCRL-Scaled)",
         ),
+        Scale(
+            name="cpu",
+            env_steps=400_000,
+            num_evals=11,
+            eval_episodes=128,
+            seeds=3,
+            max_width=256,
+            max_depth=2,
+            runtime_minutes=30,
+            mem_mb=8000,
+            figures=("cpu_controls", "cpu_trends"),
+            agent_overrides={
+                "ppo": dict(backend="host", num_envs=64, unroll_length=40, num_minibatches=4),
+                "crl": dict(backend="host", num_envs=64, unroll_length=40, batch_size=256,
+                            gradient_steps_per_iteration=16, buffer_capacity=2000,
+                            min_replay_size=200),
+            },
+            doc="native MuJoCo and 2 x 256 towers: the agents learning on a 2-core CPU",
+        ),
     )
 }
 
@@ -254,6 +282,8 @@ def _entries() -> list[Experiment]:
         why="not in a figure: the one-cube check that PPO learns at all")
     add(name="crl_1c_pd5", agent="crl", num_cubes=1, label="CRL",
         why="not in a figure: the one-cube check that CRL learns at all")
+    add(name="stablecrl_1c_pd5", num_cubes=1, label="StableCRL",
+        why="the cpu scale's positive control for StableCRL (cpu_controls)", **_stablecrl())
 
     # Figure 3/4: PD-1 (re-parameterised action space without horizon reduction).
     why34 = "the paper does not say which cube count Figures 3-4 use; 4 cubes is the count of Figures 5-7"
@@ -304,6 +334,20 @@ def _entries() -> list[Experiment]:
         label="CRL, fresh auto-reset", why=why_reset)
     add(name="stablecrl_4c_pd5_fresh", num_cubes=4, auto_reset="fresh",
         label="StableCRL, fresh auto-reset", why=why_reset, **_stablecrl())
+
+    # Beyond the paper (cpu_trends, the cpu scale): the arms of Figures 1, 3 and 6 at
+    # CPU_CUBES cubes, where a 2-core CPU can train them (Figure 6's entropy cost as why6).
+    n = CPU_CUBES
+    why_cpu = (f"not in the paper: Figures 1, 3 and 6's arms at {n} cubes, which a 2-core CPU "
+               "trains in minutes (the cpu scale), for analogues of the paper's claims")
+    for agent in ("ppo", "crl"):
+        for control, steps, tag in (("raw", 5, "raw"), ("pd", 1, "pd1"), ("pd", 5, "pd5")):
+            add(name=f"{agent}_{n}c_{tag}", agent=agent, num_cubes=n, control=control,
+                pd_steps=steps, label=agent.upper(), why=why_cpu)
+    add(name=f"stablecrl_{n}c_pd5", num_cubes=n, label="StableCRL", why=why_cpu, **_stablecrl())
+    for r in (2, 12):
+        add(name=f"crl_{n}c_pd5_r{r}", agent="crl", num_cubes=n, repetition_factor=r,
+            label=f"r = {r}", why=f"{why_cpu}; {why6}")
     return out
 
 
@@ -322,12 +366,21 @@ FIGURES: dict[str, list[str]] = {
     "fig8": [f"{v}_{t}" for t in ("4c_pd5", "4c_raw", "5c_pd5", "5c_raw", "6c_pd5")
              for v in ("stablecrl", "stablecrl_scaled")] + ["ppo_5c_raw", "crl_5c_raw"],
     "ext_reset": ["crl_4c_pd5", "crl_4c_pd5_fresh", "stablecrl_4c_pd5", "stablecrl_4c_pd5_fresh"],
+    "cpu_controls": ["ppo_1c_pd5", "crl_1c_pd5", "stablecrl_1c_pd5"],
+    "cpu_trends": [f"{a}_{CPU_CUBES}c_{t}" for a in ("ppo", "crl") for t in ("raw", "pd1", "pd5")]
+                  + [f"stablecrl_{CPU_CUBES}c_pd5", f"crl_{CPU_CUBES}c_pd5_r2",
+                     f"crl_{CPU_CUBES}c_pd5_r12"],
 }
 """Figure -> the experiments it plots. Figure 2 (throughput) comes from `repro bench`;
-ext_reset is not in the paper (fresh against first-state auto-resets)."""
+ext_reset is not in the paper (fresh against first-state auto-resets); cpu_controls (the
+agents learning one cube) and cpu_trends (Figures 1, 3 and 6's arms at CPU_CUBES cubes) are
+the cpu scale's."""
 
 TRAINED_FIGURES = tuple(FIGURES)
-ALL_FIGURES = ("fig1", "fig2", "fig3", "fig4", "fig5", "fig6", "fig7", "fig8", "ext_reset")
+ALL_FIGURES = ("fig1", "fig2", "fig3", "fig4", "fig5", "fig6", "fig7", "fig8", "ext_reset",
+               "cpu_controls", "cpu_trends")
+DEFAULT_FIGURES = ("fig1", "fig2", "fig3", "fig4", "fig5", "fig6", "fig7", "fig8", "ext_reset")
+"""Figures a scale without its own list (`Scale.figures`) builds."""
 
 CHOICES: dict[str, str] = {
     "fig3/fig4 cube count": "4 cubes: the count of Figures 5-7 (the paper does not say)",
@@ -379,6 +432,12 @@ def get_scale(name: str) -> Scale:
         raise ValueError(f"unknown scale {name!r}; allowed: {', '.join(SCALES)}") from None
 
 
+def figures_for(scale: str) -> list[str]:
+    """Figures the pipeline builds at a scale when the config's `figures` is null."""
+    sc = get_scale(scale)
+    return list(sc.figures if sc.figures is not None else DEFAULT_FIGURES)
+
+
 def seeds_for(experiment: str, scale: str) -> list[int]:
     """Seeds trained for an experiment at a scale: 0 .. n-1."""
     exp, sc = get_experiment(experiment), get_scale(scale)
@@ -400,7 +459,10 @@ def figures_of(experiment: str) -> list[str]:
     return [f for f, exps in FIGURES.items() if experiment in exps]
 
 
-# Sanity of the registry itself: every figure's experiments exist.
+# Sanity of the registry itself: every figure's experiments exist, and so does every
+# figure a scale names.
 for _fig, _exps in FIGURES.items():
     for _e in _exps:
         assert _e in EXPERIMENTS, (_fig, _e)
+for _scale in SCALES.values():
+    assert set(_scale.figures or ()) <= set(ALL_FIGURES), _scale.name

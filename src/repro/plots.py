@@ -33,7 +33,7 @@ import pandas as pd  # noqa: E402
 import seaborn as sns  # noqa: E402
 
 from repro import contracts  # noqa: E402
-from repro.experiments import EXPERIMENTS, FIGURES, SCALES  # noqa: E402
+from repro.experiments import CPU_CUBES, EXPERIMENTS, FIGURES, SCALES  # noqa: E402
 
 METRIC_LABELS = {
     "success": "success rate",
@@ -64,6 +64,11 @@ class Panel:
     metric: str
     experiments: tuple[str, ...]
     log_y: bool = False
+    labels: tuple[tuple[str, str], ...] = ()
+    """(experiment, legend label) where this panel names an arm otherwise than the layout
+    (cpu_trends: one 2-cube CRL run is "r = 1", "CRL" and "PD-5" in different panels)."""
+    dashed: tuple[str, ...] | None = None
+    """Curves drawn dashed in this panel; None means the layout's `dashed`."""
 
 
 @dataclass(frozen=True)
@@ -77,8 +82,10 @@ class Layout:
     dashed: frozenset[str] = frozenset()
     """Reference curves drawn dashed (PPO against the CRL variants)."""
 
-    def label(self, experiment: str) -> str:
-        return self.labels.get(experiment) or EXPERIMENTS[experiment].label or experiment
+    def label(self, experiment: str, panel: Panel | None = None) -> str:
+        named = dict(panel.labels) if panel is not None else {}
+        return (named.get(experiment) or self.labels.get(experiment)
+                or EXPERIMENTS[experiment].label or experiment)
 
 
 def _control_label(experiment: str) -> str:
@@ -114,6 +121,26 @@ def _layouts() -> dict[str, Layout]:
         Panel(f"4 cubes, PD-5: {METRIC_LABELS[m]}", m, tuple(FIGURES["ext_reset"]),
               log_y=m == FIG4_DISTANCE_RATIO)
         for m in ("success", "easy_success", "shortcut_accuracy", FIG4_DISTANCE_RATIO))
+    n = CPU_CUBES
+    controls = tuple(FIGURES["cpu_controls"])
+    cpu_controls = tuple(Panel(f"1 cube, PD-5: {METRIC_LABELS[m]}", m, controls)
+                         for m in ("success", "easy_success", "reward"))
+    sweep = (f"crl_{n}c_pd5", f"crl_{n}c_pd5_r2", f"crl_{n}c_pd5_r12", f"ppo_{n}c_pd5")
+    versus = (f"ppo_{n}c_pd5", f"crl_{n}c_pd5", f"stablecrl_{n}c_pd5")
+    cpu_trends = (
+        Panel(f"Fig. 6 at {n} cubes, PD-5: r", "easy_success", sweep,
+              labels=((f"crl_{n}c_pd5", "r = 1"), (f"ppo_{n}c_pd5", "PPO"))),
+        Panel(f"Fig. 6 at {n} cubes, PD-5: r", "success", sweep,
+              labels=((f"crl_{n}c_pd5", "r = 1"), (f"ppo_{n}c_pd5", "PPO"))),
+        Panel(f"Fig. 1 at {n} cubes, PD-5", "easy_success", versus),
+        Panel(f"Fig. 1 at {n} cubes, PD-5", "success", versus),
+    ) + tuple(
+        Panel(f"Fig. 3 at {n} cubes: {agent.upper()}", metric,
+              tuple(f"{agent}_{n}c_{c}" for c in ("raw", "pd1", "pd5")),
+              labels=tuple((f"{agent}_{n}c_{c}", _control_label(f"{agent}_{n}c_{c}"))
+                           for c in ("raw", "pd1", "pd5")), dashed=())
+        for agent in ("ppo", "crl") for metric in ("easy_success", "reward")
+    )
     fig8 = []
     for n, tag in ((4, "pd5"), (4, "raw"), (5, "pd5"), (5, "raw"), (6, "pd5")):
         exps = [f"stablecrl_{n}c_{tag}", f"stablecrl_scaled_{n}c_{tag}"]
@@ -135,6 +162,8 @@ def _layouts() -> dict[str, Layout]:
             "crl_4c_pd5": "CRL, first-state auto-reset",
             "stablecrl_4c_pd5": "StableCRL, first-state auto-reset",
         }, dashed=frozenset({"crl_4c_pd5_fresh", "stablecrl_4c_pd5_fresh"})),
+        "cpu_controls": Layout(cpu_controls, ncols=3, dashed=frozenset({"ppo_1c_pd5"})),
+        "cpu_trends": Layout(cpu_trends, ncols=4, dashed=frozenset({f"ppo_{n}c_pd5"})),
     }
 
 
@@ -150,7 +179,7 @@ def _style():
 
 
 def _palette(layout: Layout) -> dict[str, tuple]:
-    labels = list(dict.fromkeys(layout.label(e) for p in layout.panels for e in p.experiments))
+    labels = list(dict.fromkeys(layout.label(e, p) for p in layout.panels for e in p.experiments))
     return dict(zip(labels, sns.color_palette("colorblind", len(labels))))
 
 
@@ -194,13 +223,14 @@ def draw_training_figure(figure: str, table: pd.DataFrame, scale: str = "") -> t
     for ax, panel in zip(axes, layout.panels):
         drawn = []
         for experiment in panel.experiments:
-            label = layout.label(experiment)
+            label = layout.label(experiment, panel)
             curve = table[(table["experiment"] == experiment) & (table["metric"] == panel.metric)]
             curve = curve.sort_values("env_steps")
             if curve.empty:
                 record["missing"].append({"panel": panel.title, "experiment": experiment})
                 continue
-            style = "--" if experiment in layout.dashed else "-"
+            dashed = layout.dashed if panel.dashed is None else panel.dashed
+            style = "--" if experiment in dashed else "-"
             sns.lineplot(data=curve, x="env_steps", y="mean", ax=ax, label=label,
                          color=palette[label], linestyle=style, errorbar=None)
             ax.fill_between(curve["env_steps"], curve["mean"] - curve["std"],
@@ -324,11 +354,15 @@ def scale_problem(scale: str, csv: str, out: str) -> str | None:
     return None
 
 
-def _save(fig, record, out: str, curves: str | None):
+def _save(fig, record, out: str, curves: str | None, png: str | None = None):
     Path(out).parent.mkdir(parents=True, exist_ok=True)
     scale = record.get("scale")
     fig.savefig(out, metadata={"Title": record["figure"],
                                "Subject": f"scale {scale}" if scale else "benchmark"})
+    if png:
+        Path(png).parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(png, dpi=110, metadata={"Title": record["figure"],
+                                            "Description": f"scale {scale}" if scale else "benchmark"})
     plt.close(fig)
     if curves:
         from repro.atomic import atomic_write_json
@@ -348,6 +382,7 @@ def main(argv=None) -> int:
                         help="glob of rendered scenes for fig2's left panel (optional)")
     parser.add_argument("--out", required=True, help="PDF to write")
     parser.add_argument("--curves", help="JSON sidecar recording the panels and curves drawn")
+    parser.add_argument("--png", help="also write the figure as a PNG (for pages such as the README)")
     args = parser.parse_args(argv)
 
     if args.figure == "fig2":
@@ -365,7 +400,7 @@ def main(argv=None) -> int:
         if problem:
             parser.error(problem)
         fig, record = draw_training_figure(args.figure, pd.read_csv(args.csv), args.scale)
-    _save(fig, record, args.out, args.curves)
+    _save(fig, record, args.out, args.curves, args.png)
     print(f"{args.out}: {record['curves']} curves", file=sys.stderr)
     return 0
 
