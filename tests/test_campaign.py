@@ -92,9 +92,9 @@ def test_campaign_trains_packs_and_calibrates(tmp_path):
     folder = tmp_path / "results" / SCALE / "runs" / "ppo_1c_pd5" / "seed0"
     assert runs.inspect(folder).done
     names, summary = _archive(tmp_path)
-    prefix = "results/smoke/runs/ppo_1c_pd5/seed0/"
+    prefix = "smoke/runs/ppo_1c_pd5/seed0/"  # relative to the results root
     assert {prefix + f for f in ("metrics.csv", "run.json", "policy.msgpack")} <= set(names)
-    assert f"results/{SCALE}/{campaign.CALIBRATION}" in names  # the next call starts calibrated
+    assert f"{SCALE}/{campaign.CALIBRATION}" in names  # the next call starts calibrated
     assert (tmp_path / "out.tar.gz").stat().st_size < 16 * 2**20
     assert summary["jobs"][0]["state"] == "done" and summary["policies_left_out"] == []
     calibration = json.loads((tmp_path / "results" / SCALE / campaign.CALIBRATION).read_text())
@@ -102,3 +102,15 @@ def test_campaign_trains_packs_and_calibrates(tmp_path):
     # Nothing is missing now: a second campaign plans no job and packs nothing new.
     again = _campaign(tmp_path, "--budget-minutes", "1", "--dry-run")
     assert again.returncode == 0 and "0 jobs" in again.stderr
+    # The archive comes back with `repro import`, into another results root (a fresh clone).
+    from repro import archive
+
+    clone = tmp_path / "clone" / "results"
+    report = archive.import_archive(tmp_path / "out.tar.gz", clone)
+    assert [o.action for o in report.runs] == ["imported"], report.describe()
+    imported = clone / SCALE / "runs" / "ppo_1c_pd5" / "seed0"
+    assert runs.inspect(imported).done
+    for name in ("metrics.csv", "run.json", "policy.msgpack"):
+        assert (imported / name).read_bytes() == (folder / name).read_bytes()
+    assert json.loads((clone / SCALE / campaign.CALIBRATION).read_text()) == calibration
+    assert [o.action for o in archive.import_archive(tmp_path / "out.tar.gz", clone).runs] == ["unchanged"]

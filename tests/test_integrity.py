@@ -211,3 +211,173 @@ def test_seed_ranges_are_checked_before_expansion(tmp_path, capsys, monkeypatch,
         cli.main(["train", "--experiment", EXPERIMENT, "--seeds", seeds, "--scale", SCALE])
     assert exit_.value.code == 2 and says in capsys.readouterr().err
     assert time.perf_counter() - start < 5 and list(tmp_path.iterdir()) == []
+
+
+# ---------------------------------------------------------------- eval and render read only what run.json lists
+
+
+def run_with_policy(root: Path, policy: bytes = b"the kept policy") -> Path:
+    folder = Path(runs.run_dir(SCALE, EXPERIMENT, 0, root / "results"))
+    body = {"experiment": EXPERIMENT, "seed": 0, "scale": SCALE, "num_evals": 3,
+            "columns": list(runs.SHARED_COLUMNS)}
+    with runs.locked(folder):
+        runs.publish(folder, {runs.METRICS: runs.metrics_csv(rows(), list(runs.SHARED_COLUMNS)),
+                              "policy.msgpack": policy}, body)
+    assert runs.inspect(folder).done
+    return folder
+
+
+# FAULT: `repro eval`/`render` of a folder whose policy.msgpack is not the one run.json lists (an archive extracted over an older run), or of a folder that is not complete | exit 2 naming both hashes or the folder's state; nothing evaluated
+@pytest.mark.parametrize("command", ["eval", "render"])
+def test_eval_and_render_refuse_a_policy_run_json_does_not_list(tmp_path, capsys, command):
+    folder = run_with_policy(tmp_path)
+    extra = ["--out", str(tmp_path / "e.gif")] if command == "render" else []
+    (folder / "policy.msgpack").write_bytes(b"an older run's policy")
+    with pytest.raises(SystemExit) as exit_:
+        cli.main([command, "--run", str(folder), *extra])
+    err = capsys.readouterr().err
+    assert exit_.value.code == 2 and "is not the policy run.json lists" in err and "sha256:" in err
+    (folder / "policy.msgpack").unlink()
+    with pytest.raises(SystemExit):
+        cli.main([command, "--run", str(folder), *extra])
+    assert "missing; run.json lists it" in capsys.readouterr().err
+    (folder / runs.METRICS).write_text("env_steps\n")
+    with pytest.raises(SystemExit):
+        cli.main([command, "--run", str(folder), *extra])
+    assert "only a complete run's policy is evaluated" in capsys.readouterr().err
+
+
+# FAULT: a policy file without config or with unknown config fields | exit 2 "malformed policy file", no traceback
+def test_a_malformed_policy_file_is_a_usage_error(tmp_path, capsys):
+    import flax.serialization
+
+    folder = run_with_policy(tmp_path, flax.serialization.msgpack_serialize({"format": 1, "seed": 0}))
+    with pytest.raises(SystemExit) as exit_:
+        cli.main(["eval", "--run", str(folder)])
+    assert exit_.value.code == 2 and "malformed policy file" in capsys.readouterr().err
+
+
+# FAULT: `repro eval --run A --json B/run.json` (another complete run's manifest) | exit 2 before evaluating: --json may not name a file inside a run folder
+def test_eval_json_refuses_paths_inside_run_folders(tmp_path, capsys):
+    folder = run_with_policy(tmp_path)
+    before = (folder / runs.MANIFEST).read_bytes()
+    for target in (folder / runs.MANIFEST, folder / "sub" / "report.json"):
+        with pytest.raises(SystemExit) as exit_:
+            cli.main(["eval", "--run", str(folder), "--json", str(target)])
+        assert exit_.value.code == 2 and "is inside the run folder" in capsys.readouterr().err
+    assert (folder / runs.MANIFEST).read_bytes() == before
+
+
+# ---------------------------------------------------------------- repro import
+
+
+def tar_of(path: Path, members: dict, links: dict | None = None) -> Path:
+    """A tar.gz with `members` (name -> bytes) and symbolic `links` (name -> target)."""
+    import io
+    import tarfile
+
+    with tarfile.open(path, "w:gz") as tar:
+        for name, data in members.items():
+            info = tarfile.TarInfo(name)
+            info.size = len(data)
+            tar.addfile(info, io.BytesIO(data))
+        for name, target in (links or {}).items():
+            info = tarfile.TarInfo(name)
+            info.type, info.linkname = tarfile.SYMTYPE, target
+            tar.addfile(info)
+    return path
+
+
+def run_members(folder: Path, root: Path, names=("metrics.csv", "run.json", "policy.msgpack")) -> dict:
+    rel = folder.relative_to(root).as_posix()
+    return {f"{rel}/{n}": (folder / n).read_bytes() for n in names}
+
+
+# FAULT: a crafted archive with `../`, absolute, symlink, hard-link or device members, or files outside a run folder | `repro import` refuses the whole archive (exit 2) naming each member; nothing is written
+@pytest.mark.parametrize("members, links, says", [
+    ({"../evil": b"x"}, None, "'../evil': a name with '..'"),
+    ({"smoke/runs/ppo_1c_pd5/seed0/../../../../x": b"x"}, None, "a name with '..'"),
+    ({"/etc/evil": b"x"}, None, "'/etc/evil': an absolute name"),
+    ({}, {"smoke/runs/ppo_1c_pd5/seed0/metrics.csv": "/etc/passwd"}, "a link (to '/etc/passwd')"),
+    ({"README.md": b"x"}, None, "a file outside a run folder"),
+    ({"smoke/runs/ppo_1c_pd5/seed0/.lock": b"x"}, None, "a file a run folder does not hold"),
+    ({"smoke/runs/ppo_1c_pd5/seed0/checkpoint.ckpt": b"x"}, None, "a file a run folder does not hold"),
+    ({"smoke/runs/not_an_experiment/seed0/metrics.csv": b"x"}, None, "a file outside a run folder"),
+    ({"results/smoke/runs/ppo_1c_pd5/seed0/metrics.csv": b"x"}, None, "a file outside a run folder"),
+], ids=["dotdot", "deep-dotdot", "absolute", "symlink", "outside", "lock", "checkpoint",
+        "experiment", "prefixed"])
+def test_import_refuses_a_crafted_archive_whole(tmp_path, capsys, members, links, says):
+    good = complete_run(tmp_path / "src")
+    archive = tar_of(tmp_path / "crafted.tar.gz",
+                     {**run_members(good, tmp_path / "src" / "results", ("metrics.csv", "run.json")),
+                      **members}, links)
+    root = tmp_path / "dst" / "results"
+    with pytest.raises(SystemExit) as exit_:
+        cli.main(["import", str(archive), "--root", str(root)])
+    err = capsys.readouterr().err
+    assert exit_.value.code == 2 and says in err and "nothing was written" in err, err
+    assert not (tmp_path / "dst").exists()
+    assert not (tmp_path / "evil").exists() and not Path("/etc/evil").exists()
+
+
+# FAULT: an archive whose policy.msgpack is not the one its run.json lists, or whose run is not complete | that run is refused (exit 1) naming the file and both hashes; the others are imported
+def test_import_verifies_every_listed_hash(tmp_path, capsys):
+    src = tmp_path / "src" / "results"
+    good = run_with_policy(tmp_path / "src")
+    members = run_members(good, src)
+    members[f"{good.relative_to(src).as_posix()}/policy.msgpack"] = b"another run's policy"
+    other = Path(runs.run_dir(SCALE, "crl_4c_pd5", 1, src))
+    assert runs.write_run(other, Identity(SCALE, "crl_4c_pd5", 1), rows()).done
+    members.update(run_members(other, src, ("metrics.csv", "run.json")))
+    archive = tar_of(tmp_path / "a.tar.gz", members)
+    root = tmp_path / "dst" / "results"
+    assert cli.main(["import", str(archive), "--root", str(root)]) == 1
+    out = capsys.readouterr().out
+    assert "refused" in out and "policy.msgpack is not the file its run.json lists" in out
+    assert runs.inspect(root / "smoke/runs/crl_4c_pd5/seed1").done
+    assert runs.inspect(root / "smoke/runs" / EXPERIMENT / "seed0").state == "absent"
+    assert not list(root.glob(".import-*"))
+
+
+# FAULT: importing over an existing complete run whose policy the archive left out (tar extraction left metrics/run.json new and policy.msgpack old) | a different complete run is kept unless --force; with --force every old file goes, so no stale policy stays beside the new run.json; an identical run is `unchanged`
+def test_import_replaces_a_complete_run_only_if_identical_or_forced(tmp_path, capsys):
+    root = tmp_path / "results"
+    old = run_with_policy(tmp_path, policy=b"the old policy")
+    before = {p.name: p.read_bytes() for p in old.iterdir() if p.is_file()}
+    src = tmp_path / "other" / "results"
+    new = Path(runs.run_dir(SCALE, EXPERIMENT, 0, src))
+    with runs.locked(new):
+        runs.publish(new, {runs.METRICS: runs.metrics_csv(rows(success=(0.0, 0.5, 0.9)),
+                                                          list(runs.SHARED_COLUMNS)),
+                           "policy.msgpack": b"the new policy"},
+                     {"experiment": EXPERIMENT, "seed": 0, "scale": SCALE, "num_evals": 3})
+    archive = tar_of(tmp_path / "a.tar.gz", run_members(new, src, ("metrics.csv", "run.json")))
+    assert cli.main(["import", str(archive), "--root", str(root)]) == 1
+    assert "pass --force" in capsys.readouterr().out
+    assert {p.name: p.read_bytes() for p in old.iterdir() if p.is_file()} == before
+    assert cli.main(["import", str(archive), "--root", str(root), "--force"]) == 0
+    assert "replaced" in capsys.readouterr().out
+    assert not (old / "policy.msgpack").exists() and runs.inspect(old).done
+    assert (old / runs.MANIFEST).read_bytes() == (new / runs.MANIFEST).read_bytes()
+    assert cli.main(["import", str(archive), "--root", str(root)]) == 0
+    assert "unchanged" in capsys.readouterr().out
+
+
+# FAULT: `repro import` into a run folder another process is writing | that run is refused naming the lock's holder; the folder is untouched
+def test_import_never_touches_a_locked_folder(tmp_path, capsys):
+    src = tmp_path / "src" / "results"
+    good = complete_run(tmp_path / "src")
+    archive = tar_of(tmp_path / "a.tar.gz", run_members(good, src, ("metrics.csv", "run.json")))
+    root = tmp_path / "results"
+    dst = Path(runs.run_dir(SCALE, EXPERIMENT, 0, root))
+    with runs.locked(dst):
+        code = _import_in_child(archive, root)
+    assert code == 1 and runs.inspect(dst).state == "absent"
+
+
+def _import_in_child(archive: Path, root: Path) -> int:
+    import subprocess
+    import sys
+
+    return subprocess.run([sys.executable, "-m", "repro", "import", str(archive), "--root", str(root)],
+                          capture_output=True, text=True, timeout=300).returncode

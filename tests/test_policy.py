@@ -94,7 +94,7 @@ def test_broken_or_mismatched_policy_files_are_refused(finished_runs, tmp_path):
 
 
 def test_cli_eval_errors(tmp_path, capsys):
-    for argv, needle in ((["eval", "--run", str(tmp_path)], "no policy.msgpack"),
+    for argv, needle in ((["eval", "--run", str(tmp_path)], "only a complete run's policy"),
                          (["eval", "--run", str(tmp_path), "--episodes", "0"], "--episodes"),
                          (["render", "--run", str(tmp_path), "--out", "x.avi"], ".gif")):
         with pytest.raises(SystemExit) as exit_:

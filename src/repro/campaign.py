@@ -177,12 +177,60 @@ def estimate(job: Job, scale: str, calibration: list[dict]) -> float | None:
             + evals * best["eval_s_per_eval"] * max(1.0, len(job.seeds) / best["seeds"]))
 
 
-def load_calibration(path: Path) -> list[dict]:
+CALIBRATION_NUMBERS = {"compile_s": 0.0, "eval_s_per_eval": 0.0, "overhead_s": 0.0}
+"""Calibration entry fields that are finite seconds >= the value; `sps_per_seed` must be
+finite and > 0, `seeds` a whole number >= 1, `shape` a mapping."""
+
+
+def calibration_problem(entry) -> str | None:
+    """Why one calibration entry cannot be used (None: it can)."""
+    import math
+
+    if not isinstance(entry, dict):
+        return f"entry {entry!r} is not a mapping"
+    if not isinstance(entry.get("shape"), dict):
+        return f"shape {entry.get('shape')!r} is not a mapping"
+    seeds = entry.get("seeds")
+    if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
+        return f"seeds {seeds!r} is not a whole number >= 1"
+    for name, low in {**CALIBRATION_NUMBERS, "sps_per_seed": None}.items():
+        value = entry.get(name)
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            return f"{name} {value!r} is not a finite number"
+        if (low is None and value <= 0) or (low is not None and value < low):
+            return f"{name} {value!r} is out of range ({'> 0' if low is None else f'>= {low:g}'})"
+    return None
+
+
+def valid_calibration(data) -> tuple[list[dict], list[str]]:
+    """(the usable entries of a calibration file's content, one reason per entry dropped)."""
+    if not isinstance(data, list):
+        return [], [f"the file holds {type(data).__name__}, not a list of entries"]
+    kept, dropped = [], []
+    for i, entry in enumerate(data):
+        problem = calibration_problem(entry)
+        if problem:
+            dropped.append(f"entry {i}: {problem}")
+        else:
+            kept.append(entry)
+    return kept, dropped
+
+
+def load_calibration(path: Path, warn=None) -> list[dict]:
+    """The usable entries of a calibration file; a malformed file or entry is ignored with a
+    warning naming the file and the field (`warn`, default stderr), never an error."""
+    warn = warn or (lambda line: print(line, file=sys.stderr))
     try:
         data = json.loads(path.read_text())
-    except (OSError, ValueError):
+    except FileNotFoundError:
         return []
-    return data if isinstance(data, list) else []
+    except (OSError, ValueError) as err:
+        warn(f"[campaign] {path}: ignored, unreadable ({type(err).__name__}: {err})")
+        return []
+    kept, dropped = valid_calibration(data)
+    for reason in dropped:
+        warn(f"[campaign] {path}: ignored {reason}")
+    return kept
 
 
 # ---------------------------------------------------------------- running jobs
@@ -213,7 +261,14 @@ def _stop(proc: subprocess.Popen, grace_s: float = 10.0) -> None:
 
 
 def adopt(job: Job, scale: str, staging: Path, root: Path) -> list[str]:
-    """Move a finished job's complete seed folders into the results tree; return problems."""
+    """Bring a finished job's complete seed folders into the results tree; return problems.
+
+    Each destination is written under its lock (`repro.runs.locked`, the one `repro train`
+    takes), by `repro.archive.install`: a folder another process is writing is never
+    touched, a complete one is kept, and the files of the new run replace the old ones
+    (run.json last) without the folder ever being renamed or deleted."""
+    from repro import archive
+
     problems = []
     for seed in job.seeds:
         src = staging / job.experiment / contracts.seed_dir_name(seed)
@@ -223,16 +278,9 @@ def adopt(job: Job, scale: str, staging: Path, root: Path) -> list[str]:
             problems.append(status.describe())
             continue
         dst = Path(runs.run_dir(scale, job.experiment, seed, root))
-        dst.parent.mkdir(parents=True, exist_ok=True)
-        if runs.inspect(dst, identity).done:
-            problems.append(f"{dst} became complete meanwhile; kept it")
-            continue
-        aside = dst.with_name(dst.name + ".replaced")
-        if dst.exists():
-            shutil.rmtree(aside, ignore_errors=True)
-            dst.rename(aside)
-        src.rename(dst)
-        shutil.rmtree(aside, ignore_errors=True)
+        outcome = archive.install(src, dst, identity, force=False)
+        if outcome.action == "refused":
+            problems.append(f"{dst}: kept as it is ({outcome.detail})")
     return problems
 
 
@@ -246,9 +294,38 @@ def slots(slots_per_gpu: int) -> list[str]:
 def run_campaign(jobs: list[Job], scale: str, root: Path, budget_s: float, slots_per_gpu: int = 1,
                  calibration: list[dict] | None = None, say=print, poll_s: float = 1.0,
                  start_margin_s: float = 5.0) -> tuple[list[Job], list[dict]]:
-    """Run `jobs` inside `budget_s` seconds; return (jobs, calibration)."""
+    """Run `jobs` inside `budget_s` seconds; return (jobs, calibration).
+
+    SIGTERM or SIGINT (a GPU call's time limit, Ctrl-C) ends the campaign as the deadline
+    does: finished jobs are adopted, running ones are stopped (their process groups), and
+    the caller still packs the archive; `stopped_by` names the signal."""
     t0 = time.monotonic()
     deadline = t0 + budget_s
+    stopped_by.clear()
+    previous = {}
+
+    def stop(signum, frame):
+        stopped_by.append(signal.Signals(signum).name)
+
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        try:
+            previous[sig] = signal.signal(sig, stop)
+        except ValueError:  # not the main thread: the caller handles signals
+            pass
+    try:
+        return _run_jobs(jobs, scale, root, t0, deadline, slots_per_gpu, calibration, say, poll_s,
+                         start_margin_s)
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
+stopped_by: list[str] = []
+"""The signal that stopped the last `run_campaign` (empty: it ran to its end)."""
+
+
+def _run_jobs(jobs, scale, root, t0, deadline, slots_per_gpu, calibration, say, poll_s,
+              start_margin_s):
     staging = root / scale / ".campaign"
     staging.mkdir(parents=True, exist_ok=True)
     calibration = list(calibration or [])
@@ -291,14 +368,15 @@ def run_campaign(jobs: list[Job], scale: str, root: Path, budget_s: float, slots
             shutil.rmtree(out, ignore_errors=True)
             say(f"[campaign {job.ended - t0:6.0f}s] {job.state} {job.name} in "
                 f"{job.ended - job.started:.0f} s {job.reason}")
-        # ---- the deadline: kill what runs, start nothing
-        if now >= deadline:
+        # ---- the deadline or a signal: stop what runs, start nothing
+        if now >= deadline or stopped_by:
+            why = f"stopped by {stopped_by[0]}" if stopped_by else "still running at the deadline"
             for slot_name, (job, proc, out) in list(running.items()):
                 _stop(proc)
                 shutil.rmtree(out, ignore_errors=True)
                 job.state, job.ended = "killed", time.monotonic()
-                job.reason = "still running at the deadline; its files were deleted"
-                say(f"[campaign] killed {job.name} at the deadline")
+                job.reason = f"{why}; its files were deleted"
+                say(f"[campaign] killed {job.name}: {why}")
             running.clear()
             break
         # ---- start what fits
@@ -322,7 +400,8 @@ def run_campaign(jobs: list[Job], scale: str, root: Path, budget_s: float, slots
         time.sleep(poll_s)
     for job in jobs:
         if job.state == "pending":
-            job.state, job.reason = "skipped", "not started before the deadline"
+            job.state = "skipped"
+            job.reason = f"not started: {'stopped by ' + stopped_by[0] if stopped_by else 'the deadline'}"
     shutil.rmtree(staging, ignore_errors=True)
     return jobs, calibration
 
@@ -400,15 +479,14 @@ def pack(jobs: list[Job], scale: str, root: Path, archive: Path, summary: dict,
 
 
 def _tar_gz(files: list[Path], root: Path, campaign_json: str) -> bytes:
+    """The archive: member names relative to the results root `root`
+    (`<scale>/runs/<experiment>/seed<k>/<file>`), what `repro import` takes."""
     buf = io.BytesIO()
-    base = root.resolve().parent
+    base = root.resolve()
     with tarfile.open(fileobj=buf, mode="w:gz", compresslevel=6) as tar:
         for path in files:
             resolved = path.resolve()
-            try:
-                arcname = str(resolved.relative_to(base))
-            except ValueError:
-                arcname = str(path)
+            arcname = resolved.relative_to(base).as_posix()  # a file outside the root: a bug
             tar.add(resolved, arcname=arcname, recursive=False)
         info = tarfile.TarInfo("campaign.json")
         payload = campaign_json.encode()
@@ -483,12 +561,14 @@ def main(argv: list[str]) -> int:
     train_s = budget_s - (RENDER_ESTIMATE_S if args.render else 0.0)
     jobs, calibration = run_campaign(jobs, args.scale, root, max(train_s, 0.0),
                                      args.slots_per_gpu, calibration, say=say)
-    rendered = render_finished(jobs, args.scale, root, t0 + budget_s, say) if args.render else []
+    stopped = list(stopped_by)
+    rendered = render_finished(jobs, args.scale, root, t0 + budget_s, say) \
+        if args.render and not stopped else []
     if calibration:
         from repro import atomic
 
         atomic.atomic_write_json(calibration_path, calibration)
-    summary = {"scale": args.scale, "figures": figures, "experiments": names,
+    summary = {"scale": args.scale, "figures": figures, "experiments": names, "stopped_by": stopped,
                "budget_minutes": args.budget_minutes, "slots_per_gpu": args.slots_per_gpu,
                "wall_s": round(time.monotonic() - t0, 1), "notes": notes, "rendered": rendered,
                "jobs": [j.record(t0) for j in jobs], "calibration": calibration}
@@ -497,4 +577,6 @@ def main(argv: list[str]) -> int:
     say(f"[campaign] {done} runs finished; wrote {packed['archive']} "
         f"({packed['bytes'] / MiB:.2f} MiB, {packed['policies']} policies"
         + (f", {len(packed['policies_left_out'])} left out" if packed["policies_left_out"] else "") + ")")
+    if stopped:
+        return 128 + int(getattr(signal, stopped[0]))
     return 0 if all(j.state in ("done", "skipped") for j in jobs) else 1

@@ -6,6 +6,7 @@
     python -m repro eval --run DIR [--episodes N] [--seed K]     (repro.policy)
     python -m repro render --run DIR --out video.gif [--seed K]
     python -m repro campaign --scale gpu --figures fig6,fig3 --budget-minutes 9   (repro.campaign)
+    python -m repro import campaign.tar.gz [--root results] [--force]   (repro.archive)
     python -m repro bench-env ... / python -m repro bench ...   (repro.bench)
 
 Bad arguments (unknown experiment or scale, a seed outside 0 <= seed < 2**32, an --out that
@@ -190,15 +191,35 @@ def _bench_command(function: str):
 
 
 def _run_folder(args, parser) -> Path:
+    """--run: a complete run folder whose policy is the one its run.json lists."""
+    from repro import policy  # imports no JAX until a policy is loaded
+
     run = Path(args.run)
-    if not (run / "policy.msgpack").is_file():
-        parser.error(f"--run {run}: no policy.msgpack there (a run keeps its policy once complete)")
+    try:
+        policy.verify_run(run)
+    except policy.PolicyError as err:
+        parser.error(f"--run {err}")
     return run
+
+
+def _json_out_problem(path: Path) -> str | None:
+    """Why `eval --json` must not write `path`: a file inside a run folder (its manifest,
+    metrics or policy, or any other) belongs to that run."""
+    for folder in (path.parent, *path.parent.parents):
+        if (folder / runs.MANIFEST).is_file() or (folder / runs.LOCK).exists() \
+                or (folder / runs.STAGING).is_dir() or runs.identity_of(folder) is not None:
+            return (f"--json {path} is inside the run folder {folder}; a run folder holds only "
+                    "its own files: write the report elsewhere")
+    return None
 
 
 def cmd_eval(args, parser) -> int:
     if args.episodes is not None and args.episodes < 1:
         parser.error(f"--episodes must be >= 1, got {args.episodes}")
+    if args.json:
+        problem = _json_out_problem(Path(args.json).absolute())
+        if problem:
+            parser.error(problem)
     run = _run_folder(args, parser)
     from repro import policy
 
@@ -246,6 +267,12 @@ def cmd_campaign(args, parser) -> int:
     from repro import campaign
 
     return campaign.main(list(args.bench_args))
+
+
+def cmd_import(args, parser) -> int:
+    from repro import archive
+
+    return archive.main(list(args.bench_args))
 
 
 def cmd_status(args, parser) -> int:
@@ -309,6 +336,11 @@ def build_parser() -> argparse.ArgumentParser:
                               help="train a figure's missing runs inside a time budget (repro.campaign)")
     campaign.add_argument("bench_args", nargs=argparse.REMAINDER)  # the campaign parses them
     campaign.set_defaults(handler=cmd_campaign, subparser=campaign)
+
+    importer = sub.add_parser("import", add_help=False,
+                              help="bring run folders back from an archive, checked (repro.archive)")
+    importer.add_argument("bench_args", nargs=argparse.REMAINDER)
+    importer.set_defaults(handler=cmd_import, subparser=importer)
 
     state = sub.add_parser("status", add_help=False,
                            help="which runs each figure has, per scale (repro.status; --check/--write README.md)")

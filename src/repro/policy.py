@@ -134,9 +134,16 @@ def load(path: str | os.PathLike, env=None) -> KeptPolicy:
     if not isinstance(raw, dict) or raw.get("format") != FORMAT:
         raise PolicyError(f"{path}: unknown policy format {raw.get('format') if isinstance(raw, dict) else raw!r}; "
                           f"this package reads format {FORMAT}")
-    config = json.loads(raw["config"])
-    module = _agent_module(config)
-    agent_cfg = RunConfig.from_dict(config).agent
+    try:
+        config = json.loads(raw["config"])
+        module = _agent_module(config)
+        agent_cfg = RunConfig.from_dict(config).agent
+        seed, chunks, env_steps = int(raw["seed"]), int(raw["chunks"]), int(raw["env_steps"])
+        raw["params"]
+    except PolicyError:
+        raise
+    except (KeyError, TypeError, ValueError, AttributeError) as err:  # config or fields malformed
+        raise PolicyError(f"{path}: malformed policy file ({type(err).__name__}: {err})") from None
     env, act = module.make_policy(agent_cfg) if env is None else module.make_policy(agent_cfg, env)
     template = _template(module, agent_cfg, env)
     want = jax.tree_util.tree_flatten_with_path(flax.serialization.to_state_dict(template))[0]
@@ -156,9 +163,34 @@ def load(path: str | os.PathLike, env=None) -> KeptPolicy:
         raise PolicyError(f"{path}: parameters the config does not build: {extra}")
     params = flax.serialization.from_state_dict(template, raw["params"])
     params = jax.tree.map(lambda like, x: jax.numpy.asarray(x, like.dtype), template, params)
-    return KeptPolicy(config=config, seed=int(raw["seed"]), chunks=int(raw["chunks"]),
-                      env_steps=int(raw["env_steps"]), agent_config=agent_cfg, env=env, act=act,
-                      params=params)
+    return KeptPolicy(config=config, seed=seed, chunks=chunks, env_steps=env_steps,
+                      agent_config=agent_cfg, env=env, act=act, params=params)
+
+
+def verify_run(run_dir: str | os.PathLike) -> Path:
+    """The kept policy of a complete run folder whose run.json lists it with this very
+    hash (`repro eval` and `repro render` read nothing else); a PolicyError naming the
+    folder's state, or the two hashes, otherwise. A policy left beside another run's
+    files (an archive extracted over an older run) is refused, not evaluated."""
+    from repro import runs
+
+    run_dir = Path(run_dir)
+    status = runs.inspect(run_dir)
+    if not status.done:
+        raise PolicyError(f"{status.describe()}: only a complete run's policy is evaluated")
+    path = run_dir / POLICY_NAME
+    listed = status.record["files"].get(POLICY_NAME)
+    if listed is None:
+        raise PolicyError(f"{run_dir}/{runs.MANIFEST} lists no {POLICY_NAME} (files: "
+                          f"{', '.join(status.record['files'])})")
+    if not path.is_file():
+        raise PolicyError(f"{path}: missing; run.json lists it (the policy was left out of an "
+                          "archive: import it, or retrain)")
+    found = runs.sha256_file(path)
+    if found != listed:
+        raise PolicyError(f"{path} is not the policy run.json lists ({found} != {listed}): "
+                          "it belongs to another run; import the run's own, or retrain")
+    return path
 
 
 # ---------------------------------------------------------------- evaluation
