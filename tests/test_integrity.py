@@ -381,3 +381,113 @@ def _import_in_child(archive: Path, root: Path) -> int:
 
     return subprocess.run([sys.executable, "-m", "repro", "import", str(archive), "--root", str(root)],
                           capture_output=True, text=True, timeout=300).returncode
+
+
+# ---------------------------------------------------------------- the campaign owns nothing it has not locked
+
+
+# FAULT: the campaign adopting a finished job into a run folder whose lock a live `repro train` holds (it renamed and deleted the folder, checkpoint included) | the folder is kept as it is, the job reports it; adoption writes under the same lock as `repro train`
+def test_adopt_never_touches_a_locked_folder(tmp_path):
+    from repro import campaign
+
+    root = tmp_path / "results"
+    staging = root / SCALE / ".campaign" / "job"
+    src = Path(multiseed.run_dir(staging, EXPERIMENT, 0))
+    assert runs.write_run(src, Identity(SCALE, EXPERIMENT, 0), rows()).done
+    dst = Path(runs.run_dir(SCALE, EXPERIMENT, 0, root))
+    with runs.locked(dst):
+        (dst / runs.CHECKPOINT_NAME).write_bytes(b"a live run's state")
+        problems = campaign.adopt(campaign.Job(EXPERIMENT, [0], 0), SCALE, staging, root)
+        assert problems and "being written by another process" in problems[0]
+        assert (dst / runs.CHECKPOINT_NAME).read_bytes() == b"a live run's state"
+        assert not (dst / runs.MANIFEST).exists()
+    assert campaign.adopt(campaign.Job(EXPERIMENT, [0], 0), SCALE, staging, root) == []
+    assert runs.inspect(dst).done and not (dst / runs.CHECKPOINT_NAME).exists()
+
+
+FAKE_JOB = """
+import json, os, sys, time
+from pathlib import Path
+from repro import multiseed, runs
+out, experiment, pid_file, config = sys.argv[1], sys.argv[2], sys.argv[3], json.loads(sys.argv[4])
+Path(pid_file).write_text(str(os.getpid()))
+if experiment == "crl_1c_pd5":
+    time.sleep(600)  # the job still running when the campaign is stopped
+budget = config["scale"]["env_steps"]
+rows = [{"env_steps": s, "raw_steps": 5 * s, "reward": 0.1, "success": 0.1, "easy_success": 0.1,
+         "sps": 9.0} for s in (0, budget // 2, budget)]
+runs.write_run(multiseed.run_dir(out, experiment, 0), runs.Identity("smoke", experiment, 0), rows,
+               config=config, compile_s=1.0, wall_s=2.0, train_s=1.0, eval_s=0.3)
+"""
+
+
+# FAULT: SIGTERM or SIGINT to `repro campaign` (children ran past the budget, a finished run was stranded in .campaign/, no archive) | running children are stopped with their process group, finished jobs are adopted, the archive is still written (campaign.json names the signal), exit 128 + signal
+def test_sigterm_stops_the_children_adopts_and_packs(tmp_path, monkeypatch):
+    import json
+    import os
+    import signal
+    import sys
+    import tarfile
+    import threading
+    import time
+
+    from repro import campaign
+    from repro import config as run_config
+
+    root = tmp_path / "results"
+    pids = tmp_path / "pids"
+    pids.mkdir()
+
+    def command(job, scale, staging, slots_per_gpu):
+        config = run_config.resolve(job.experiment, scale).to_dict()
+        return [sys.executable, "-c", FAKE_JOB, str(staging), job.experiment,
+                str(pids / job.experiment), json.dumps(config)]
+
+    monkeypatch.setattr(campaign, "job_command", command)
+    monkeypatch.setattr(campaign, "slots", lambda k: ["cpu"])
+
+    def stop_when_the_second_job_runs():
+        deadline = time.monotonic() + 240
+        while not (pids / "crl_1c_pd5").exists() and time.monotonic() < deadline:
+            time.sleep(0.2)
+        os.kill(os.getpid(), signal.SIGTERM)
+
+    threading.Thread(target=stop_when_the_second_job_runs, daemon=True).start()
+    archive = tmp_path / "out.tar.gz"
+    code = campaign.main(["--scale", SCALE, "--experiments", "ppo_1c_pd5,crl_1c_pd5", "--seeds", "1",
+                          "--root", str(root), "--archive", str(archive), "--budget-minutes", "5"])
+    assert code == 128 + signal.SIGTERM
+    sleeper = int((pids / "crl_1c_pd5").read_text())
+    with pytest.raises(ProcessLookupError):
+        os.kill(sleeper, 0)
+    assert runs.inspect(root / SCALE / "runs/ppo_1c_pd5/seed0").done
+    assert not (root / SCALE / ".campaign").exists()
+    with tarfile.open(archive) as tar:
+        names = tar.getnames()
+        summary = json.load(tar.extractfile("campaign.json"))
+    assert "smoke/runs/ppo_1c_pd5/seed0/metrics.csv" in names and summary["stopped_by"] == ["SIGTERM"]
+    assert [j["state"] for j in summary["jobs"]] == ["done", "killed"]
+
+
+# FAULT: a malformed `campaign_calibration.json` (an object, an entry with seeds 0, sps_per_seed "x" or NaN, no shape) raised TypeError / ZeroDivisionError | each bad entry is ignored with a warning naming the file and field; the good ones are used
+def test_a_malformed_calibration_is_ignored_with_a_warning(tmp_path):
+    import json
+
+    from repro import campaign
+
+    good = {"shape": campaign._shape(EXPERIMENT, SCALE), "seeds": 1, "compile_s": 1.0,
+            "eval_s_per_eval": 0.1, "sps_per_seed": 100.0, "overhead_s": 0.0}
+    path = tmp_path / campaign.CALIBRATION
+    warnings = []
+    path.write_text(json.dumps({"not": "a list"}))
+    assert campaign.load_calibration(path, warnings.append) == [] and "not a list" in warnings[-1]
+    path.write_text("{")
+    assert campaign.load_calibration(path, warnings.append) == [] and "unreadable" in warnings[-1]
+    bad = [{**good, "seeds": 0}, {**good, "sps_per_seed": "x"}, {**good, "sps_per_seed": float("nan")},
+           {k: v for k, v in good.items() if k != "shape"}, 7, good]
+    path.write_text(json.dumps(bad))
+    warnings.clear()
+    assert campaign.load_calibration(path, warnings.append) == [good]
+    assert len(warnings) == 5 and all(str(path) in w for w in warnings)
+    assert "entry 0: seeds 0" in warnings[0] and "sps_per_seed 'x'" in warnings[1]
+    assert campaign.estimate(campaign.Job(EXPERIMENT, [0], 0), SCALE, [good]) > 0
