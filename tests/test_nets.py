@@ -144,7 +144,7 @@ def test_crl_parameter_counts_match_hand_formula(arch, width, depth):
 
 
 def test_kernel_init_option_keeps_default():
-    """PPO's default init is unchanged; CRL's lecun-uniform bound is sqrt(1 / fan_in)."""
+    """The tower's own default init (glorot) is unchanged; CRL's lecun-uniform bound is sqrt(1 / fan_in)."""
     default = nets.tower("mlp", 64, 1).init(jax.random.key(0), jnp.zeros((1, 400)))
     lecun = nets.tower("mlp", 64, 1, kernel_init=nets.lecun_uniform()).init(
         jax.random.key(0), jnp.zeros((1, 400)))
@@ -152,6 +152,29 @@ def test_kernel_init_option_keeps_default():
     k_lecun = np.asarray(lecun["params"]["Dense_0"]["kernel"])
     assert np.abs(k_default).max() > np.sqrt(1 / 400) * 1.2  # glorot bound sqrt(6/464)
     assert np.abs(k_lecun).max() <= np.sqrt(1 / 400) + 1e-6
+
+
+def test_ppo_towers_are_lecun_uniform_fan_in():
+    """BuilderBench's PPO MLP: every kernel variance_scaling(1, fan_in, uniform) (bound
+    sqrt(3 / fan_in), variance 1 / fan_in), biases zero; fan_avg would give the first layer
+    (fan_in 65, fan_out 256) variance 2 / 321 instead of 1 / 65."""
+    from repro.agents.ppo import networks as ppo_nets
+    from repro.agents.ppo.config import PPOConfig
+
+    nets_ = ppo_nets.make_networks(PPOConfig(), action_size=5)
+    params = nets_.init(jax.random.key(0), 65)
+    for tower_params in (params.policy, params.value):
+        layers = tower_params["params"]
+        for name, layer in layers.items():
+            if "kernel" not in layer:
+                continue
+            k = np.asarray(layer["kernel"])
+            fan_in = k.shape[0]
+            bound = np.sqrt(3.0 / fan_in)
+            assert np.abs(k).max() <= bound + 1e-6 and np.abs(k).max() > 0.95 * bound, name
+            if k.size > 5000:
+                assert abs(k.var() * fan_in - 1.0) < 0.1, (name, k.var() * fan_in)
+            np.testing.assert_array_equal(np.asarray(layer["bias"]), 0.0)
 
 
 def test_crl_actor_log_std_range_and_log_prob():

@@ -171,10 +171,28 @@ def test_running_statistics_match_numpy():
     np.testing.assert_allclose(np.asarray(stats.mean), everything.mean(0), rtol=1e-5)
     np.testing.assert_allclose(np.asarray(stats.sum_sq) / len(everything), everything.var(0), rtol=1e-4)
     x = everything[:3].astype(np.float32)
-    want = (x - everything.mean(0)) / np.sqrt(everything.var(0) + ppo_networks.STD_EPSILON)
+    want = (x - everything.mean(0)) / np.clip(np.sqrt(everything.var(0)), 1e-6, 1e6)
     np.testing.assert_allclose(np.asarray(ppo_networks.normalize(stats, jnp.asarray(x, jnp.float32))),
                                want, rtol=1e-4, atol=1e-5)
     assert np.array_equal(np.asarray(ppo_networks.normalize(ppo_networks.init_statistics(4), x)), x)
+
+
+def test_normaliser_std_is_clipped_to_1e_6_and_1e6():
+    """BuilderBench's running statistics: std = clip(sqrt(var), 1e-6, 1e6), no epsilon under
+    the root. A column of spread 1e-8 (std 1e-8 -> 1e-6) and one of spread 1e8 (-> 1e6) tell
+    it from sqrt(var + 1e-8) (floor 1e-4) and from an unclipped std."""
+    base = np.array([[0.0, 0.0, 1.0], [1.0, 1.0, 3.0]])
+    data = np.array([0.5, 0.02, 0.0]) + (base - base.mean(0)) * np.array([1e-8, 1e8, 2.0])
+    stats = ppo_networks.update_statistics(ppo_networks.init_statistics(3),
+                                           jnp.asarray(data, jnp.float32))
+    probe = np.array([[0.5 + 1e-6, 0.02 + 1e6, 2.0 + 2.0]], np.float32)
+    got = np.asarray(ppo_networks.normalize(stats, jnp.asarray(probe)))
+    mean = np.asarray(stats.mean)
+    var = np.asarray(stats.sum_sq) / 2.0
+    std = np.clip(np.sqrt(var), 1e-6, 1e6)
+    assert std[0] == np.float32(1e-6) and std[1] == np.float32(1e6) and abs(std[2] - 2.0) < 1e-5
+    np.testing.assert_allclose(got, (probe - mean) / std, rtol=1e-4)
+    assert abs(got[0, 0] - 1.0) < 0.1  # (1e-6 above the mean) / 1e-6; with a 1e-4 floor: 0.01
 
 
 # ---------------------------------------------------------------- config

@@ -28,9 +28,12 @@ ARCHITECTURES = ("mlp", "residual")
 Initializer = Callable[..., jax.Array]
 
 
-def lecun_uniform() -> Initializer:
-    """variance_scaling(1/3, fan_in, uniform): the kernel init of BuilderBench's CRL towers."""
-    return nn.initializers.variance_scaling(1.0 / 3.0, "fan_in", "uniform")
+def lecun_uniform(scale: float = 1.0 / 3.0) -> Initializer:
+    """variance_scaling(scale, fan_in, uniform), bound sqrt(3 scale / fan_in). The default 1/3
+    is the kernel init of BuilderBench's CRL towers (every `nn.Dense` of `crl.py` and
+    `stable_crl.py`); scale 1 is jax's lecun_uniform, the init of BuilderBench's PPO MLP
+    (`utils/networks.py`, as Brax's MLP)."""
+    return nn.initializers.variance_scaling(scale, "fan_in", "uniform")
 
 
 class MLP(nn.Module):

@@ -19,9 +19,14 @@ import jax.numpy as jnp
 from repro import nets
 
 LOG_2PI = math.log(2.0 * math.pi)
-STD_EPSILON = 1e-8
-"""Added to the running variance before the square root: a constant input (the goal's z of
-a one-cube tower) then normalises to about 0 instead of 0 / 0."""
+STD_MIN, STD_MAX = 1e-6, 1e6
+"""Bounds of the normaliser's standard deviation, sqrt(variance) clipped to [1e-6, 1e6] as
+BuilderBench's `utils/running_statistics.py` (Brax's) does: a constant input (the goal's z
+of a one-cube tower) then normalises to (x - mean) / 1e-6 instead of 0 / 0."""
+
+KERNEL_INIT_SCALE = 1.0
+"""Kernel init of both towers: variance_scaling(1, fan_in, uniform), jax's lecun_uniform,
+the default of BuilderBench's `utils/networks.py` MLP (Brax's); zero biases."""
 
 
 # ---------------------------------------------------------------- observation normaliser
@@ -61,12 +66,13 @@ def update_statistics(stats: RunningStatistics, batch: jax.Array) -> RunningStat
 
 
 def normalize(stats: RunningStatistics, x: jax.Array, enabled: bool = True) -> jax.Array:
-    """(x - mean) / std, unclipped as in the authors' ppo.py (Actor / Value `__call__`);
-    identity while no sample was seen."""
+    """(x - mean) / std, unclipped as in the authors' ppo.py (Actor / Value `__call__`), with
+    std = sqrt(variance) clipped to [STD_MIN, STD_MAX]; identity while no sample was seen
+    (the authors' initial statistics are mean 0, std 1)."""
     if not enabled:
         return x
     var = stats.sum_sq / jnp.maximum(stats.count, 1.0)
-    std = jnp.sqrt(var + STD_EPSILON)
+    std = jnp.clip(jnp.sqrt(var), STD_MIN, STD_MAX)
     seen = stats.count > 0
     return jnp.where(seen, (x - stats.mean) / std, x)
 
@@ -152,11 +158,14 @@ class PPONetworks(NamedTuple):
 
 
 def make_networks(cfg, action_size: int) -> PPONetworks:
-    """Policy and value towers of `cfg` (a PPOConfig): architecture, depth, width."""
+    """Policy and value towers of `cfg` (a PPOConfig): architecture, depth, width; every kernel
+    (head included) lecun_uniform, biases zero."""
+    init = nets.lecun_uniform(KERNEL_INIT_SCALE)
     return PPONetworks(
         policy=nets.tower(cfg.architecture, cfg.width, cfg.depth, out_dim=2 * action_size,
-                          layer_norm=cfg.layer_norm),
-        value=nets.tower(cfg.architecture, cfg.width, cfg.depth, out_dim=1, layer_norm=cfg.layer_norm),
+                          layer_norm=cfg.layer_norm, kernel_init=init),
+        value=nets.tower(cfg.architecture, cfg.width, cfg.depth, out_dim=1,
+                         layer_norm=cfg.layer_norm, kernel_init=init),
         action_size=action_size,
         min_std=cfg.min_std,
     )
