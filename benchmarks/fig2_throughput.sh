@@ -9,10 +9,11 @@
 # (multiplies every time limit: a CPU compiles slower than the GPU machine).
 . "$(dirname "$0")/gpu_prologue.sh"
 E="python3 -m repro bench-env --decisions ${DECISIONS:-50} --controls pd --append --out $OUT/env_sps_gpu.csv"
-timeout $((100 * ${TIME_FACTOR:-1})) $E --cubes 3,4,8 --batch ${BATCH:-2048,16384}
+timeout $((100 * ${TIME_FACTOR:-1})) $E --cubes 3,4,8 --batch ${BATCH:-2048,16384} || status=1
 T="python3 -m repro bench --append --scale $SCALE --out $OUT/sps_gpu.csv"
-timeout $((60 * ${TIME_FACTOR:-1})) $T --agents ppo --cubes 3 --backends mjx
-timeout $((45 * ${TIME_FACTOR:-1})) $T --agents ppo --cubes 3 --backends host --unroll 40
-timeout $((80 * ${TIME_FACTOR:-1})) $T --agents crl --cubes 8 --backends mjx
-timeout $((45 * ${TIME_FACTOR:-1})) $T --agents crl --cubes 8 --backends host
+timeout $((60 * ${TIME_FACTOR:-1})) $T --agents ppo --cubes 3 --backends mjx || status=1
+timeout $((45 * ${TIME_FACTOR:-1})) $T --agents ppo --cubes 3 --backends host --unroll 40 || status=1
+timeout $((80 * ${TIME_FACTOR:-1})) $T --agents crl --cubes 8 --backends mjx || status=1
+timeout $((45 * ${TIME_FACTOR:-1})) $T --agents crl --cubes 8 --backends host || status=1
 ls -la $OUT
+exit ${status:-0}

@@ -23,10 +23,14 @@ controls)
   wait
   tail -n 5 $OUT/logs/ppo_3c_pd5.log $OUT/logs/stablecrl_3c_pd5.log
   python3 -m repro.runs $RUNS/*/* | tee $OUT/logs/controls_state.txt
-  tar czf $OUT/runs.tgz -C $OUT results logs ;;
+  tar czf $OUT/runs.tgz -C $OUT results logs
+  # A seed group that ran out of time leaves nothing (seed groups do not checkpoint): say so.
+  grep -v ": complete" $OUT/logs/controls_state.txt && { echo "CONTROLS INCOMPLETE (limit CONTROL_S=${CONTROL_S:-330} s)"; status=1; } ;;
 throughput)
   timeout ${THROUGHPUT_S:-330} python3 benchmarks/gpu_throughput.py $TINY --agents crl,ppo --seeds 3 \
     --num-cubes ${CUBES:-4} --repeats ${REPEATS:-2} --timeout ${WORKER_S:-120} --out $OUT/gpu_throughput.csv > $OUT/logs/throughput.log 2>&1
-  tail -n 40 $OUT/logs/throughput.log ;;
+  tail -n 40 $OUT/logs/throughput.log
+  grep -q FAILED $OUT/logs/throughput.log && status=1 ;;
 esac; done
 ls -la $OUT
+exit ${status:-0}

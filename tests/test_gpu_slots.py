@@ -1,20 +1,17 @@
-"""GPU slots (repro.gpu) and the GPU throughput benchmark's smoke run on the CPU."""
+"""GPU slots (repro.gpu). The throughput benchmark's CPU run is part of the first GPU call's
+rehearsal (test_gpu_first_call.py)."""
 
 from __future__ import annotations
 
-import csv
 import os
 import subprocess
 import sys
 import threading
 import time
-from pathlib import Path
 
 import pytest
 
 from repro import gpu, locks
-
-ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_slots_fill_devices_breadth_first():
@@ -89,21 +86,3 @@ def test_wrapper_pins_the_device_and_sets_memory(tmp_path):
     assert out.returncode == 0, out.stderr
     assert out.stdout.split() == ["false"]  # CUDA_VISIBLE_DEVICES stays empty
 
-
-def test_throughput_benchmark_smoke(tmp_path):
-    out = tmp_path / "gpu_throughput.csv"
-    done = subprocess.run(
-        [sys.executable, str(ROOT / "benchmarks" / "gpu_throughput.py"), "--tiny", "--num-cubes", "1",
-         "--agents", "ppo", "--seeds", "2", "--repeats", "1", "--out", str(out)],
-        capture_output=True, text=True, timeout=1500, cwd=ROOT)
-    assert done.returncode == 0, done.stderr[-3000:]
-    with open(out, newline="") as f:
-        rows = list(csv.DictReader(f))
-    modes = {(r["mode"], r["seeds"]) for r in rows}
-    assert {("alone", "1"), ("vmap", "2"), ("procs", "2"), ("physics", "1"), ("physics", "2")} <= modes
-    for r in rows:
-        if r["mode"] in ("alone", "vmap", "procs"):
-            assert float(r["decisions_per_s"]) > 0 and float(r["fraction_of_ceiling"]) > 0
-    parts = {r["part"]: float(r["share_of_iteration"]) for r in rows if r["mode"] == "breakdown"}
-    assert parts["iteration (measured)"] == pytest.approx(1.0)
-    assert {"of which matching", "policy forward (rollout)", "learning (rest of the iteration)"} <= set(parts)

@@ -1,0 +1,13 @@
+#!/bin/bash
+# The tree a GPU call runs: `git archive HEAD` into .snap/ (ignored; carry it), the wheels
+# of .whl/ beside it, and .snap/COMMIT naming the commit, so run.json and every CSV row
+# name the code that ran even though the working tree (where others may be editing) is
+# what travels. On the GPU machine:
+#   cd .snap && export REPRO_GIT_COMMIT=$(cat COMMIT) REPRO_GIT_DIRTY=0 && bash benchmarks/<script>.sh
+set -euo pipefail
+cd "$(dirname "$0")/.."
+rm -rf .snap && mkdir .snap
+git archive HEAD | tar -x -C .snap
+git rev-parse HEAD > .snap/COMMIT
+[ -d .whl ] && cp -r .whl .snap/.whl
+du -sh .snap

@@ -1,0 +1,66 @@
+"""The CPU rehearsal of the first GPU call (issue 21): `benchmarks/gpu_first_call.sh` run
+exactly as a GPU call runs it, with only its size knobs changed (SCALE=smoke, CUBES=1,
+REPEATS=1, longer time limits for a CPU that compiles slowly). A path, flag or output
+mistake in the script (a run folder whose path names the wrong scale, a throughput mode
+that fails, an archive without the runs) fails here instead of on a rare GPU lease.
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+import subprocess
+import tarfile
+
+from helpers import REPO
+
+from repro import runs
+
+CONTROLS = ("ppo_3c_pd5", "stablecrl_3c_pd5")
+
+
+def test_first_call_trains_controls_and_measures_throughput(tmp_path):
+    out = tmp_path / "out"
+    env = {**os.environ, "OUT": str(out), "SCALE": "smoke", "CUBES": "1", "REPEATS": "1",
+           "CONTROL_S": "1500", "THROUGHPUT_S": "1800", "WORKER_S": "600"}
+    done = subprocess.run(["bash", "benchmarks/gpu_first_call.sh"], cwd=REPO, env=env,
+                          capture_output=True, text=True, timeout=3600)
+    assert done.returncode == 0, (done.stdout + done.stderr)[-4000:]
+
+    # Controls: three complete seed folders each, in the results layout of the smoke scale.
+    for experiment in CONTROLS:
+        for seed in range(3):
+            folder = out / "results" / "smoke" / "runs" / experiment / f"seed{seed}"
+            status = runs.inspect(folder)
+            assert status.done, status.describe()
+    with tarfile.open(out / "runs.tgz") as tar:
+        names = set(tar.getnames())
+    for experiment in CONTROLS:
+        assert f"results/smoke/runs/{experiment}/seed2/metrics.csv" in names
+        assert f"results/smoke/runs/{experiment}/seed2/policy.msgpack" in names
+
+    # Throughput: every mode of both agents, at the smoke scale, naming device and commit.
+    with open(out / "gpu_throughput.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    for agent in ("crl", "ppo"):
+        modes = {(r["mode"], r["seeds"]) for r in rows if r["agent"] == agent}
+        assert {("alone", "1"), ("vmap", "3"), ("procs", "3"), ("physics", "1"), ("physics", "3"),
+                ("breakdown", "1")} <= modes, (agent, modes)
+    for r in rows:
+        assert r["scale"] == "smoke" and r["device"].startswith("cpu") and len(r["commit"]) == 40
+        if r["mode"] in ("alone", "vmap", "procs"):
+            assert float(r["decisions_per_s"]) > 0 and float(r["fraction_of_ceiling"]) > 0
+    parts = {r["part"]: float(r["share_of_iteration"]) for r in rows
+             if r["mode"] == "breakdown" and r["agent"] == "ppo"}
+    assert abs(parts["iteration (measured)"] - 1.0) < 1e-6
+    assert {"of which matching", "policy forward (rollout)", "learning (rest of the iteration)"} <= set(parts)
+
+
+def test_first_call_refuses_an_unknown_stage_or_scale(tmp_path):
+    for extra_env, args in (({"SCALE": "smoke"}, ["control"]), ({"SCALE": "tpu"}, [])):
+        env = {**os.environ, "OUT": str(tmp_path / "out"), **extra_env}
+        done = subprocess.run(["bash", "benchmarks/gpu_first_call.sh", *args], cwd=REPO, env=env,
+                              capture_output=True, text=True, timeout=120)
+        assert done.returncode == 2, done.stderr
+        assert "allowed" in done.stderr
+    assert not (tmp_path / "out" / "results").exists()

@@ -1,0 +1,84 @@
+"""The CPU rehearsal of the other GPU calls (issue 21), run as a GPU call runs them with
+only their size knobs changed: `benchmarks/fig2_throughput.sh` (Figure 2's rows) and
+`benchmarks/gpu_campaign.sh` in a copy of the repository, whose archive is then imported
+into a clean copy where a figure is rebuilt with train=false. A path, flag or output mistake
+fails here instead of on a GPU lease.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tarfile
+
+from helpers import REPO, copy_workflow, snakemake
+
+from repro import runs
+
+
+def _repository_copy(dest):
+    """What a GPU call gets: the workflow, the benchmarks and the committed results."""
+    copy_workflow(dest)
+    shutil.copytree(REPO / "benchmarks", dest / "benchmarks")
+    shutil.copytree(REPO / "results", dest / "results",
+                    ignore=shutil.ignore_patterns(".lock", ".staging", ".campaign"))
+    return dest
+
+
+def _import(archive, root) -> None:
+    """Bring a campaign archive's runs into the tree at `root` the supported way."""
+    done = subprocess.run([sys.executable, "-m", "repro", "import", str(archive),
+                           "--root", str(root / "results")], cwd=root, capture_output=True,
+                          text=True, timeout=300)
+    assert done.returncode == 0, done.stdout + done.stderr
+
+
+def test_fig2_call_writes_every_row(tmp_path):
+    out = tmp_path / "out"
+    env = {**os.environ, "OUT": str(out), "SCALE": "smoke", "BATCH": "64", "DECISIONS": "10",
+           "TIME_FACTOR": "12"}
+    done = subprocess.run(["bash", "benchmarks/fig2_throughput.sh"], cwd=REPO, env=env,
+                          capture_output=True, text=True, timeout=3600)
+    assert done.returncode == 0, (done.stdout + done.stderr)[-4000:]
+    with open(out / "env_sps_gpu.csv", newline="") as f:
+        physics = list(csv.DictReader(f))
+    assert {int(r["num_cubes"]) for r in physics} == {3, 4, 8}
+    with open(out / "sps_gpu.csv", newline="") as f:
+        training = list(csv.DictReader(f))
+    got = {(r["agent"], int(r["num_cubes"]), r["backend"]) for r in training
+           if float(r["decisions_per_s"] or 0) > 0}
+    assert got == {("ppo", 3, "mjx"), ("ppo", 3, "host"), ("crl", 8, "mjx"), ("crl", 8, "host")}
+    for r in physics + training:
+        assert r["device"].startswith("cpu") and len(r["commit"]) == 40
+
+
+def test_campaign_archive_imports_into_a_clean_copy_and_rebuilds_a_figure(tmp_path):
+    gpu = _repository_copy(tmp_path / "gpu")
+    out = tmp_path / "out"
+    env = {**os.environ, "OUT": str(out), "SCALE": "smoke", "FIGURES": "fig6", "BUDGET_MIN": "6",
+           "SEEDS": "1", "SLOTS": "1"}
+    done = subprocess.run(["bash", "benchmarks/gpu_campaign.sh"], cwd=gpu, env=env,
+                          capture_output=True, text=True, timeout=1800)
+    assert done.returncode == 0, (done.stdout + done.stderr)[-4000:]
+    archive = out / "campaign.tar.gz"
+    with tarfile.open(archive) as tar:
+        summary = json.load(tar.extractfile("campaign.json"))
+    trained = sorted(e for j in summary["jobs"] if j["state"] == "done" for e in [j["experiment"]])
+    assert trained, summary  # at least the calibration job fits six minutes
+
+    clone = _repository_copy(tmp_path / "clone")
+    _import(archive, clone)
+    for experiment in trained:
+        status = runs.inspect(clone / "results" / "smoke" / "runs" / experiment / "seed0")
+        assert status.done, status.describe()
+    built = snakemake(clone, "results/smoke/fig6.csv", "--cores", "2", "--config", "scale=smoke",
+                      "train=false", "seeds=1", timeout=900)
+    assert built.returncode == 0, built.stderr[-4000:]
+    with open(clone / "results" / "smoke" / "fig6.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert {r["experiment"] for r in rows} == set(trained)
+    assert all(r["n_seeds"] == "1" for r in rows)
