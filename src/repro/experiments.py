@@ -208,10 +208,23 @@ SCALES: dict[str, Scale] = {
             # One before training and the authors' 50 (num_eval_steps, every script).
             doc="the paper's protocol: 2e8 steps, 3 seeds (10 for StableCRL-Scaled)",
         ),
+        # Sized on the shared 2-core machine (December 2026, load 9-12 from other work,
+        # one vmapped group of 3 seeds getting about a quarter of a core): 2-cube PD-5 CRL
+        # groups train at 650-1,500 decisions per second over the 3 seeds, and a group's
+        # compile and first evaluation take 2-4 minutes. With 2 x 256 towers, CRL on 2
+        # cubes PD-5 (r = 1) reached easy success 0.74-0.81 at 82k decisions and
+        # 0.78-1.0 at 123k per seed (success still 0-0.03: the 0.02 m threshold needs
+        # several times that), and PPO on 1 cube rose from 0 to 0.81 easy success at 123k
+        # (1.0 at 330k). 122,880 decisions (48 iterations of 64 envs x 40) is where those
+        # curves flatten and what 12 groups fit in about an hour, two at a time. Towers of
+        # 2 x 256 (issue 25's measurements: 2.2-4.7k decisions per second alone on the
+        # machine) keep the networks a small part of a host-stepped iteration; the
+        # BuilderBench rollouts and batches are cut as smoke's are (batch and budget sizes,
+        # never the algorithm: losses, coefficients and r are the registry's).
         Scale(
             name="cpu",
-            env_steps=400_000,
-            num_evals=11,
+            env_steps=122_880,
+            num_evals=9,
             eval_episodes=128,
             seeds=3,
             max_width=256,
@@ -220,12 +233,16 @@ SCALES: dict[str, Scale] = {
             mem_mb=8000,
             figures=("cpu_controls", "cpu_trends"),
             agent_overrides={
+                # 2,560 decisions per iteration: 4 minibatches of 640 (BuilderBench: 32 of 10,240).
                 "ppo": dict(backend="host", num_envs=64, unroll_length=40, num_minibatches=4),
+                # 16 gradient steps of 256 pairs per iteration; 2,000 slots, 200 before learning.
                 "crl": dict(backend="host", num_envs=64, unroll_length=40, batch_size=256,
                             gradient_steps_per_iteration=16, buffer_capacity=2000,
                             min_replay_size=200),
             },
-            doc="native MuJoCo and 2 x 256 towers: the agents learning on a 2-core CPU",
+            doc=("native MuJoCo (backend=host) and 2 x 256 towers, 122,880 decisions, 3 seeds: "
+                 "the agents learning on a 2-core CPU and the paper's trends at 2 cubes, as "
+                 "analogues"),
         ),
     )
 }
