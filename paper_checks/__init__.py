@@ -13,10 +13,10 @@ controls, and `judge`), `report` (CSV, markdown).
 """
 
 from .claims import CLAIMS, Claim, Control, Verdict, judge, judge_all, scale_problem
-from .stats import (CONTRADICTED, NOT_SHOWN, NOT_TESTABLE, OUTCOMES, RULE, SUPPORTED, Arm, Rule,
+from .stats import (CONTRADICTED, NOT_SHOWN, NOT_TESTABLE, OUTCOMES, RULE, SUPPORTED, Arm, Rule, bh,
                     decide, final_window, holm, one_sample, seed_final, summarise, welch)
 
 __all__ = ["CLAIMS", "Claim", "Control", "Verdict", "judge", "judge_all", "scale_problem",
            "CONTRADICTED", "NOT_SHOWN", "NOT_TESTABLE", "OUTCOMES", "RULE", "SUPPORTED", "Arm",
-           "Rule", "decide", "final_window", "holm", "one_sample", "seed_final", "summarise",
+           "Rule", "bh", "decide", "final_window", "holm", "one_sample", "seed_final", "summarise",
            "welch"]

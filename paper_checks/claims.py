@@ -41,13 +41,14 @@ from repro.experiments import FIGURES, SCALES, Scale, get_scale, seeds_for
 from . import stats
 from .data import Results
 from .stats import (CONTRADICTED, NOT_SHOWN, NOT_TESTABLE, OUTCOMES, RULE, SUPPORTED, Arm, Rule,
-                    arm_estimate, decide, fmt, holm, variance_outcome, variance_ratio)
+                    decide, fmt, one_sample, variance_outcome, variance_ratio, welch)
 
 Kind = Literal["greater", "less", "above", "below", "not_greater", "comparable", "magnitude",
                "more_variable", "speedup"]
 KINDS = ("greater", "less", "above", "below", "not_greater", "comparable", "magnitude",
          "more_variable", "speedup")
 NEGATIVE_KINDS = ("below", "not_greater", "comparable")
+DIRECTIONAL_KINDS = ("greater", "less", "more_variable")
 VERDICTS = OUTCOMES
 EARLY = "early-training"
 PAPER_STEPS = SCALES["paper"].env_steps
@@ -81,7 +82,8 @@ def section_of(statement: str) -> str:
 
 @dataclass(frozen=True)
 class Control:
-    """A positive control: `experiment` must be SUPPORTED as learning on `metric`.
+    """A learning control: `experiment` (or one of `others`) must be SUPPORTED as learning
+    on `metric`, else the claim is NOT SHOWN ("the agent did not learn").
 
     Learning means a final mean significantly above `above`, or, when `above` is None,
     significantly above the arm's own first evaluation (before training).
@@ -91,10 +93,36 @@ class Control:
     metric: str
     above: float | None
     why: str
+    others: tuple[str, ...] = ()
+    """Alternatives: the control passes when any of `experiments` learns."""
+
+    @property
+    def experiments(self) -> tuple[str, ...]:
+        return (self.experiment, *self.others)
 
     def describe(self) -> str:
         level = "its first evaluation" if self.above is None else fmt(self.above)
-        return f"{self.experiment} {self.metric} > {level}"
+        return f"{' or '.join(self.experiments)} {self.metric} > {level}"
+
+
+def magnitude_windows(targets) -> dict[float, tuple[float, float]]:
+    """Disjoint windows for "about X" claims of one metric: each target's window runs to the
+    geometric midpoints with its neighbours (150, 9, 2: 36.7 and 4.24), and as far beyond
+    the outermost targets as the nearest midpoint lies inside them, so no value belongs to
+    two windows. One target alone gets a factor sqrt(10) either side."""
+    ts = sorted(float(t) for t in targets)
+    if len(set(ts)) != len(ts) or not ts or ts[0] <= 0:
+        raise ValueError(f"magnitude targets must be distinct and positive, got {targets}")
+    if len(ts) == 1:
+        f = math.sqrt(10.0)
+        return {ts[0]: (ts[0] / f, ts[0] * f)}
+    mids = [math.sqrt(x * y) for x, y in zip(ts, ts[1:])]
+    out = {}
+    for i, t in enumerate(ts):
+        lo = mids[i - 1] if i > 0 else t * t / mids[0]
+        hi = mids[i] if i < len(mids) else t * t / mids[-1]
+        out[t] = (lo, hi)
+    return out
 
 
 @dataclass(frozen=True)
@@ -119,15 +147,24 @@ class Claim:
     """The margin is a fraction of |mean(b)| rather than absolute."""
     target: float | None = None
     """``magnitude`` / ``speedup``: the paper's number."""
+    window: tuple[float, float] | None = None
+    """``magnitude``: the values read as "about `target`" (`magnitude_windows`)."""
     factor: float | None = None
-    """``magnitude`` / ``speedup``: the tolerance, a multiplicative factor."""
+    """``speedup``: the tolerance, a multiplicative factor."""
+    up_to: bool = False
+    """``speedup``: the paper says "up to": one-sided (at least target / factor)."""
     why: str = ""
     """Why this bound, margin or tolerance."""
     control: Control | None = None
+    """The learning control (every claim about a trained agent names one)."""
     agent: str = ""
     """Figure 2 only: the training agent whose throughput is compared."""
     num_cubes: int = 0
     """Figure 2 only."""
+    scales: tuple[str, ...] = ()
+    """Scales that judge this claim: () for the paper's own claims (every scale that can
+    show them, `scale_problem`); a scale's analogue claims name it (judged there even when
+    the scale shrinks the problem, since the claim is stated for that scale)."""
 
     def __post_init__(self):
         if self.kind not in KINDS:
@@ -143,14 +180,18 @@ class Claim:
         if self.kind in two and self.b not in exps:
             raise ValueError(f"{self.id}: {self.b!r} is not an experiment of {self.figure}")
         needs = {"above": "bound", "below": "bound", "not_greater": "margin", "comparable": "margin",
-                 "magnitude": "target"}
+                 "magnitude": "window"}
         if self.kind in needs and getattr(self, needs[self.kind]) is None:
             raise ValueError(f"{self.id}: a {self.kind!r} claim needs a {needs[self.kind]}")
-        if self.kind == "magnitude" and not (self.factor and self.factor > 1):
-            raise ValueError(f"{self.id}: a magnitude claim needs a factor > 1")
-        if (self.kind in NEGATIVE_KINDS) != (self.control is not None):
-            raise ValueError(f"{self.id}: negative kinds {NEGATIVE_KINDS}, and only they, name a control")
-        if (self.bound is not None or self.margin is not None or self.factor) and not self.why:
+        if self.kind == "magnitude" and not (self.target and self.window[0] < self.target < self.window[1]):
+            raise ValueError(f"{self.id}: a magnitude claim's window must hold its target")
+        if self.control is None:
+            raise ValueError(f"{self.id}: every claim about a trained agent names a learning control")
+        known = {e for es in FIGURES.values() for e in es}
+        unknown = [e for e in self.control.experiments if e not in known]
+        if unknown:
+            raise ValueError(f"{self.id}: control experiments {unknown} are not in the registry")
+        if (self.bound is not None or self.margin is not None or self.window) and not self.why:
             raise ValueError(f"{self.id}: a bound, margin or tolerance states why")
 
     @property
@@ -158,13 +199,28 @@ class Claim:
         return tuple(e for e in (self.a, self.b) if e)
 
     @property
+    def reads(self) -> tuple[str, ...]:
+        """Every experiment the verdict reads: its arms and its control's."""
+        extra = self.control.experiments if self.control else ()
+        return tuple(dict.fromkeys((*self.experiments, *extra)))
+
+    @property
     def negative(self) -> bool:
         return self.kind in NEGATIVE_KINDS
+
+    @property
+    def directional(self) -> bool:
+        """A two-arm ordering ("A beats B", "A is more variable"): decided as one family."""
+        return self.kind in DIRECTIONAL_KINDS
 
     @property
     def final(self) -> bool:
         """About final performance (so judged below the paper's budget: early-training)."""
         return self.kind != "speedup"
+
+    @property
+    def log(self) -> bool:
+        return self.metric in stats.LOG_METRICS
 
     @property
     def section(self) -> str:
@@ -174,6 +230,8 @@ class Claim:
         """The bound, margin or tolerance the claim is judged against, in words."""
         k = self.kind
         if k in ("greater", "less"):
+            if self.log:
+                return f"a / b {'>' if k == 'greater' else '<'} 1 (geometric means)"
             return f"a - b {'>' if k == 'greater' else '<'} 0"
         if k in ("above", "below"):
             return f"a {'>' if k == 'above' else '<'} {self.bound:g}"
@@ -181,11 +239,32 @@ class Claim:
             m = f"{self.margin:g} x |b|" if self.relative else f"{self.margin:g}"
             return f"a - b < {m}" if k == "not_greater" else f"|a - b| < {m}"
         if k == "magnitude":
-            return (f"a in ({self.target / self.factor:.3g}, {self.target * self.factor:.3g}): "
-                    f"~{self.target:g} within x{self.factor:.3g}")
+            g = " (geometric mean)" if self.log else ""
+            return f"a in ({self.window[0]:.3g}, {self.window[1]:.3g}){g}: ~{self.target:g}"
         if k == "more_variable":
             return "var(a) / var(b) > 1"
-        return f"mjx / host >= {self.target / self.factor:g} (~{self.target:g} within x{self.factor:g})"
+        lo, hi = self.target / self.factor, self.target * self.factor
+        if self.up_to:
+            return f"mjx / host >= {lo:g} (up to ~{self.target:g}, within x{self.factor:g})"
+        return f"mjx / host in [{lo:g}, {hi:g}] (~{self.target:g} within x{self.factor:g})"
+
+
+def check_claims(claims) -> None:
+    """What a list of claims must hold together: unique ids, and disjoint "about" windows
+    for each metric (a value supports at most one magnitude of a metric)."""
+    ids = [c.id for c in claims]
+    if len(set(ids)) != len(ids):
+        raise ValueError(f"claim ids must be unique: {sorted({i for i in ids if ids.count(i) > 1})}")
+    by_metric: dict[tuple, list[Claim]] = {}
+    for c in claims:
+        if c.kind == "magnitude":
+            by_metric.setdefault((c.metric, c.scales), []).append(c)
+    for (metric, _), group in by_metric.items():
+        group = sorted(group, key=lambda c: c.window)
+        for x, y in zip(group, group[1:]):
+            same = x.target == y.target and x.window == y.window
+            if x.window[1] > y.window[0] and not same:
+                raise ValueError(f"{x.id} and {y.id}: windows {x.window} and {y.window} of {metric} overlap")
 
 
 @dataclass
@@ -202,10 +281,17 @@ class Verdict:
     low: float = math.nan
     high: float = math.nan
     p_value: float = math.nan
+    """Unadjusted p of the claim (of SUPPORTED), kept for reference."""
     p_holm: float = math.nan
+    """The family-adjusted p of a directional claim (`Rule.multiplicity`; the column keeps
+    its name): what decides its verdict. NaN for claims outside the family."""
     mde: float = math.nan
     control_verdict: str = ""
     compared: str = ""
+    p_contra: float = math.nan
+    """Unadjusted p of CONTRADICTED (the test beyond the claim's limit)."""
+    family: bool = False
+    """A member of the run's directional family (testable, learned, with a p-value)."""
 
     def __post_init__(self):
         if self.verdict not in OUTCOMES:
@@ -350,17 +436,23 @@ _WHY_NONE = ("'no progress' / 'no success' / 'cannot solve' / 'near zero' read a
 _WHY_PROGRESS = "'non-zero progress' / 'can solve' read as success above the 'no progress' level 0.02"
 _WHY_UNDER = "the paper's own number: 'under 20%' is an upper bound of 0.2 on the final rate"
 _WHY_NEARLY = "'nearly 100%' read as above 0.9 (nine rows in ten solved by the Euclidean shortcut)"
-_WHY_MAG = ("'~' read as the order of magnitude: within a factor sqrt(10) ~ 3.16 (half a decade) "
-            "of the paper's value, so ~150, ~9 and ~2 stay distinguishable")
+_WHY_MAG = ("'~' read on the log scale, up to the geometric midpoint with the paper's next value "
+            "of the same metric (150, 9, 2: midpoints 36.7 and 4.24), so the windows of ~150, ~9 "
+            "and ~2 are disjoint and one value supports at most one of them")
 _WHY_REWARD = ("'does not improve reward': a gain below 10% of the baseline's reward counts as "
                "none (the paper gives no number; the reward's scale is the baseline's own)")
 _WHY_RATE = ("'little improvement' / 'comparable' / 'not particularly effective' on a success "
              "rate: a difference below 0.1 (ten points; the paper gives no number, and half of "
              "its own 20% landmark is the largest gap this reading calls small)")
-_WHY_SPEED = ("'~' read as at least half the paper's ratio (factor 2): our GPU and host-stepped "
-              "baseline are not the paper's RTX 3090 and BuilderBench; a larger ratio also supports "
-              "'faster' (the PPO sentence says 'up to')")
-MAGNITUDE_FACTOR = math.sqrt(10.0)
+_WHY_SPEED = ("'up to ~16x' read as at least half the paper's ratio (factor 2; one-sided, since "
+              "the sentence bounds the best case): our GPU and host-stepped baseline are not the "
+              "paper's RTX 3090 and BuilderBench")
+_WHY_SPEED_ABOUT = ("'~8.7x' read as within a factor 2 of the paper's ratio either way (two-sided: "
+                    "a point value, so 900x does not support it); our GPU and host-stepped baseline "
+                    "are not the paper's RTX 3090 and BuilderBench")
+DISTANCE_RATIO_TARGETS = (150.0, 9.0, 2.0)
+"""The paper's "about" values of the distance ratio (Section 4.1): one window each."""
+DISTANCE_RATIO_WINDOWS = magnitude_windows(DISTANCE_RATIO_TARGETS)
 
 _C_PD5_CRL = Control("stablecrl_3c_pd5", "success", NO_PROGRESS,
                      "the same CRL code on the easiest PD-5 task must succeed, else a broken CRL passes")
@@ -372,6 +464,20 @@ _C_R12 = Control("crl_4c_pd5_r12", "easy_success", 0.2,
                  "an arm of the same sweep must exceed 20%, else 'under 20%' holds for a broken agent")
 
 
+def _rose(*exps: str) -> Control:
+    """The claim's agent learned at all: the reward of one of `exps` rose over training."""
+    whose = "the arm's" if len(exps) == 1 else "one of the two arms'"
+    return Control(exps[0], "reward", None,
+                   f"the agent learned at all: {whose} reward rose above its untrained first "
+                   "evaluation, else a broken agent decides the claim", others=exps[1:])
+
+
+_C_CRL4 = Control("crl_4c_raw", "reward", None,
+                  "the critic's diagnostics are those of a learning CRL: the reward of one of "
+                  "Figure 4's CRL runs rose above its untrained first evaluation",
+                  others=("crl_4c_pd1", "crl_4c_pd5"))
+
+
 def _learns(exp: str, metric: str) -> Control:
     if metric == "reward":
         return Control(exp, metric, None, "the arm itself must learn (reward above its untrained start)")
@@ -380,7 +486,12 @@ def _learns(exp: str, metric: str) -> Control:
 
 def _claims() -> list[Claim]:
     out: list[Claim] = []
-    add = lambda **kw: out.append(Claim(**kw))  # noqa: E731
+
+    def add(**kw):
+        """A claim; one that names no control gets the default: its agent learned at all."""
+        if "control" not in kw and kw["kind"] != "speedup":
+            kw["control"] = _rose(*(e for e in (kw.get("a"), kw.get("b")) if e))
+        out.append(Claim(**kw))
 
     # Figure 3: horizon reduction, 4 cubes.
     for agent, name in (("ppo", "PPO"), ("crl", "CRL")):
@@ -395,20 +506,23 @@ def _claims() -> list[Claim]:
     for metric, statement, label in (("distance_ratio", _S4_RATIO, "distance ratio"),
                                      ("shortcut_accuracy", _S4_SHORTCUT, "shortcut accuracy")):
         add(id=f"fig4_{metric}_pd1_lt_raw", figure="fig4", statement=statement, kind="less",
-            summary=f"CRL {label}: PD-1 < raw", metric=metric, a="crl_4c_pd1", b="crl_4c_raw")
+            summary=f"CRL {label}: PD-1 < raw", metric=metric, a="crl_4c_pd1", b="crl_4c_raw",
+            control=_C_CRL4)
         add(id=f"fig4_{metric}_pd5_lt_pd1", figure="fig4", statement=statement, kind="less",
-            summary=f"CRL {label}: PD-5 < PD-1", metric=metric, a="crl_4c_pd5", b="crl_4c_pd1")
+            summary=f"CRL {label}: PD-5 < PD-1", metric=metric, a="crl_4c_pd5", b="crl_4c_pd1",
+            control=_C_CRL4)
     for ctrl, label in (("pd1", "PD-1"), ("pd5", "PD-5")):
         add(id=f"fig4_critic_accuracy_{ctrl}_lt_raw", figure="fig4", statement=_S4_CRITIC,
             kind="less", summary=f"CRL critic accuracy: {label} < raw", metric="critic_accuracy",
-            a=f"crl_4c_{ctrl}", b="crl_4c_raw")
-    for tag, target in (("raw", 150.0), ("pd1", 9.0), ("pd5", 2.0)):
+            a=f"crl_4c_{ctrl}", b="crl_4c_raw", control=_C_CRL4)
+    for tag, target in zip(("raw", "pd1", "pd5"), DISTANCE_RATIO_TARGETS):
         add(id=f"fig4_distance_ratio_{tag}_about_{target:g}", figure="fig4", statement=_S4_RATIO,
             kind="magnitude", summary=f"CRL distance ratio {tag} ~ {target:g}", metric="distance_ratio",
-            a=f"crl_4c_{tag}", target=target, factor=MAGNITUDE_FACTOR, why=_WHY_MAG)
+            a=f"crl_4c_{tag}", target=target, window=DISTANCE_RATIO_WINDOWS[target], why=_WHY_MAG,
+            control=_C_CRL4)
     add(id="fig4_shortcut_raw_nearly_1", figure="fig4", statement=_S4_NEARLY, kind="above",
         summary="CRL shortcut accuracy raw > 0.9", metric="shortcut_accuracy", a="crl_4c_raw",
-        bound=0.9, why=_WHY_NEARLY)
+        bound=0.9, why=_WHY_NEARLY, control=_C_CRL4)
 
     # Figure 5: naive scaling of CRL does not improve reward.
     for exp, label, statement in (("crl_4c_pd5_res16x256", "16 x 256", _S5_DEEP),
@@ -495,16 +609,122 @@ def _claims() -> list[Claim]:
 
     # Figure 2: throughput, GPU-native against host-stepped.
     add(id="fig2_ppo_3c_speedup", figure="fig2", statement=_S2_PPO, kind="speedup",
-        summary="PPO 3 cubes: mjx ~16x host", agent="ppo", num_cubes=3, target=16.0, factor=2.0,
-        why=_WHY_SPEED)
+        summary="PPO 3 cubes: mjx up to ~16x host", agent="ppo", num_cubes=3, target=16.0,
+        factor=2.0, up_to=True, why=_WHY_SPEED)
     add(id="fig2_crl_8c_speedup", figure="fig2", statement=_S2_CRL, kind="speedup",
         summary="CRL 8 cubes: mjx ~8.7x host", agent="crl", num_cubes=8, target=8.7, factor=2.0,
-        why=_WHY_SPEED)
+        why=_WHY_SPEED_ABOUT)
     return out
 
 
 CLAIMS: list[Claim] = _claims()
-assert len({c.id for c in CLAIMS}) == len(CLAIMS), "claim ids must be unique"
+"""Every claim, the paper's and (with `Claim.scales`) any scale's analogues: the one list.
+A new scale's analogue claims are appended here with `scales=("<scale>",)`."""
+check_claims(CLAIMS)
+
+
+def claims_for(scale: str | Scale, claims: list[Claim] | None = None) -> list[Claim]:
+    """The claims judged at `scale`: the paper's (no `scales`) and those naming it."""
+    name = scale if isinstance(scale, str) else scale.name
+    return [c for c in (CLAIMS if claims is None else claims) if not c.scales or name in c.scales]
+
+
+# -- the rule on arrays: one claim, one control, the family --------------------------------
+
+
+@dataclass(frozen=True)
+class Summary:
+    """An arm as the rule sees it (arrays broadcast over worlds): mean and seed spread on
+    the metric's analysis scale, seed count, and the floor of what the evaluation resolves."""
+
+    mean: np.ndarray
+    sd: np.ndarray
+    n: np.ndarray
+    floor: np.ndarray
+
+    @classmethod
+    def of(cls, arm: Arm, episodes: int) -> "Summary":
+        return cls(arm.mean, arm.std, arm.n, stats.floor_sd(arm.metric, arm.mean, episodes, arm.evals))
+
+
+@dataclass(frozen=True)
+class Test:
+    """One claim's test at the per-claim level, before the family's rule (arrays)."""
+
+    outcome: np.ndarray
+    est: np.ndarray
+    """On the analysis scale (a log or a log ratio for `stats.LOG_METRICS`)."""
+    low: np.ndarray
+    high: np.ndarray
+    p: np.ndarray
+    p_contra: np.ndarray
+    mde: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    resolved: np.ndarray = True
+    """``more_variable`` only: both arms' seeds spread beyond their floors."""
+
+
+def interval(claim: Claim, b_mean=None) -> tuple:
+    """(lo, hi) of the claim's question on the analysis scale; `b_mean` for relative margins."""
+    k, inf = claim.kind, math.inf
+    if k == "greater":
+        return 0.0, inf
+    if k == "less":
+        return -inf, 0.0
+    if k in ("above", "below"):
+        bound = float(stats.on_scale(claim.metric, claim.bound))
+        return (bound, inf) if k == "above" else (-inf, bound)
+    if k == "magnitude":
+        lo, hi = stats.on_scale(claim.metric, claim.window)
+        return float(lo), float(hi)
+    margin = claim.margin * np.abs(b_mean) if claim.relative else claim.margin
+    if k == "not_greater":
+        return -inf, margin
+    if k == "comparable":
+        return -margin, margin
+    raise ValueError(f"{claim.id}: no interval for kind {k!r}")
+
+
+def test_claim(claim: Claim, a: Summary, b: Summary | None, rule: Rule = RULE) -> Test:
+    """The claim's question asked of summarised arms (scalars or arrays over worlds)."""
+    nan = np.full(np.shape(a.mean), np.nan)
+    if claim.kind == "more_variable":
+        v = variance_ratio(a.sd, a.n, b.sd, b.n, rule, a.floor, b.floor)
+        return Test(variance_outcome(v, rule), v.ratio, nan, nan, v.p_greater, v.p_less,
+                    np.broadcast_to(v.mde, np.shape(nan)), 1.0, math.inf, v.resolved)
+    if claim.kind in ("greater", "less", "not_greater", "comparable"):
+        e = welch(a.mean, a.sd, a.n, b.mean, b.sd, b.n, a.floor, b.floor)
+    else:
+        e = one_sample(a.mean, a.sd, a.n, a.floor)
+    lo, hi = interval(claim, None if b is None else b.mean)
+    d = decide(e, lo, hi, rule)
+    return Test(d.outcome, e.est, d.low, d.high, d.p, d.p_contra, d.mde, lo, hi)
+
+
+def learned(control: Control, final: Summary, start: Summary | None, rule: Rule = RULE):
+    """The control's outcome for one arm: SUPPORTED when it learned (arrays broadcast)."""
+    if control.above is None:
+        e = welch(final.mean, final.sd, final.n, start.mean, start.sd, start.n, final.floor, start.floor)
+        return decide(e, lo=0.0, rule=rule)
+    return decide(one_sample(final.mean, final.sd, final.n, final.floor),
+                  lo=float(stats.on_scale(control.metric, control.above)), rule=rule)
+
+
+def family_rule(outcome, p, p_contra, member, rule: Rule = RULE):
+    """The directional family's verdicts (claims along the last axis, worlds before it).
+
+    Members (`member`: testable, learned, with a p-value) are decided by the adjusted p:
+    SUPPORTED when the adjusted p of SUPPORTED is <= alpha, CONTRADICTED when that of
+    CONTRADICTED is; the two are adjusted as two families (each p of SUPPORTED against the
+    others, each p of CONTRADICTED against the others). Others keep `outcome`.
+    Returns (outcome, q, q_contra)."""
+    member = np.asarray(member, dtype=bool)
+    q = stats.adjust(np.where(member, p, np.nan), rule.multiplicity)
+    qc = stats.adjust(np.where(member, p_contra, np.nan), rule.multiplicity)
+    with np.errstate(invalid="ignore"):
+        decided = np.where(q <= rule.alpha, SUPPORTED, np.where(qc <= rule.alpha, CONTRADICTED, NOT_SHOWN))
+    return np.where(member, decided, outcome), q, qc
 
 
 # -- judging -----------------------------------------------------------------------------
@@ -537,32 +757,45 @@ class _Judge:
     def rule(self) -> Rule:
         return self.results.rule
 
+    @property
+    def episodes(self) -> int:
+        return self.results.scale.eval_episodes
+
     def control(self, c: Control) -> tuple[str, str]:
-        """(outcome, reason) of a positive control, judged once per run set."""
+        """(outcome, reason) of a learning control, judged once per run set: SUPPORTED when
+        any of its experiments learned."""
         if c not in self.controls:
-            self.controls[c] = self._control(c)
+            found = [self._learned(c, e) for e in c.experiments]
+            ok = [f for f in found if f[0] == SUPPORTED]
+            if ok:
+                self.controls[c] = ok[0]
+            else:
+                worst = NOT_TESTABLE if all(f[0] == NOT_TESTABLE for f in found) else NOT_SHOWN
+                self.controls[c] = (worst, "; ".join(f[1] for f in found))
         return self.controls[c]
 
-    def _control(self, c: Control) -> tuple[str, str]:
-        final = self.results.arm(c.experiment, c.metric)
+    def _learned(self, c: Control, experiment: str) -> tuple[str, str]:
+        final = self.results.arm(experiment, c.metric)
         if final.arm is None:
             return NOT_TESTABLE, final.problem
+        start = None
         if c.above is None:
-            start = self.results.arm(c.experiment, c.metric, at="start")
-            if start.arm is None:
-                return NOT_TESTABLE, start.problem
-            d = decide(arm_estimate(final.arm, start.arm), lo=0.0, rule=self.rule)
-            what = f"{final.arm.describe()} vs start {fmt(start.arm.mean)}"
+            found = self.results.arm(experiment, c.metric, at="start")
+            if found.arm is None:
+                return NOT_TESTABLE, found.problem
+            start = Summary.of(found.arm, self.episodes)
+            what = f"{final.arm.describe()} vs start {fmt(found.arm.level)}"
         else:
-            d = decide(arm_estimate(final.arm), lo=c.above, rule=self.rule)
             what = final.arm.describe()
+        d = learned(c, Summary.of(final.arm, self.episodes), start, self.rule)
         return d.outcome, f"{what}: {d.outcome} (lower bound {fmt(d.low)})"
 
 
 def judge(claim: Claim, results: Results, bench: Path | None = None, _j: _Judge | None = None) -> Verdict:
-    """The verdict of one claim on the results of one scale."""
+    """The verdict of one claim on the results of one scale, at the per-claim level (the
+    directional family's rule is applied over all claims by `judge_all`)."""
     j = _j or _Judge(results, bench)
-    problem = scale_problem(results.scale)
+    problem = "" if results.scale.name in claim.scales else scale_problem(results.scale)
     if problem:
         return Verdict(claim, NOT_TESTABLE, problem, results.scale, compared=_plain(claim))
     if claim.kind == "speedup":
@@ -587,80 +820,89 @@ def _judge_seeds(claim: Claim, j: _Judge) -> Verdict:
                        scale, a, b, compared=_plain(claim))
     notes = [n for n in (_fewer_seeds_note(x, scale) for x in (a, b) if x is not None) if n] + lookup_notes
     k = claim.kind
+    sa = Summary.of(a, j.episodes)
+    sb = Summary.of(b, j.episodes) if b is not None else None
+    t = test_claim(claim, sa, sb, rule)
+    outcome = str(t.outcome)
+    floors = _floor_note(claim, a, sa, b, sb)
 
     if k == "more_variable":
-        v = variance_ratio(a.std, a.n, b.std, b.n, rule)
-        outcome = variance_outcome(v, rule)
-        p = v.p_greater
-        compared = f"sd {a.describe()} vs {b.describe()}: variance ratio {fmt(v.ratio)}"
-        reason = {SUPPORTED: f"F-test p = {p:.3g} < {rule.alpha}",
-                  CONTRADICTED: f"significantly less variable: F-test p = {v.p_less:.3g}",
-                  NOT_SHOWN: (f"F-test p = {p:.3g}; a variance ratio of {fmt(v.mde)} would be "
-                              f"detected with power {rule.power:g} at n = {a.n}, {b.n}")}[outcome]
-        return _done(claim, outcome, reason, notes, scale, a, b, v.ratio, math.nan, math.nan, p, v.mde,
-                     compared)
-
-    est = arm_estimate(a, b if k in ("greater", "less", "not_greater", "comparable") else None)
-    lo, hi, what = _interval(claim, a, b)
-    d = decide(est, lo, hi, rule)
-    compared = f"{a.describe()}" + (f" vs {b.describe()}" if b is not None and k != "magnitude" else "")
-    compared += f"; {what} = {fmt(est.est)} [{fmt(d.low)}, {fmt(d.high)}]"
-    limit = claim.limit()
-    if k in ("not_greater", "comparable") and claim.relative:
-        limit += f" = {fmt(hi)}"
-    if d.outcome == SUPPORTED:
-        reason = f"{(1 - rule.alpha):.0%} bound(s) inside {limit} (p = {d.p:.3g})"
-    elif d.outcome == CONTRADICTED:
-        reason = f"the opposite shown: {(1 - rule.alpha):.0%} bound(s) outside {limit}"
+        est, low, high = t.est, math.nan, math.nan
+        compared = f"sd {a.describe()} vs {b.describe()}: variance ratio {fmt(t.est)}"
+        if not t.resolved:
+            reason = ("the seeds of an arm agree within what the evaluation resolves (tied seeds, "
+                      f"or every seed at a bound): its variance is not measured ({floors})")
+        else:
+            reason = {SUPPORTED: f"F-test p = {t.p:.3g} < {rule.alpha}",
+                      CONTRADICTED: f"significantly less variable: F-test p = {t.p_contra:.3g}",
+                      NOT_SHOWN: (f"F-test p = {t.p:.3g}; a variance ratio of {fmt(t.mde)} would be "
+                                  f"detected with power {rule.power:g} at n = {a.n}, {b.n}")}[outcome]
     else:
-        reason = (f"neither shown: bounds [{fmt(d.low)}, {fmt(d.high)}] straddle {limit} "
-                  f"(p = {d.p:.3g}); detectable with power {rule.power:g} at {_n(a, b)}: "
-                  f"{fmt(d.mde)} from the limit")
-        if claim.kind in ("not_greater", "comparable") and np.isfinite(hi) and d.mde > hi:
-            reason += f", wider than the margin {fmt(hi)}: too few seeds for this margin"
-    control_verdict = ""
-    if claim.negative and d.outcome == SUPPORTED:
-        control_verdict, why = j.control(claim.control)
-        if control_verdict != SUPPORTED:
-            d_outcome = NOT_SHOWN
-            reason = (f"no positive control: a broken agent would pass ({claim.control.describe()}: "
-                      f"{why}); the claim's own test alone: {reason}")
-            return _done(claim, d_outcome, reason, notes, scale, a, b, est.est, d.low, d.high, d.p,
-                         d.mde, compared, control_verdict)
-    elif claim.negative:
-        control_verdict = j.control(claim.control)[0]
-    return _done(claim, d.outcome, reason, notes, scale, a, b, est.est, d.low, d.high, d.p, d.mde,
-                 compared, control_verdict)
+        est, low, high = (_back(claim, x) for x in (t.est, t.low, t.high))
+        what = _what(claim)
+        compared = f"{a.describe()}" + (f" vs {b.describe()}" if b is not None else "")
+        compared += f"; {what} = {fmt(est)} [{fmt(low)}, {fmt(high)}]"
+        limit = claim.limit()
+        if k in ("not_greater", "comparable") and claim.relative:
+            limit += f" = {fmt(t.hi)}"
+        if math.isnan(t.p):
+            reason = "no uncertainty to judge with: every seed equal and the metric has no floor"
+        elif outcome == SUPPORTED:
+            reason = f"{(1 - rule.alpha):.0%} bound(s) inside {limit} (p = {t.p:.3g})"
+        elif outcome == CONTRADICTED:
+            reason = (f"the opposite shown: {(1 - rule.alpha):.0%} bound(s) outside {limit} "
+                      f"(p = {t.p_contra:.3g})")
+        else:
+            reason = (f"neither shown: bounds [{fmt(low)}, {fmt(high)}] straddle {limit} "
+                      f"(p = {t.p:.3g}); detectable with power {rule.power:g} at {_n(a, b)}: "
+                      f"{fmt(t.mde)} from the limit")
+            if k in ("not_greater", "comparable") and np.isfinite(t.hi) and t.mde > t.hi:
+                reason += f", wider than the margin {fmt(t.hi)}: too few seeds for this margin"
+        if floors:
+            reason += f"; {floors}"
+    control_verdict, why = j.control(claim.control)
+    learned_ok = control_verdict == SUPPORTED
+    if not learned_ok:
+        reason = (f"the agent did not learn ({claim.control.describe()}: {why}); no positive "
+                  f"control, so a broken agent would decide it; the claim's own test alone: {reason}")
+        outcome = NOT_SHOWN
+    member = claim.directional and learned_ok and not math.isnan(t.p)
+    return _done(claim, outcome, reason, notes, scale, a, b, est, low, high, t.p, t.mde, compared,
+                 control_verdict, p_contra=t.p_contra, family=member)
 
 
-def _interval(claim: Claim, a: Arm, b: Arm | None) -> tuple[float, float, str]:
-    """(lo, hi, name of the estimate) of the claim's question."""
-    k, inf = claim.kind, math.inf
-    if k == "greater":
-        return 0.0, inf, "a - b"
-    if k == "less":
-        return -inf, 0.0, "a - b"
-    if k == "above":
-        return claim.bound, inf, "mean"
-    if k == "below":
-        return -inf, claim.bound, "mean"
-    if k == "magnitude":
-        return claim.target / claim.factor, claim.target * claim.factor, "mean"
-    margin = claim.margin * abs(b.mean) if claim.relative else claim.margin
-    if k == "not_greater":
-        return -inf, margin, "a - b"
-    return -margin, margin, "a - b"  # comparable
+def _back(claim: Claim, x) -> float:
+    """An estimate or bound from the analysis scale back to the metric's (a ratio for logs)."""
+    return float(np.exp(x)) if claim.log and np.isfinite(x) and abs(x) < 700 else (
+        float(np.sign(x) * np.inf) if claim.log and np.isfinite(x) else float(x))
+
+
+def _what(claim: Claim) -> str:
+    two = claim.kind in ("greater", "less", "not_greater", "comparable")
+    if claim.log:
+        return "a / b (geometric means)" if two else "geometric mean"
+    return "a - b" if two else "mean"
+
+
+def _floor_note(claim: Claim, a: Arm, sa: Summary, b: Arm | None, sb: Summary | None) -> str:
+    """Names the arms judged with the evaluation's floor instead of their seeds' spread."""
+    used = [f"{arm.experiment} sd {fmt(arm.std)} -> {fmt(float(s.floor))}"
+            for arm, s in ((a, sa), (b, sb)) if arm is not None and s.floor > arm.std]
+    if not used:
+        return ""
+    return "judged at the evaluation's floor (" + ", ".join(used) + ")"
 
 
 def _done(claim, outcome, reason, notes, scale, a, b, estimate, low, high, p, mde, compared,
-          control_verdict="") -> Verdict:
+          control_verdict="", p_contra=math.nan, family=False) -> Verdict:
     if outcome == NOT_SHOWN and scale.env_steps < PAPER_STEPS:
         notes = [*notes, f"judged at {100 * scale.env_steps / PAPER_STEPS:.3g}% of the paper's steps"]
     if notes:
         reason += "; " + "; ".join(notes)
     return Verdict(claim, outcome, reason, scale, a, b, estimate=float(estimate), low=float(low),
                    high=float(high), p_value=float(p), mde=float(mde),
-                   control_verdict=control_verdict, compared=compared)
+                   control_verdict=control_verdict, compared=compared, p_contra=float(p_contra),
+                   family=bool(family))
 
 
 def _n(a: Arm, b: Arm | None) -> str:
@@ -705,7 +947,8 @@ def _judge_speedup(claim: Claim, j: _Judge) -> Verdict:
     rows = table[(table["agent"] == claim.agent) & (table["num_cubes"] == claim.num_cubes)]
     if "status" in rows.columns:  # repro.bench records failures (out of memory) as rows
         rows = rows[rows["status"].fillna("ok").astype(str) == "ok"]
-    rows = rows[pd.to_numeric(rows["raw_steps_per_s"], errors="coerce") > 0]
+    sps = pd.to_numeric(rows["raw_steps_per_s"], errors="coerce")
+    rows = rows[(sps > 0) & np.isfinite(sps)]
     if rows.empty:
         return untestable(f"no {claim.agent} training rows at {claim.num_cubes} cubes in {bench.name}")
     on_gpu = rows[~rows["device"].astype(str).str.lower().str.contains("cpu")]
@@ -718,20 +961,33 @@ def _judge_speedup(claim: Claim, j: _Judge) -> Verdict:
     if not settings:
         return untestable(f"{bench.name} has no GPU setting with both mjx and host rows for "
                           f"{claim.agent} at {claim.num_cubes} cubes")
-    ratios = [(m / h, d, c, n, m, h) for d, c, n, m, h in settings]
+    ratios = [(math.exp(math.log(m) - math.log(h)), d, c, n, m, h) for d, c, n, m, h in settings]
     best = max(ratios)
-    floor = claim.target / claim.factor
-    ok = best[0] >= floor
+    outcome, reason = speedup_outcome(claim, best[0])
     compared = "; ".join(
         f"{_control(c, n)} on {d}: mjx {fmt(m)} vs host {fmt(h)} raw steps/s = {r:.1f}x"
         for r, d, c, n, m, h in ratios
     )
-    reason = (f"best speedup {best[0]:.1f}x {'>=' if ok else '<'} {floor:g}x "
-              f"(paper ~{claim.target:g}x within x{claim.factor:g}) over {len(ratios)} setting(s)")
-    if best[0] > claim.target * claim.factor:
-        reason += f"; larger than the paper's by more than x{claim.factor:g} (a different GPU)"
-    return Verdict(claim, SUPPORTED if ok else CONTRADICTED, reason, scale, estimate=best[0],
-                   compared=compared)
+    return Verdict(claim, outcome, f"{reason} over {len(ratios)} setting(s)", scale,
+                   estimate=best[0], compared=compared)
+
+
+def speedup_outcome(claim: Claim, ratio: float) -> tuple[str, str]:
+    """(outcome, reason) of a Figure 2 claim for the best mjx / host ratio: within a factor
+    `factor` of the paper's either way, or, for "up to", at least target / factor."""
+    lo, hi = claim.target / claim.factor, claim.target * claim.factor
+    if claim.up_to:
+        ok = ratio >= lo
+        reason = (f"best speedup {ratio:.1f}x {'>=' if ok else '<'} {lo:g}x (paper: up to "
+                  f"~{claim.target:g}x, within x{claim.factor:g}; one-sided)")
+        if ratio > hi:
+            reason += f"; larger than the paper's by more than x{claim.factor:g} (a different GPU)"
+    else:
+        ok = lo <= ratio <= hi
+        side = "inside" if ok else ("above" if ratio > hi else "below")
+        reason = (f"best speedup {ratio:.1f}x {side} [{lo:g}x, {hi:g}x] (paper ~{claim.target:g}x "
+                  f"within x{claim.factor:g} either way)")
+    return (SUPPORTED if ok else CONTRADICTED), reason
 
 
 def _control(control, pd_steps) -> str:
@@ -743,25 +999,51 @@ def _control(control, pd_steps) -> str:
     return str(control)
 
 
-def with_holm(verdicts: list[Verdict]) -> list[Verdict]:
-    """Set each verdict's Holm-adjusted p within its figure (claims with a p-value only)."""
-    by_fig: dict[str, list[Verdict]] = {}
-    for v in verdicts:
-        by_fig.setdefault(v.claim.figure, []).append(v)
-    for group in by_fig.values():
-        for v, adj in zip(group, holm([v.p_value for v in group])):
-            v.p_holm = float(adj)
+METHOD_NAMES = {"bh": "Benjamini-Hochberg", "holm": "Holm", "none": "no adjustment"}
+
+
+def with_family(verdicts: list[Verdict], rule: Rule = RULE) -> list[Verdict]:
+    """Decide the directional claims of one run together (`family_rule`): each member's
+    `p_holm` is its adjusted p, and its verdict follows the adjusted p's of SUPPORTED and
+    CONTRADICTED. Rows outside the family (not directional, not testable, the agent did
+    not learn, no p-value) carry no p into it and keep their verdict."""
+    members = [v for v in verdicts if v.family]
+    if not members:
+        return verdicts
+    per_claim = np.array([v.verdict for v in members])
+    out, q, qc = family_rule(per_claim, np.array([v.p_value for v in members]),
+                             np.array([v.p_contra for v in members]), np.ones(len(members), bool), rule)
+    name, m = METHOD_NAMES[rule.multiplicity], len(members)
+    for v, new, qi, qci in zip(members, out, q, qc):
+        v.p_holm = float(qi)
+        tail = (f"{name} over the {m} directional claims of this run: adjusted p = {qi:.3g}"
+                f" (of CONTRADICTED {qci:.3g})")
+        if new != v.verdict:
+            v.reason = (f"{v.verdict} at the per-claim level, {new} after {tail} at {rule.alpha:g}; "
+                        f"per-claim: {v.reason}")
+            v.verdict = str(new)
+        else:
+            v.reason += f"; {tail}"
     return verdicts
+
+
+def with_holm(verdicts: list[Verdict], rule: Rule = RULE) -> list[Verdict]:
+    """The family's rule (kept under its old name; the rule is `Rule.multiplicity`)."""
+    return with_family(verdicts, rule)
 
 
 def judge_all(results_dir: str | Path, scale: str | Scale, rule: Rule = RULE,
               bench: Path | None = None, claims: list[Claim] | None = None) -> list[Verdict]:
-    """Verdicts of every claim (or of `claims`) at one scale, with Holm p per figure."""
+    """Verdicts of every claim judged at `scale` (`claims_for`; or of `claims`), the
+    directional family decided together (`with_family`)."""
     scale = get_scale(scale) if isinstance(scale, str) else scale
     results = Results(Path(results_dir), scale, rule)
     j = _Judge(results, bench)
-    return with_holm([judge(c, results, bench, j) for c in (CLAIMS if claims is None else claims)])
+    chosen = claims_for(scale) if claims is None else claims
+    return with_family([judge(c, results, bench, j) for c in chosen], rule)
 
 
-__all__ = ["CLAIMS", "Claim", "Control", "Verdict", "KINDS", "NEGATIVE_KINDS", "VERDICTS", "EARLY",
-           "judge", "judge_all", "scale_problem", "passages", "section_of", "with_holm", "stats"]
+__all__ = ["CLAIMS", "Claim", "Control", "Verdict", "KINDS", "NEGATIVE_KINDS", "DIRECTIONAL_KINDS",
+           "VERDICTS", "EARLY", "Summary", "Test", "check_claims", "claims_for", "family_rule",
+           "interval", "judge", "judge_all", "learned", "magnitude_windows", "scale_problem",
+           "passages", "section_of", "test_claim", "with_family", "with_holm", "stats"]

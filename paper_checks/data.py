@@ -4,15 +4,17 @@ Two sources, in this order of preference:
 
 1. Run folders `results/<scale>/runs/<experiment>/seed<k>/metrics.csv`: each complete seed
    gives its own final value (the mean of its final window, `stats.final_window`), and the
-   arm is the mean, sample std and count of those values. This is the rule exactly.
+   arm is the mean, sample std and count of those values. This is the rule exactly. Every
+   seed left out (incomplete, invalid, no finite value, a ratio <= 0) is named.
 2. The figure CSV `results/<scale>/figN.csv` (long format: experiment, env_steps, metric,
-   mean, std, n_seeds), used when the run folders are absent or hold too few complete
-   seeds. Its mean over the final window's steps is exactly the mean of the seeds' final
-   values. The per-seed spread of those values is not in the file; it is taken as
+   mean, std, n_seeds), used only when the experiment has no run folders at all: folders
+   that are not all complete are never replaced by an older table. Its mean over the
+   final window's steps is exactly the mean of the seeds' final values. The per-seed spread of those values is not in the file; it is taken as
    the mean of the per-step stds over the window, which is the exact value when the seeds
    keep their order over the window and an upper bound otherwise (Minkowski). That makes
    the fallback conservative for "A beats B" claims and lenient for "A is not better than
-   B" claims; every row says which source it used.
+   B" claims; every row says which source it used. For a ratio (`stats.LOG_METRICS`) the
+   log's mean and spread are the log-normal ones of that mean and std.
 
 Whether a seed's run counts is `repro.runs`'s rule (the one definition every stage uses):
 only a **complete** run folder is read (`seed_problem` says why another is not). A seed
@@ -35,7 +37,7 @@ import pandas as pd
 from repro import contracts, runs
 from repro.experiments import Scale, figures_of
 
-from .stats import RULE, Arm, Rule, final_window, summarise
+from .stats import LOG_METRICS, RULE, Arm, Rule, final_window, on_scale, safe_mean, summarise
 
 AT = ("final", "start")
 FIGURE_NEEDED = set(contracts.FIGURE_COLUMNS) - {"diverged"}
@@ -84,11 +86,14 @@ class Results:
         """Performance of `experiment` on `metric`; runs first, then figure CSVs.
 
         `at="final"`: final performance (the rule); `at="start"`: the first evaluation.
+        A figure CSV is read only when the experiment has no run folders at all: where
+        folders exist but are not all complete, an older figure CSV would stand in for
+        runs that are not finished, so the arm is NOT TESTABLE with the folders' reasons.
         """
         if at not in AT:
             raise ValueError(f"unknown at={at!r}; allowed: {AT}")
         runs = self._from_runs(experiment, metric, at)
-        if runs.arm is not None:
+        if runs.arm is not None or self._seed_runs(experiment):
             return runs
         figures = ([figure] if figure else []) + [f for f in figures_of(experiment) if f != figure]
         problems = [runs.problem]
@@ -98,10 +103,8 @@ class Results:
                 return found
             if found.problem:
                 problems.append(found.problem)
-        if len(problems) == 1 and self._seed_runs(experiment) is None:
-            return Lookup(None, f"no results for {experiment} (no run folders, no figure CSV rows)")
         if len(problems) == 1:
-            problems.append(f"no figure CSV has {metric} for {experiment}")
+            return Lookup(None, f"no results for {experiment} (no run folders, no figure CSV rows)")
         return Lookup(None, "; ".join(p for p in problems if p))
 
     # -- run folders -------------------------------------------------------------------
@@ -115,7 +118,8 @@ class Results:
                 for sub in sorted(folder.iterdir()):
                     seed = contracts.seed_of_dir(sub.name)
                     if seed is not None:
-                        status = runs.inspect(sub)
+                        # The run this folder must hold, wherever the results folder lies.
+                        status = runs.inspect(sub, contracts.Identity(self.scale.name, experiment, seed))
                         if status.state != "absent":
                             found[seed] = status
             self._runs[experiment] = found
@@ -123,9 +127,9 @@ class Results:
 
     def _from_runs(self, experiment: str, metric: str, at: str = "final") -> Lookup:
         seeds = self._seed_runs(experiment)
-        if seeds is None:
+        if not seeds:
             return Lookup(None, f"no run folders for {experiment}")
-        finals, skipped, carried = [], [], []
+        finals, used, evals, skipped, carried = [], [], [], [], []
         for seed, status in sorted(seeds.items()):
             why = seed_problem(status, metric)
             if not why:
@@ -135,15 +139,19 @@ class Results:
                 pairs = [p for p in pairs if p[1] is not None]
                 if not pairs:
                     why = f"has no finite {metric}"
+            if not why:
+                window = ([pairs[0][1]] if at == "start" else
+                          final_window([p[0] for p in pairs], [p[1] for p in pairs], self.rule))
+                value = safe_mean(window)
+                if not math.isfinite(on_scale(metric, [value])[0]):
+                    why = f"has a non-positive {metric} ({value:g}: no logarithm)"
             if why:
                 skipped.append(f"seed{seed} {why}")
                 continue
-            if at == "start":
-                finals.append(float(pairs[0][1]))
-                continue
-            window = final_window([p[0] for p in pairs], [p[1] for p in pairs], self.rule)
-            finals.append(sum(window) / len(window))
-            if status.diverged and any(f for s, _, f in pairs[-len(window):]):
+            finals.append(value)
+            used.append(seed)
+            evals.append(len(window))
+            if at == "final" and status.diverged and any(f for s, _, f in pairs[-len(window):]):
                 carried.append(f"seed{seed} {status.diverged.describe()}")
         if len(finals) < self.rule.min_seeds:
             detail = f" ({'; '.join(skipped)})" if skipped else ""
@@ -152,11 +160,14 @@ class Results:
                 f"{experiment}: {len(finals)} usable seed(s) in run folders, "
                 f"need {self.rule.min_seeds}{detail}",
             )
-        note = ""
+        notes = []
+        if skipped:
+            notes.append(f"{experiment} left out {'; '.join(skipped)}")
         if carried:
-            note = (f"{experiment} {'; '.join(carried)}: its last finite {metric} is carried "
-                    "into its final window")
-        return Lookup(summarise(experiment, metric, finals, "runs"), note=note)
+            notes.append(f"{experiment} {'; '.join(carried)}: its last finite {metric} is carried "
+                         "into its final window")
+        arm = summarise(experiment, metric, finals, "runs", evals=min(evals), seeds=used)
+        return Lookup(arm, note="; ".join(notes))
 
     # -- figure CSVs -------------------------------------------------------------------
 
@@ -200,10 +211,15 @@ class Results:
         std = float(window["std"].mean())
         if not (math.isfinite(mean) and math.isfinite(std)):
             return Lookup(None, f"{name}: {experiment} has non-finite {metric} in its final evaluations")
+        if metric in LOG_METRICS:  # log-normal moments: the log's mean and spread
+            if mean <= 0:
+                return Lookup(None, f"{name}: {experiment} has a non-positive mean {metric}")
+            var = math.log1p((std / mean) ** 2)
+            mean, std = math.log(mean) - var / 2, math.sqrt(var)
         note = ""
         if "diverged" in window.columns:
             seeds = sorted({s for cell in window["diverged"].dropna().astype(str) for s in cell.split()})
             if seeds:
                 note = (f"{name}: {experiment} seed(s) {' '.join(seeds)} diverged; their last finite "
                         f"{metric} is carried into the final window")
-        return Lookup(Arm(experiment, metric, mean, std, n, name), note=note)
+        return Lookup(Arm(experiment, metric, mean, std, n, name, evals=len(window)), note=note)

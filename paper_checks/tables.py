@@ -13,7 +13,7 @@ from repro.contracts import CLAIMS_COLUMNS as COLUMNS  # claims.csv, in order
 from repro.experiments import get_scale
 from repro.atomic import atomic_write_text
 
-from .claims import EARLY, PAPER_STEPS, Verdict
+from .claims import EARLY, METHOD_NAMES, PAPER_STEPS, Verdict
 from .stats import OUTCOMES, RULE, Rule, fmt
 
 
@@ -49,6 +49,8 @@ def _cell(text) -> str:
 def _p(v: Verdict) -> str:
     if math.isnan(v.p_value):
         return ""
+    if math.isnan(v.p_holm):
+        return f"{v.p_value:.3g}"
     return f"{v.p_value:.3g} ({v.p_holm:.3g})"
 
 
@@ -63,11 +65,14 @@ def to_markdown(verdicts: list[Verdict], scale: str, rule: Rule = RULE) -> str:
         ", ".join(f"{counts[o]} {o}" for o in OUTCOMES) + f" of {len(verdicts)} claims. "
         f"One-sided {(1 - rule.alpha):.0%} confidence bounds (Welch or one-sample t; TOST for "
         f"margins) on each seed's mean of its last {rule.final_evals} evaluations within the last "
-        f"{rule.final_fraction:.0%} of its steps; negative claims need a SUPPORTED positive control; "
-        f"MDE: the distance from the limit detectable with power {rule.power:g}; p (Holm within "
-        f"the figure). The rule: docs/statistics.md.",
+        f"{rule.final_fraction:.0%} of its steps, no narrower than the evaluation resolves; every "
+        f"claim needs a SUPPORTED learning control (else NOT SHOWN: the agent did not learn); the "
+        f"{sum(v.family for v in verdicts)} directional claims are decided together "
+        f"({METHOD_NAMES[rule.multiplicity]} at {rule.alpha:g}); MDE: the distance from the limit "
+        f"detectable with power {rule.power:g}; p (adjusted, directional claims). "
+        f"The rule: docs/statistics.md.",
         "",
-        "| Figure | Claim | Verdict | Label | Limit | Compared | MDE | p (Holm) | Seeds | Control | Reason | The paper says |",
+        "| Figure | Claim | Verdict | Label | Limit | Compared | MDE | p (adjusted) | Seeds | Control | Reason | The paper says |",
         "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for v in verdicts:
@@ -93,7 +98,7 @@ def claims_table(claims=None) -> str:
     claims = CLAIMS if claims is None else claims
     whys: dict[str, list[str]] = {}
     controls: dict[str, list[str]] = {}
-    lines = ["| Claim | Kind | Limit | Metric and arms | Positive control |",
+    lines = ["| Claim | Kind | Limit | Metric and arms | Learning control |",
              "| --- | --- | --- | --- | --- |"]
     for c in claims:
         arms = f"{c.metric}: a = `{c.a}`" + (f", b = `{c.b}`" if c.b else "") if c.final else \
@@ -104,7 +109,8 @@ def claims_table(claims=None) -> str:
             controls.setdefault(c.control.why, []).append(c.id)
         if c.why:
             whys.setdefault(c.why, []).append(c.id)
-        lines.append("| " + " | ".join(_cell(x) for x in (f"`{c.id}`", c.kind, c.limit(), arms, control)) + " |")
+        kind = c.kind + (" (family)" if c.directional else "")
+        lines.append("| " + " | ".join(_cell(x) for x in (f"`{c.id}`", kind, c.limit(), arms, control)) + " |")
     for title, table in (("Why these limits", whys), ("Why these controls", controls)):
         lines += ["", f"{title}:", ""]
         lines += [f"- {why} ({', '.join(f'`{i}`' for i in ids)})." for why, ids in table.items()]
@@ -118,3 +124,27 @@ def write(verdicts: list[Verdict], out_csv: str | Path, scale: str, rule: Rule =
     atomic_write_text(out_csv, to_csv(verdicts, rule))
     atomic_write_text(out_md, to_markdown(verdicts, scale, rule))
     return out_md
+
+
+def replace_block(text: str, name: str, block: str) -> str:
+    """`text` with the lines between `<!-- name: ... -->` and `<!-- /name -->` set to `block`."""
+    start = text.index(f"<!-- {name}")
+    body = text.index("\n", start) + 1
+    end = text.index(f"<!-- /{name} -->")
+    return text[:body] + block + text[end:]
+
+
+def doc_block(text: str, name: str) -> str:
+    """The lines between `<!-- name: ... -->` and `<!-- /name -->` of `text`."""
+    start = text.index(f"<!-- {name}")
+    return text[text.index("\n", start) + 1 : text.index(f"<!-- /{name} -->")]
+
+
+def write_docs(path: str | Path, power_table: str | None = None) -> None:
+    """Regenerate docs/statistics.md's generated blocks: the claims table and (when given,
+    from `power.markdown(power.table())`) the power table."""
+    path = Path(path)
+    text = replace_block(path.read_text(), "claims-table", claims_table())
+    if power_table is not None:
+        text = replace_block(text, "power-table", power_table)
+    atomic_write_text(path, text)

@@ -40,22 +40,17 @@ from paper_checks import (CLAIMS, CONTRADICTED, NOT_SHOWN, NOT_TESTABLE, RULE, S
 from paper_checks import power, tables
 from paper_checks.__main__ import main
 from paper_checks.claims import EARLY, NEGATIVE_KINDS, VERDICTS, Verdict, passages
-from paper_checks.stats import variance_outcome, variance_ratio
+from paper_checks.stats import bh, floor_sd, variance_outcome, variance_ratio
+from claim_worlds import (GPU, PAPER, curve, needed, paper_spread, paper_world, reverse, steps_of,
+                          verdicts_by_id, write_bench, write_figures, write_runs)
 from repro import runs
 from repro.experiments import FIGURES, SCALES, get_experiment, seeds_for
 
 ROOT = Path(__file__).resolve().parents[1]
-PAPER = SCALES["paper"]
-GPU = SCALES["gpu"]
-N_EVALS = 6  # evaluations written per synthetic run: enough for a final window, cheap to read
 SEED_CLAIMS = [c for c in CLAIMS if c.kind != "speedup"]
 SPEED_CLAIMS = [c for c in CLAIMS if c.kind == "speedup"]
 ALL_EXPERIMENTS = sorted({e for exps in FIGURES.values() for e in exps})
 BY_ID = {c.id: c for c in CLAIMS}
-
-
-def steps_of(scale, n=N_EVALS):
-    return [round(scale.env_steps * i / (n - 1)) for i in range(n)]
 
 
 # -- the rule's helpers against scipy ------------------------------------------------------
@@ -123,12 +118,24 @@ def test_tost_is_two_one_sided_tests():
     assert decide(welch(0.8, 0.01, 3, 0.5, 0.01, 3), lo=-0.1, hi=0.1).outcome == CONTRADICTED
 
 
-def test_zero_spread_collapses_the_bounds():
+def test_no_uncertainty_decides_nothing():
+    """Zero spread and no floor: NOT SHOWN with no p-value (it was SUPPORTED at p = 0)."""
     zeros = one_sample(0.0, 0.0, 3)
-    assert decide(zeros, hi=0.02).outcome == SUPPORTED
-    assert decide(zeros, lo=0.02).outcome == CONTRADICTED
-    assert decide(welch(0.0, 0.0, 2, 0.0, 0.0, 2), lo=0.0).outcome == NOT_SHOWN  # equal: not "beats"
-    assert decide(welch(0.3, 0.0, 2, 0.1, 0.0, 2), lo=0.0).outcome == SUPPORTED
+    for d in (decide(zeros, hi=0.02), decide(zeros, lo=0.02), decide(welch(0.3, 0.0, 2, 0.1, 0.0, 2), lo=0.0)):
+        assert d.outcome == NOT_SHOWN and math.isnan(d.p) and math.isnan(d.p_contra)
+    # With the floor of 384 episodes, an all-zero arm of 3 seeds is below 0.02 after all:
+    floor = floor_sd("success", 0.0, 128, 3)
+    assert floor == pytest.approx(math.sqrt((2 / 388) * (1 - 2 / 388) / 384))
+    assert decide(one_sample(0.0, 0.0, 3, floor), hi=0.02).outcome == SUPPORTED
+    assert decide(one_sample(0.0, 0.0, 3, floor), lo=0.02).outcome == CONTRADICTED
+    # ... and two tied arms, or 0.3 against 0.1 with 2 tied seeds each, are what they are.
+    tie = welch(0.0, 0.0, 2, 0.0, 0.0, 2, floor, floor)
+    assert decide(tie, lo=0.0).outcome == NOT_SHOWN and decide(tie, hi=0.0).outcome == NOT_SHOWN
+    f3, f1 = floor_sd("success", 0.301, 128, 3), floor_sd("success", 0.300, 128, 3)
+    assert decide(welch(0.301, 0.0, 3, 0.300, 0.0, 3, f3, f1), lo=0.0).outcome == NOT_SHOWN
+    # The floor is the evaluation's resolution, not a wall: 0.3 against 0.1 is resolved.
+    f3, f1 = floor_sd("success", 0.3, 128, 3), floor_sd("success", 0.1, 128, 3)
+    assert decide(welch(0.3, 0.0, 3, 0.1, 0.0, 3, f3, f1), lo=0.0).outcome == SUPPORTED
 
 
 def test_minimum_detectable_effect_has_the_stated_power():
@@ -197,12 +204,16 @@ def test_power_of_the_headline_effect_at_the_papers_seed_count(spread):
 
 def test_power_table_command_prints_and_writes(tmp_path, capsys):
     out = tmp_path / "power.csv"
-    assert power.main(["--worlds", "200", "--out", str(out)]) == 0
+    assert power.main(["--worlds", "200", "--world-draws", "10", "--out", str(out)]) == 0
     table = pd.read_csv(out)
-    assert set(table.spread) == set(SPREADS) and table.supported.between(0, 1).all()
+    counts = table.scenario.str.contains("mean SUPPORTED")
+    assert set(table.spread) == set(SPREADS) and table[~counts].supported.between(0, 1).all()
+    assert table[counts].supported.between(0, len(CLAIMS)).all() and counts.sum() == 2 * len(SPREADS)
+    assert table.contradicted.between(0, 1).all()
     assert "headline" in capsys.readouterr().out
-    with pytest.raises(SystemExit):
-        power.main(["--worlds", "3"])
+    for bad in (["--worlds", "3"], ["--world-draws", "2"]):
+        with pytest.raises(SystemExit):
+            power.main(bad)
 
 
 def test_power_limit_at_half_relative_spread_is_the_t_tests():
@@ -278,16 +289,21 @@ def test_every_figure_has_claims_and_the_wording_fixes_are_there():
     assert near and all(c.kind == "below" and c.bound == 0.02 for c in near)
 
 
-def test_negative_claims_state_a_limit_a_reason_and_a_control():
+def test_every_claim_about_an_agent_states_a_limit_a_reason_and_a_learning_control():
+    registry = {e for exps in FIGURES.values() for e in exps}
     for c in CLAIMS:
+        if c.kind == "speedup":
+            assert c.control is None, c.id  # throughput is not a trained agent's behaviour
+            continue
+        assert c.control is not None and c.control.why, c.id
+        assert set(c.control.experiments) <= registry
         if c.kind in NEGATIVE_KINDS:
-            assert c.control is not None and c.control.why and c.why, c.id
-            assert c.control.experiment in {e for exps in FIGURES.values() for e in exps}
-            assert c.bound is not None or c.margin is not None
-        else:
-            assert c.control is None, c.id
-    with pytest.raises(ValueError, match="control"):
-        dataclasses.replace(BY_ID["fig1_crl_none_3c_pd5"], control=None)
+            assert c.why and (c.bound is not None or c.margin is not None), c.id
+        else:  # a positive claim's control reads the agent's own learning (reward over training)
+            assert c.control.above is None and c.control.metric == "reward", c.id
+    for claim_id in ("fig1_crl_none_3c_pd5", "fig1_stablecrl_progress_4c_raw", "fig3_crl_pd1_reward_gt_raw"):
+        with pytest.raises(ValueError, match="control"):
+            dataclasses.replace(BY_ID[claim_id], control=None)
 
 
 def _squash(text: str) -> str:
@@ -321,170 +337,7 @@ def test_the_vendored_passages_are_package_data():
     assert "paper_quotes.json" in pyproject or "*.json" in pyproject
 
 
-# -- synthetic worlds on disk --------------------------------------------------------------
-
-
-def paper_world() -> dict[str, dict[str, float]]:
-    """Final value of every experiment and metric, in a world where the paper is right."""
-    world = {}
-    for name in ALL_EXPERIMENTS:
-        values = {"reward": 0.5, "success": 0.0, "easy_success": 0.0}
-        if get_experiment(name).agent == "crl":
-            values.update(critic_accuracy=0.5, shortcut_accuracy=0.5, distance_ratio=5.0)
-        world[name] = values
-    settings = {
-        "ppo_4c_raw": dict(reward=0.2),
-        "ppo_4c_pd1": dict(reward=0.4, easy_success=0.1),
-        "ppo_4c_pd5": dict(reward=0.6, easy_success=0.5, success=0.3),
-        "ppo_3c_raw": dict(success=0.3),
-        "crl_4c_raw": dict(reward=0.2, distance_ratio=150.0, shortcut_accuracy=0.99, critic_accuracy=0.95),
-        "crl_4c_pd1": dict(reward=0.4, easy_success=0.05, distance_ratio=9.0, shortcut_accuracy=0.6,
-                           critic_accuracy=0.7),
-        "crl_4c_pd5": dict(reward=0.6, easy_success=0.1, distance_ratio=2.0, shortcut_accuracy=0.3,
-                           critic_accuracy=0.5),
-        "crl_4c_pd5_res16x256": dict(reward=0.55),
-        "crl_4c_pd5_res32x1024": dict(reward=0.6),
-        "crl_4c_pd5_r2": dict(easy_success=0.12),
-        "crl_4c_pd5_r6": dict(easy_success=0.4),
-        "crl_4c_pd5_r12": dict(easy_success=0.6),
-        "crl_4c_pd5_r48": dict(easy_success=0.6),
-        "crl_4c_pd5_ent001": dict(easy_success=0.15),
-        "stablecrl_4c_pd5": dict(easy_success=0.8, success=0.6),
-        "stablecrl_3c_pd5": dict(success=0.9),
-        "ppo_3c_pd5": dict(success=0.4),
-        "stablecrl_5c_pd5": dict(success=0.2),
-        "ppo_5c_pd5": dict(success=0.2),
-        "stablecrl_3c_raw": dict(success=0.5),
-        "stablecrl_4c_raw": dict(success=0.3),
-        "stablecrl_scaled_5c_raw": dict(success=0.1),
-        "stablecrl_scaled_6c_pd5": dict(success=0.2),
-        "stablecrl_6c_pd5": dict(success=0.02),
-        "stablecrl_scaled_4c_pd5": dict(success=0.4),
-        "stablecrl_scaled_4c_raw": dict(success=0.1),
-        "stablecrl_scaled_5c_pd5": dict(success=0.1),
-        "stablecrl_5c_raw": dict(success=0.0),
-    }
-    for name, values in settings.items():
-        world[name].update(values)
-    return world
-
-
-def paper_spread() -> dict[str, float]:
-    """Relative seed spread per experiment: 2%, and 30% for StableCRL-Scaled ("higher variance")."""
-    return {e: (0.3 if e.startswith("stablecrl_scaled") else 0.02) for e in ALL_EXPERIMENTS}
-
-
-def seed_factors(n: int, spread: float) -> list[float]:
-    """n fixed multiplicative factors with mean 1 and sample standard deviation `spread`."""
-    z = np.linspace(-1.0, 1.0, n) if n > 1 else np.zeros(1)
-    if n > 1:
-        z = z / z.std(ddof=1)
-    return list(1.0 + spread * z)
-
-
-def curve(final: float, steps) -> list[float]:
-    """A learning curve from 0 that holds `final` over (at least) the final window."""
-    ramp = max(len(steps) - RULE.final_evals, 1)
-    return [final * min(i / ramp, 1.0) for i in range(len(steps))]
-
-
-def n_seeds(name, scale):
-    return len(seeds_for(name, scale.name))
-
-
-def write_runs(root: Path, world, experiments=None, scale=PAPER, steps=None, curves=None, spread=None,
-               seeds=None, flat=False):
-    """Complete run folders results/<scale>/runs/<exp>/seed<k>/, published as `repro train` does."""
-    steps = steps or steps_of(scale)
-    spread = spread or paper_spread()
-    for name in experiments or world:
-        n = seeds or n_seeds(name, scale)
-        factors = seed_factors(n, spread[name])
-        for seed in range(n):
-            metrics = list(world[name])
-            columns = {}
-            for m in metrics:
-                final = world[name][m] * factors[seed]
-                columns[m] = ((curves or {}).get((name, m, seed))
-                              or ([final] * len(steps) if flat else curve(final, steps)))
-            order = [*runs.SHARED_COLUMNS, *(m for m in metrics if m not in runs.SHARED_COLUMNS)]
-            rows = [{"env_steps": step, "raw_steps": step, "sps": 1e5,
-                     **{m: float(columns[m][i]) for m in metrics}} for i, step in enumerate(steps)]
-            # Synthetic files need no durability: skipping fsync makes a world ~10x faster to write.
-            with mock.patch.object(os, "fsync", lambda fd: None):
-                runs.publish(runs.run_dir(scale.name, name, seed, root),
-                             {runs.METRICS: runs.metrics_csv(rows, order)},
-                             {"scale": scale.name, "experiment": name, "seed": seed,
-                              "num_evals": len(steps)})
-
-
-def write_figures(root: Path, world, figures=None, scale=PAPER, experiments=None, seeds=None):
-    """results/<scale>/figN.csv only (no run folders), aggregated as the pipeline does."""
-    steps = steps_of(scale)
-    spread = paper_spread()
-    (root / scale.name).mkdir(parents=True, exist_ok=True)
-    for fig in figures or FIGURES:
-        lines = ["experiment,env_steps,metric,mean,std,n_seeds"]
-        for name in FIGURES[fig]:
-            if experiments is not None and name not in experiments:
-                continue
-            n = seeds or n_seeds(name, scale)
-            for metric, final in world[name].items():
-                per_seed = [curve(final * f, steps) for f in seed_factors(n, spread[name])]
-                for i, step in enumerate(steps):
-                    vals = [c[i] for c in per_seed]
-                    std = statistics.stdev(vals) if n > 1 else float("nan")
-                    lines.append(f"{name},{step},{metric},{statistics.fmean(vals)!r},{std!r},{n}")
-        (root / scale.name / f"{fig}.csv").write_text("\n".join(lines) + "\n")
-
-
-def write_bench(root: Path, ppo=(900_000.0, 60_000.0), crl=(170_000.0, 18_000.0),
-                device="gpu:NVIDIA H100 80GB HBM3"):
-    rows = []
-    for agent, cubes, (mjx, host) in (("ppo", 3, ppo), ("crl", 8, crl)):
-        for backend, sps in (("mjx", mjx), ("host", host)):
-            rows.append(dict(device=device, backend=backend, agent=agent, num_cubes=cubes, control="pd",
-                             pd_steps=5, num_envs=2048, decisions_per_s=sps / 5, raw_steps_per_s=sps,
-                             peak_mem_mb=1000))
-    rows.append(dict(device=device, backend="mjx", agent="physics", num_cubes=3, control="raw", pd_steps=1,
-                     num_envs=16384, decisions_per_s=5e6, raw_steps_per_s=5e6, peak_mem_mb=500))
-    path = root / "bench" / "sps.csv"
-    path.parent.mkdir(parents=True, exist_ok=True)
-    pd.DataFrame(rows).to_csv(path, index=False)
-    return path
-
-
-def reverse(claim, world, spread):
-    """The same world with one claim turned around."""
-    world = {k: dict(v) for k, v in world.items()}
-    spread = dict(spread)
-    a, b, m = claim.a, claim.b, claim.metric
-    if claim.kind in ("greater", "less"):
-        world[a][m], world[b][m] = world[b][m], world[a][m]
-    elif claim.kind == "not_greater":
-        world[a][m] = world[b][m] * 1.5 + 0.3
-    elif claim.kind == "comparable":
-        world[a][m] = world[b][m] + 0.5
-    elif claim.kind == "above":
-        world[a][m] = 0.0
-    elif claim.kind == "below":
-        world[a][m] = 0.5
-    elif claim.kind == "magnitude":
-        world[a][m] = claim.target * 10
-    elif claim.kind == "more_variable":
-        spread[a], spread[b] = spread[b], spread[a]
-    else:
-        raise AssertionError(claim.kind)
-    return world, spread
-
-
-def needed(claim):
-    """Experiments a claim reads: its arms and its control's."""
-    return tuple(claim.experiments) + ((claim.control.experiment,) if claim.control else ())
-
-
-def verdicts_by_id(verdicts):
-    return {v.claim.id: v for v in verdicts}
+# -- synthetic worlds on disk (tests/claim_worlds.py writes them) ------------------------
 
 
 @pytest.fixture(scope="module")
@@ -503,9 +356,12 @@ def test_every_claim_is_supported_when_the_paper_holds(world_dir):
         assert v.label == ""  # the paper's budget
         if v.claim.kind != "speedup":
             assert v.source == "runs" and v.n_seeds == v.seeds_planned
-            assert v.mde >= 0 and 0 <= v.p_value <= v.p_holm <= 1
-        if v.claim.negative:
-            assert v.control_verdict == SUPPORTED
+            assert v.mde >= 0 and 0 <= v.p_value <= 1
+            assert v.control_verdict == SUPPORTED  # every claim's agent learned
+            if v.claim.directional:  # decided by the family's adjusted p
+                assert v.family and v.p_value <= v.p_holm <= RULE.alpha
+            else:
+                assert not v.family and math.isnan(v.p_holm)
 
 
 @pytest.mark.parametrize("claim", SEED_CLAIMS, ids=lambda c: c.id)
@@ -571,6 +427,9 @@ def test_the_pipelines_own_figure_csvs_give_the_same_verdicts(world_dir, tmp_pat
     for v in judge_all(tmp_path, "paper", claims=SEED_CLAIMS):
         assert v.source == f"{v.claim.figure}.csv"
         assert v.verdict == from_runs[v.claim.id].verdict == SUPPORTED, (v.claim.id, v.reason)
+        if v.claim.log:  # log-normal moments of the table's mean and std: close, not equal
+            assert v.a.level == pytest.approx(from_runs[v.claim.id].a.level, rel=0.01)
+            continue
         assert v.a.mean == pytest.approx(from_runs[v.claim.id].a.mean)
         assert v.a.std == pytest.approx(from_runs[v.claim.id].a.std)
 
@@ -668,13 +527,36 @@ def test_in_the_claimed_direction_but_underpowered_is_not_shown(tmp_path):
     assert v.mde > v.estimate > 0
 
 
-def test_holm_is_applied_within_each_figure(world_dir):
+def test_the_family_rule_is_benjamini_hochberg_over_the_directional_claims(world_dir):
     verdicts = judge_all(world_dir, "paper")
-    for fig in {v.claim.figure for v in verdicts}:
-        group = [v for v in verdicts if v.claim.figure == fig]
-        expected = holm([v.p_value for v in group])
-        for v, e in zip(group, expected):
-            assert (math.isnan(v.p_holm) and math.isnan(e)) or v.p_holm == pytest.approx(e)
+    members = [v for v in verdicts if v.family]
+    assert [v.claim.id for v in members] == [c.id for c in CLAIMS if c.directional]
+    for v, q in zip(members, bh([v.p_value for v in members])):
+        assert v.p_holm == pytest.approx(q) and f"over the {len(members)} directional" in v.reason
+    assert all(math.isnan(v.p_holm) for v in verdicts if not v.family)
+    holm_rule = dataclasses.replace(RULE, multiplicity="holm")
+    members = [v for v in judge_all(world_dir, "paper", rule=holm_rule) if v.family]
+    for v, q in zip(members, holm([v.p_value for v in members])):
+        assert v.p_holm == pytest.approx(q) and "Holm over" in v.reason
+    with pytest.raises(ValueError, match="multiplicity"):
+        dataclasses.replace(RULE, multiplicity="bonferroni")
+
+
+def test_bh_matches_its_definition():
+    rng = np.random.default_rng(4)
+    for _ in range(20):
+        p = rng.uniform(0, 0.2, rng.integers(1, 9))
+        p[rng.uniform(size=p.size) < 0.2] = np.nan
+        got = bh(p)
+        valid = [i for i in range(p.size) if not np.isnan(p[i])]
+        order = sorted(valid, key=lambda i: p[i])
+        m = len(order)
+        for rank, i in enumerate(order):
+            ref = min(1.0, min(m * p[order[j]] / (j + 1) for j in range(rank, m)))
+            assert got[i] == pytest.approx(ref)
+        assert np.isnan(got[np.isnan(p)]).all()
+    rows = rng.uniform(size=(5, 7))  # along the last axis, row by row
+    assert np.allclose(bh(rows), np.array([bh(r) for r in rows]))
 
 
 # -- scales and Figure 2 -------------------------------------------------------------------
@@ -803,25 +685,38 @@ def test_arm_description_is_readable():
 
 def test_pytest_paper_checks_fails_on_a_contradicted_claim_and_prints_the_table(tmp_path):
     """The installed user's check, from any folder, fails on a CONTRADICTED claim."""
-    claim = BY_ID["fig7_both_gt_r12"]
+    claim = BY_ID["fig1_stablecrl_gt_crl_3c_raw"]  # its arms feed no other claim
     world, spread = reverse(claim, paper_world(), paper_spread())
     write_runs(tmp_path, world, spread=spread)
     write_bench(tmp_path)
+    off = {v.claim.id: v.verdict for v in judge_all(tmp_path, "paper") if v.verdict != SUPPORTED}
+    # CRL 3-cube raw now succeeds: "CRL makes no progress there" is contradicted as well.
+    assert off == {claim.id: CONTRADICTED, "fig1_crl_none_3c_raw": CONTRADICTED}
     env = {**os.environ, "PAPER_CHECKS_SCALE": "paper", "PAPER_CHECKS_RESULTS": str(tmp_path)}
     done = subprocess.run(
         [sys.executable, "-m", "pytest", "--pyargs", "paper_checks", "-q", "-p", "no:cacheprovider"],
         cwd=tmp_path, capture_output=True, text=True, timeout=120, env=env,
     )
     assert done.returncode == 1, done.stdout[-2000:]
-    assert f"1 failed, {len(CLAIMS) - 1} passed" in done.stdout
-    assert "test_claim[fig7_both_gt_r12]" in done.stdout
+    assert f"{len(off)} failed, {len(CLAIMS) - len(off)} passed" in done.stdout
+    assert f"test_claim[{claim.id}]" in done.stdout
     assert "paper claims" in done.stdout and f"**{CONTRADICTED}**" in done.stdout
 
 
 def test_docs_carry_the_claims_table_of_the_code():
     """docs/statistics.md shows each claim's kind, limit and control exactly as claims.py has them."""
     doc = (ROOT / "docs" / "statistics.md").read_text()
-    start = doc.index("<!-- claims-table")
-    block = doc[doc.index("\n", start) + 1 : doc.index("<!-- /claims-table -->")]
-    assert block == tables.claims_table(), (
-        "regenerate the block from paper_checks.tables.claims_table()")
+    assert tables.doc_block(doc, "claims-table") == tables.claims_table(), (
+        "regenerate: python -m paper_checks.power --docs docs/statistics.md")
+
+
+def test_docs_carry_the_power_table_the_command_prints(capsys):
+    """docs/statistics.md's power table is `python -m paper_checks.power`'s output (defaults)."""
+    assert power.main([]) == 0
+    printed = capsys.readouterr().out
+    doc = (ROOT / "docs" / "statistics.md").read_text()
+    assert tables.doc_block(doc, "power-table") == printed, (
+        "regenerate: python -m paper_checks.power --docs docs/statistics.md")
+    rows = {line.split(" | ")[0]: line for line in printed.splitlines()}
+    paper = rows["| paper world, mean SUPPORTED of 56 claims: SUPPORTED (any CONTRADICTED)"]
+    assert float(paper.split(" | ")[2].split()[0]) >= 35  # at 25% spread, 3 seeds
