@@ -225,7 +225,10 @@ SCALES: dict[str, Scale] = {
             name="cpu",
             env_steps=122_880,
             num_evals=9,
-            eval_episodes=128,
+            # 64 episodes (the paper: 128): an evaluation of 3 x 128 PD-5 episodes took about
+            # 20 s of a group's time here, a third of its training; seeds, not episodes,
+            # dominate the spread of a final mean.
+            eval_episodes=64,
             seeds=3,
             max_width=256,
             max_depth=2,
@@ -240,7 +243,8 @@ SCALES: dict[str, Scale] = {
                             gradient_steps_per_iteration=16, buffer_capacity=2000,
                             min_replay_size=200),
             },
-            doc=("native MuJoCo (backend=host) and 2 x 256 towers, 122,880 decisions, 3 seeds: "
+            doc=("native MuJoCo (backend=host) and 2 x 256 towers, 122,880 decisions, 3 seeds, "
+                 "64 evaluation episodes: "
                  "the agents learning on a 2-core CPU and the paper's trends at 2 cubes, as "
                  "analogues"),
         ),
