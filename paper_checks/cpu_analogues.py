@@ -1,0 +1,62 @@
+"""Analogues of the paper's claims at 2 cubes on a CPU (the cpu scale's cpu_trends figure).
+
+The cpu scale trains 2 x 256 towers on native MuJoCo for 122,880 decisions per run (issue
+25), so the paper's own claims, stated for 3-5 cubes, 4 x 1024 towers and 2e8 steps, are
+NOT TESTABLE there (`claims.scale_problem`). What a CPU can test is whether the paper's
+trends hold at the smallest task that separates the arms within its budget: the same
+sentences, the same kinds, metrics, bounds and learning controls, on the 2-cube arms of
+Figures 3, 6 and 1 (`repro.experiments.FIGURES["cpu_trends"]`). Each claim names the cpu
+scale (`Claim.scales`), so it is judged there and only there; its id starts with `cpu_`
+and its summary with "analogue, 2 cubes": a verdict here is about the trend at 2 cubes on
+a CPU budget, never about the paper's numbers.
+
+Left out: Figure 6's r = 6 and r = 48 (not trained at the cpu scale), Figure 1's long
+horizon (raw StableCRL) and Figure 4's critic diagnostics (logged, not claimed here).
+"""
+
+from __future__ import annotations
+
+SCALE = "cpu"
+CUBES = 2
+FIGURE = "cpu_trends"
+PREFIX = "analogue, 2 cubes"
+
+
+def analogue_claims() -> list:
+    """The cpu scale's analogue claims (built from `claims.Claim` when claims.py loads)."""
+    from . import claims as c  # claims.py appends these to CLAIMS, so import it lazily
+
+    n, out = CUBES, []
+
+    def add(**kw):
+        kw.setdefault("control", c._rose(*(e for e in (kw.get("a"), kw.get("b")) if e)))
+        out.append(c.Claim(figure=FIGURE, scales=(SCALE,), **kw))
+
+    # Figure 3: horizon reduction (raw -> PD-1 reward, PD-1 -> PD-5 easy success).
+    for agent, name in (("ppo", "PPO"), ("crl", "CRL")):
+        add(id=f"cpu_fig3_{agent}_pd1_reward_gt_raw", statement=c._S3_PD1, kind="greater",
+            summary=f"{PREFIX}: {name} PD-1 reward > raw", metric="reward",
+            a=f"{agent}_{n}c_pd1", b=f"{agent}_{n}c_raw")
+        add(id=f"cpu_fig3_{agent}_pd5_easy_gt_pd1", statement=c._S3_PD5, kind="greater",
+            summary=f"{PREFIX}: {name} PD-5 easy success > PD-1", metric="easy_success",
+            a=f"{agent}_{n}c_pd5", b=f"{agent}_{n}c_pd1")
+
+    # Figure 6: repetition factor r (entropy 0.1), easy success.
+    r12 = c.Control(f"crl_{n}c_pd5_r12", "easy_success", 0.2,
+                    "an arm of the same sweep must exceed 20%, else 'under 20%' holds for a "
+                    "broken agent")
+    for exp, r in ((f"crl_{n}c_pd5", 1), (f"crl_{n}c_pd5_r2", 2)):
+        add(id=f"cpu_fig6_r{r}_under_20pct", statement=c._S6_LOW, kind="below",
+            summary=f"{PREFIX}: r = {r} final easy success < 0.2", metric="easy_success", a=exp,
+            bound=0.2, why=c._WHY_UNDER, control=r12)
+    for lo, exp in ((1, f"crl_{n}c_pd5"), (2, f"crl_{n}c_pd5_r2")):
+        add(id=f"cpu_fig6_r12_gt_r{lo}", statement=c._S6_UP, kind="greater",
+            summary=f"{PREFIX}: r = 12 > r = {lo}", metric="easy_success",
+            a=f"crl_{n}c_pd5_r12", b=exp)
+
+    # Figure 1: StableCRL against CRL and PPO, short horizon (PD-5), success.
+    add(id=f"cpu_fig1_stablecrl_gt_crl_{n}c_pd5", statement=c._S1_CRL, kind="greater",
+        summary=f"{PREFIX}: StableCRL > CRL, PD-5", a=f"stablecrl_{n}c_pd5", b=f"crl_{n}c_pd5")
+    add(id=f"cpu_fig1_stablecrl_gt_ppo_{n}c_pd5", statement=c._S1_PPO, kind="greater",
+        summary=f"{PREFIX}: StableCRL > PPO, PD-5", a=f"stablecrl_{n}c_pd5", b=f"ppo_{n}c_pd5")
+    return out
