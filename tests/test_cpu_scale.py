@@ -68,8 +68,8 @@ def test_committed_cpu_runs_rebuild_the_figures_and_claims_without_training(tmp_
         key = ["experiment", "env_steps", "metric"]
         pd.testing.assert_frame_equal(rebuilt.sort_values(key).reset_index(drop=True),
                                       committed.sort_values(key).reset_index(drop=True))
-    claims = ["id", "verdict"]
+    claims = ["claim", "verdict"]
     rebuilt = pd.read_csv(work / contracts.claims_csv(SCALE))[claims]
     committed = pd.read_csv(REPO / contracts.claims_csv(SCALE))[claims]
     pd.testing.assert_frame_equal(rebuilt, committed)
-    assert rebuilt["id"].str.startswith("cpu_").any(), "the cpu analogue claims are judged"
+    assert rebuilt["claim"].str.startswith("cpu_").any(), "the cpu analogue claims are judged"
