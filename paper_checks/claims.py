@@ -873,8 +873,10 @@ def _judge_seeds(claim: Claim, j: _Judge) -> Verdict:
 
 def _back(claim: Claim, x) -> float:
     """An estimate or bound from the analysis scale back to the metric's (a ratio for logs)."""
-    return float(np.exp(x)) if claim.log and np.isfinite(x) and abs(x) < 700 else (
-        float(np.sign(x) * np.inf) if claim.log and np.isfinite(x) else float(x))
+    if not claim.log:
+        return float(x)
+    with np.errstate(over="ignore"):
+        return float(np.exp(x))
 
 
 def _what(claim: Claim) -> str:
