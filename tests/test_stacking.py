@@ -127,6 +127,28 @@ def test_pd_selects_with_its_own_action():
     assert moved[2] > 1e-3 and moved[0] < 1e-6 and moved[1] < 1e-6, moved
 
 
+@pytest.mark.parametrize("n", [3, 8])
+def test_pd_observation_holds_the_bin_centre(n):
+    """Under PD-n the observation's last entry is the centre (2 k + 1) / N - 1 of the chosen
+    cube's bin (the authors' PDWrapper steps the raw env with it; up to 1 / N away from the
+    action's own value); select = 1 lies past the last bin in their digitize, whose centre
+    is clipped to 1. Raw control keeps the action's own (clipped) value."""
+    pd, raw = stacking.make(n, "pd", 5), stacking.make(n, "raw")
+    state = jax.jit(pd.reset)(jax.random.PRNGKey(1))
+    values = np.array([-1.0, -0.999, -0.3, 0.0, 0.123, 0.5, 0.77, 0.999, 1.0], np.float32)
+    step = jax.jit(jax.vmap(pd.step, in_axes=(None, 0)))
+    actions = jnp.asarray(np.c_[np.zeros((len(values), 4)), values], jnp.float32)
+    out = step(state, actions)
+    k = np.floor((values.astype(np.float64) + 1) / 2 * n)  # a plain re-computation
+    want = np.minimum((2 * k + 1) / n - 1, 1.0)
+    np.testing.assert_allclose(np.asarray(out.obs[:, -1]), want, atol=1e-6)
+    np.testing.assert_allclose(np.asarray(out.info["select"]), want, atol=1e-6)
+    assert np.abs(np.asarray(out.obs[:, -1]) - values).max() > 0.5 / n - 1e-3  # not the raw value
+    raw_out = jax.jit(jax.vmap(raw.step, in_axes=(None, 0)))(jax.jit(raw.reset)(jax.random.PRNGKey(1)),
+                                                              actions)
+    np.testing.assert_allclose(np.asarray(raw_out.obs[:, -1]), values, atol=1e-7)
+
+
 # --- reset and goals -----------------------------------------------------------------
 
 @pytest.mark.parametrize("n", [1, 4, 9])

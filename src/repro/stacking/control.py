@@ -10,7 +10,9 @@ the cube that the first four entries act on; every other cube is unforced.
 Which `select` picks the cube differs between the two, as in the authors' env: under raw
 control the cube moved at step t is the one chosen by step t-1's select value (their
 `CreativeCube.step` reads the stored value before storing the new one); a PD-n decision
-acts on the cube of its own select value.
+acts on the cube of its own select value, and what the env stores (and observes) is the
+centre of that cube's bin (`select_bin_centre`), the value their `PDWrapper` steps the raw
+env with.
 """
 
 from __future__ import annotations
@@ -34,6 +36,16 @@ def selected_cube(select: jax.Array, num_cubes: int) -> jax.Array:
     """Index of the cube picked by `select` in [-1, 1]: N equal bins, edges clipped."""
     idx = jnp.floor((jnp.clip(select, -1.0, 1.0) + 1.0) * 0.5 * num_cubes).astype(jnp.int32)
     return jnp.clip(idx, 0, num_cubes - 1)
+
+
+def select_bin_centre(select: jax.Array, num_cubes: int) -> jax.Array:
+    """The centre (2 k + 1) / N - 1 of the bin of cube k that `select` picks, clipped to
+    [-1, 1]: the select value the authors' `PDWrapper` passes to the raw env at every
+    sub-step of a PD-n decision, so the observation's last entry under PD-n holds it (their
+    `get_action`: ((2 k + 1) pi / N - pi) / pi). At select = 1 their bin index is N (past
+    the last bin), whose centre 1 + 1 / N is clipped to 1; the cube moved is the last one."""
+    k = jnp.floor((jnp.clip(select, -1.0, 1.0) + 1.0) * 0.5 * num_cubes)
+    return jnp.clip((2.0 * k + 1.0) / num_cubes - 1.0, -1.0, 1.0).astype(jnp.float32)
 
 
 def scatter_ctrl(cube_ctrl: jax.Array, idx: jax.Array, num_cubes: int) -> jax.Array:

@@ -46,8 +46,9 @@ class StackingEnv:
     shape of `repro.stacking.goals`, the `goal` option).
 
     `state.info`: `steps` (decisions in this episode), `select` (the clipped select value of
-    the last action; drawn uniform in [-1, 1] at reset, as the authors do; under raw control
-    it picks the cube of the NEXT step), `truncation` (1 when the time limit ended the
+    the last action, under PD-n the centre of the chosen cube's bin as the authors'
+    PDWrapper stores it; drawn uniform in [-1, 1] at reset, as the authors do; under raw
+    control it picks the cube of the NEXT step; the observation's last entry), `truncation` (1 when the time limit ended the
     episode), `termination` (1 when a terminal event ended it: non-finite physics, or, with
     `early_termination`, a cube centre outside the workspace box), `nonfinite`.
     `done = max(truncation, termination)`; a terminal step is not to be bootstrapped.
@@ -216,6 +217,8 @@ class StackingEnv:
         (data, alive, reward, hit, easy_hit, oob, nonfinite, distance), _ = jax.lax.scan(
             raw_step, init, None, length=self.pd_steps)
 
+        if self.control == "pd":  # what the authors' PDWrapper stores: the bin's centre
+            select = control.select_bin_centre(select, n)
         steps = state.info["steps"] + 1
         termination = 1.0 - alive.astype(jnp.float32)
         truncation = (steps >= self.episode_length).astype(jnp.float32) * (1.0 - termination)
