@@ -11,6 +11,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from repro import config as run_config
 from repro import experiments
 from repro.agents.crl import losses
 from repro.agents.crl import train as crl_train
@@ -202,13 +203,37 @@ def test_stablecrl_is_a_config_of_crl():
     # The authors' schedule: 50 evaluations after training chunks (we add one before), a
     # hard reset every (2e8 // (1024 * 64)) // 50 = 61 iterations, first-state auto-resets.
     assert crl.num_chunks == 50 and crl.hard_reset_interval == 61 and crl.auto_reset == "first_state"
-    # stable_crl.py scales every residual branch; plain towers have none.
-    assert scaled.scale_actor_branches and scaled.scale_critic_branches
+    # StableCRL-Scaled scales the actor's residual branches only (crl-block-pd.py, the
+    # registry's why); plain towers have none.
+    assert scaled.scale_actor_branches and not scaled.scale_critic_branches
     assert not (crl.scale_actor_branches or crl.scale_critic_branches)
+    assert experiments.get_experiment("stablecrl_scaled_4c_pd5").why == experiments.WHY_SCALED_BRANCHES
+    assert "--set scale_critic_branches=true" in experiments.WHY_SCALED_BRANCHES
+
+
+def test_stablecrl_scaled_critic_scaling_runs_with_set():
+    """The other choice (the encoders' branches / sqrt(8) too, as the mirror-edited
+    stable_crl.py) is one --set away, and it changes the critic's towers."""
+    from repro.agents.crl import networks as crl_networks
+
+    base = run_config.resolve("stablecrl_scaled_4c_pd5", "smoke")
+    both = run_config.resolve("stablecrl_scaled_4c_pd5", "smoke", ["scale_critic_branches=true"])
+    assert not base.agent.scale_critic_branches and both.agent.scale_critic_branches
+    assert both.agent.scale_actor_branches and both.agent.depth == base.agent.depth
+    outs = []
+    for cfg in (base.agent, both.agent):  # two blocks (the smoke scale caps the depth at one)
+        nets = crl_networks.make_networks(
+            architecture=cfg.architecture, width=16, depth=8, rep_size=4, obs_size=20,
+            goal_size=6, action_size=5, scale_actor_branches=cfg.scale_actor_branches,
+            scale_critic_branches=cfg.scale_critic_branches)
+        params = nets.init(jax.random.key(0))
+        goal = jnp.linspace(-1, 1, 12).reshape(2, 6)
+        outs.append(np.asarray(nets.goal_encoder.apply(params.goal_encoder, goal)))
+    assert not np.allclose(outs[0], outs[1])
 
 
 @pytest.mark.parametrize("name,early", [
-    ("crl_4c_raw", True),          # crl.py: env_early_termination True
+    ("crl_4c_raw", False),         # the authors' crl.py (9b18a4d): env_early_termination False
     ("crl_4c_pd5", False),         # crl_pd.py: False
     ("crl_4c_pd1", False),         # crl_pd.py with a duration of 1
     ("stablecrl_4c_raw", False),   # stable_crl.py: False

@@ -29,12 +29,16 @@ num_training_step // num_reset_steps iterations (after that iteration's gradient
 REFERENCE_EARLY_TERMINATION = {
     "ppo.py": True,
     "ppo_pd.py": False,
-    "crl.py": True,
+    "crl.py": False,  # the mirror's post-BuilderBench crl.py (9b18a4d); BuilderBench's own: True
     "crl_pd.py": False,
     "stable_crl.py": False,
     "crl-block-pd.py": False,
 }
-"""env_early_termination as each of the authors' training scripts defaults it (Args)."""
+"""env_early_termination as each of the authors' training scripts defaults it (Args): the
+newest authors' version of each file in the mirror (Okyumi/builderbench-stablecrl-dcc).
+`crl.py` there is the post-BuilderBench rewrite (9b18a4d; it takes a repetition_factor, as
+stable_crl.py) with early termination off; the copy of BuilderBench's original crl.py
+(4a275cf) had it on. `ppo.py` of the same commit keeps it on."""
 
 
 CPU_CUBES = 2
@@ -257,12 +261,23 @@ def _stablecrl(**kw) -> dict:
     return dict(agent="crl", repetition_factor=12, entropy_cost=0.01, **kw)
 
 
+WHY_SCALED_BRANCHES = (
+    "32 x 1024 residual towers = 8 blocks (stable_crl.py's block architecture, num_blocks 8); "
+    "the actor's branches scaled by 1 / sqrt(8), the encoders' not, as the authors' residual "
+    "script crl-block-pd.py does (the same towers as Figure 5's 32 x 1024 arm, so Figure 8 "
+    "adds only StableCRL's r = 12 and entropy 0.01 to them). Scaling the encoders too "
+    "(scale_critic_residual_by_depth) appears only in copies of stable_crl.py edited in the "
+    "mirror; run it with --set scale_critic_branches=true")
+"""Why StableCRL-Scaled scales the actor's residual branches and not the critic's."""
+
+
 def _scaled(**kw) -> dict:
-    """StableCRL-Scaled: 32 x 1024 residual towers (8 blocks; stable_crl.py's block
-    architecture, num_blocks 8) with every branch scaled by 1 / sqrt(8), 10 seeds (paper
-    Section 4.3, Figure 8)."""
+    """StableCRL-Scaled: 32 x 1024 residual towers (8 blocks), the actor's branches scaled by
+    1 / sqrt(8) and the encoders' not (WHY_SCALED_BRANCHES), 10 seeds (paper Section 4.3,
+    Figure 8)."""
     return _stablecrl(architecture="residual", depth=32, width=1024, paper_seeds=10,
-                      scale_actor_branches=True, scale_critic_branches=True, **kw)
+                      scale_actor_branches=True, scale_critic_branches=False,
+                      why=WHY_SCALED_BRANCHES, **kw)
 
 
 def reference_script(exp: "Experiment") -> str:
@@ -409,6 +424,9 @@ CHOICES: dict[str, str] = {
     "fig8 tasks": "4 and 5 cubes PD-5 and raw, 6 cubes PD-5; PPO and CRL at 5 cubes raw for 'only'",
     "fig5 32 x 1024": "8 residual blocks (32 layers) of width 1024, the depth the paper gives "
                       "StableCRL-Scaled, with crl-block-pd.py's branch scaling (actor only)",
+    "StableCRL-Scaled branch scaling": "actor branches / sqrt(8), encoders unscaled "
+                                       "(crl-block-pd.py); --set scale_critic_branches=true "
+                                       "scales the encoders too (mirror-edited stable_crl.py)",
     "hard resets at reduced budgets": "every 3904 decisions per environment (CRL) or 1920 "
                                       "(PPO), the authors' interval at 2e8 steps, rather than "
                                       "50 per run whatever the budget",
@@ -421,11 +439,9 @@ SETTLED: dict[str, str] = {
                      "hidden_dim 256), actor branches / sqrt(16), encoders unscaled",
     "fig6 entropy cost": "0.1, the default of both scripts that take a repetition factor "
                          "(crl_pd.py, stable_crl.py Args.entropy_cost)",
-    "StableCRL-Scaled": "8 blocks x 1024 with every branch / sqrt(8) (stable_crl.py: "
-                        "num_blocks 8, scale_actor/critic_residual_by_depth True)",
-    "early termination": "on for PPO and CRL with raw actions (ppo.py, crl.py), off for PD-n "
-                         "(ppo_pd.py, crl_pd.py), StableCRL (stable_crl.py) and Figure 5 "
-                         "(crl-block-pd.py)",
+    "early termination": "on for PPO with raw actions (ppo.py), off for raw CRL (the "
+                         "authors' crl.py, 9b18a4d), PD-n (ppo_pd.py, crl_pd.py), StableCRL "
+                         "(stable_crl.py) and Figure 5 (crl-block-pd.py)",
     "auto-reset": "a finished environment restarts from its own first state "
                   "(utils/wrapper.py AutoResetWrapper); all are hard-reset every "
                   "num_training_step // 50 iterations (num_reset_steps 50)",
