@@ -229,13 +229,14 @@ def world_rows(worlds: int, seed: int) -> list[dict]:
     """The whole-world rows of the table."""
     rows = []
     directional = np.array([c.directional for c in claims_for("paper")])
+    m = len(directional)
     for k, spread in enumerate(SPREADS):
         v = simulate(paper_world(), spreads(spread), "paper", worlds, seed + k, ratios=PAPER_RATIOS)
-        rows.append(dict(scenario="paper world, mean SUPPORTED of 56 claims", spread=spread, n_a=3, n_b=3,
+        rows.append(dict(scenario=f"paper world, mean SUPPORTED of {m} claims", spread=spread, n_a=3, n_b=3,
                          supported=float(np.mean(np.sum(v == SUPPORTED, axis=1))),
                          contradicted=float(np.mean(np.any(v == CONTRADICTED, axis=1)))))
         v = simulate(paper_world(), spreads(spread), "gpu", worlds, seed + 10 + k, ratios=PAPER_RATIOS)
-        rows.append(dict(scenario="paper world at the gpu scale, mean SUPPORTED of 56", spread=spread,
+        rows.append(dict(scenario=f"paper world at the gpu scale, mean SUPPORTED of {m}", spread=spread,
                          n_a=2, n_b=2, supported=float(np.mean(np.sum(v == SUPPORTED, axis=1))),
                          contradicted=float(np.mean(np.any(v == CONTRADICTED, axis=1)))))
         for rule, name in ((RULE, "null world, any directional claim SUPPORTED"),

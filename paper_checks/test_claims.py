@@ -16,6 +16,8 @@ from paper_checks.stats import CONTRADICTED, SUPPORTED
 
 @pytest.mark.parametrize("claim_id", [c.id for c in CLAIMS])
 def test_claim(verdicts, claim_id):
+    if claim_id not in verdicts:
+        pytest.skip("not a claim of this scale (another scale's analogue)")
     v = verdicts[claim_id]
     if v.verdict not in (SUPPORTED, CONTRADICTED):
         pytest.skip(f"{v.verdict}: {v.reason}")

@@ -34,12 +34,12 @@ import pandas as pd
 import pytest
 from scipy import stats
 
-from paper_checks import (CLAIMS, CONTRADICTED, NOT_SHOWN, NOT_TESTABLE, RULE, SUPPORTED, Arm,
+from paper_checks import (CONTRADICTED, NOT_SHOWN, NOT_TESTABLE, RULE, SUPPORTED, Arm,
                           decide, final_window, holm, judge_all, one_sample, seed_final, summarise,
                           welch)
 from paper_checks import power, tables
 from paper_checks.__main__ import main
-from paper_checks.claims import EARLY, NEGATIVE_KINDS, VERDICTS, Verdict, passages
+from paper_checks.claims import EARLY, NEGATIVE_KINDS, VERDICTS, Verdict, claims_for, passages
 from paper_checks.stats import bh, floor_sd, variance_outcome, variance_ratio
 from claim_worlds import (GPU, PAPER, curve, needed, paper_spread, paper_world, reverse, steps_of,
                           verdicts_by_id, write_bench, write_figures, write_runs)
@@ -47,6 +47,7 @@ from repro import runs
 from repro.experiments import FIGURES, SCALES, get_experiment, seeds_for
 
 ROOT = Path(__file__).resolve().parents[1]
+CLAIMS = claims_for("paper")  # the paper's own claims (a scale's analogues are judged there)
 SEED_CLAIMS = [c for c in CLAIMS if c.kind != "speedup"]
 SPEED_CLAIMS = [c for c in CLAIMS if c.kind == "speedup"]
 ALL_EXPERIMENTS = sorted({e for exps in FIGURES.values() for e in exps})
@@ -718,5 +719,5 @@ def test_docs_carry_the_power_table_the_command_prints(capsys):
     assert tables.doc_block(doc, "power-table") == printed, (
         "regenerate: python -m paper_checks.power --docs docs/statistics.md")
     rows = {line.split(" | ")[0]: line for line in printed.splitlines()}
-    paper = rows["| paper world, mean SUPPORTED of 56 claims: SUPPORTED (any CONTRADICTED)"]
+    paper = rows[f"| paper world, mean SUPPORTED of {len(CLAIMS)} claims: SUPPORTED (any CONTRADICTED)"]
     assert float(paper.split(" | ")[2].split()[0]) >= 35  # at 25% spread, 3 seeds

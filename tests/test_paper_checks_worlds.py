@@ -22,12 +22,13 @@ import pytest
 from claim_worlds import (GPU, PAPER, curve, paper_spread, paper_world, publish, steps_of,
                           verdicts_by_id, window_evals, write_bench, write_draws, write_figures,
                           write_runs)
-from paper_checks import CLAIMS, CONTRADICTED, NOT_SHOWN, NOT_TESTABLE, RULE, SUPPORTED, judge_all, power
+from paper_checks import CONTRADICTED, NOT_SHOWN, NOT_TESTABLE, RULE, SUPPORTED, judge_all, power
 from paper_checks.claims import Claim, check_claims, claims_for, magnitude_windows
 from paper_checks.stats import (decide, fmt, floor_sd, one_sample, safe_mean_std, summarise,
                                 variance_ratio, welch)
 from repro import runs
 
+CLAIMS = claims_for("paper")  # the paper's own claims (a scale's analogues are judged there)
 BY_ID = {c.id: c for c in CLAIMS}
 READS = sorted({e for c in CLAIMS for e in c.reads})
 """Every experiment some claim reads (arms and controls)."""
@@ -60,6 +61,7 @@ def test_magnitude_windows_meet_at_the_geometric_midpoints():
     bad = dataclasses.replace(BY_ID["fig4_distance_ratio_pd5_about_2"], window=(0.632, 6.32))
     with pytest.raises(ValueError, match="overlap"):
         check_claims([*CLAIMS, dataclasses.replace(bad, id="old_reading")])
+    check_claims(CLAIMS)  # the registry's own windows pass
 
 
 def test_one_value_supports_at_most_one_magnitude():
