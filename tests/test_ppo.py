@@ -54,6 +54,44 @@ def test_gae_matches_python_loop():
     np.testing.assert_allclose(np.asarray(got.value_targets), want + values, rtol=1e-5, atol=1e-5)
 
 
+def authors_gae_numpy(rewards, values, bootstrap, terminations, truncations, discount, lam):
+    """The authors' ppo.py compute_gae (Brax's), written again in numpy, step by step: the
+    next value is the next row's V(s_t+1) (the bootstrap after the last row), deltas and
+    advantages are zeroed where truncated; returns (value targets vs, advantages)."""
+    T = len(rewards)
+    next_v = np.concatenate([values[1:], bootstrap[None]], 0)
+    keep = 1.0 - truncations
+    deltas = (rewards + discount * (1 - terminations) * next_v - values) * keep
+    acc = np.zeros_like(bootstrap)
+    vs_minus_v = np.zeros_like(values)
+    for t in reversed(range(T)):
+        acc = deltas[t] + discount * (1 - terminations[t]) * keep[t] * lam * acc
+        vs_minus_v[t] = acc
+    vs = vs_minus_v + values
+    next_vs = np.concatenate([vs[1:], bootstrap[None]], 0)
+    return vs, (rewards + discount * (1 - terminations) * next_vs - values) * keep
+
+
+def test_policy_advantage_is_the_authors_compute_gae():
+    """Without time-limit ends (where the two bootstrap conventions agree: see
+    docs/agents_reference.md), the agent's advantage and value target equal the authors'
+    compute_gae: r_t + gamma vs_{t+1} - V(s_t), which is not the textbook GAE."""
+    rng = np.random.default_rng(7)
+    T, N, gamma, lam = 9, 5, 0.99, 0.95
+    rewards, values = rng.normal(size=(T, N)), rng.normal(size=(T, N))
+    bootstrap = rng.normal(size=N)
+    terminations = (rng.random((T, N)) < 0.2).astype(float)
+    assert terminations.any()
+    next_values = np.concatenate([values[1:], bootstrap[None]], 0)  # V(s'_t) before any reset
+    got = losses.gae(*(jnp.asarray(x, jnp.float32) for x in (rewards, values, next_values,
+                                                               terminations, terminations)),
+                     discount=gamma, gae_lambda=lam)
+    vs, adv = authors_gae_numpy(rewards, values, bootstrap, terminations, np.zeros((T, N)), gamma, lam)
+    np.testing.assert_allclose(np.asarray(got.value_targets), vs, rtol=1e-5, atol=1e-5)
+    np.testing.assert_allclose(np.asarray(got.return_advantages), adv, rtol=1e-5, atol=1e-5)
+    assert not np.allclose(np.asarray(got.advantages), adv, atol=1e-2)  # GAE itself differs
+
+
 def test_gae_ignores_the_value_after_a_terminal_step():
     """A terminal step's next value is never read, even when it is not finite (the value of
     the observation a blown-up physics state left behind)."""

@@ -4,7 +4,9 @@
   advantage estimation", with the time limit treated as truncation (the value of the last
   observation is bootstrapped, Pardo et al. 2018) and a terminal event (non-finite physics,
   or a cube leaving the workspace under early termination) as a true termination.
-- Advantages standardised over the whole batch of an iteration, once (the authors' PPO).
+- The policy's advantage is r_t + gamma G_{t+1} - V(s_t) with G the lambda-return (the
+  authors' ppo.py and Brax: `compute_gae` returns it), not the GAE A_t itself; the value
+  target is G_t. Advantages are standardised over the whole batch of an iteration, once.
 - Loss: Schulman et al. (2017) clipped surrogate + value_cost * squared value error -
   entropy_cost * entropy (BuilderBench's PPO defaults).
 
@@ -23,9 +25,14 @@ from repro.agents.ppo import networks as ppo_networks
 
 class Advantages(NamedTuple):
     advantages: jax.Array
-    """(T, ...) GAE advantages A_t."""
+    """(T, ...) GAE advantages A_t (Schulman et al. 2016)."""
     value_targets: jax.Array
-    """(T, ...) lambda-returns A_t + V(s_t), the value function's regression target."""
+    """(T, ...) lambda-returns G_t = A_t + V(s_t), the value function's regression target."""
+    return_advantages: jax.Array
+    """(T, ...) r_t + discount G_{t+1} - V(s_t) = delta_t + discount A_{t+1} (no lambda on
+    the first step; G_{t+1} the next decision's lambda-return, V(s'_t) past the segment or an
+    episode's end, nothing past a terminal step): the policy's advantage of the authors'
+    ppo.py `compute_gae` (Brax's), which the agent trains on."""
 
 
 def gae(
@@ -50,6 +57,7 @@ def gae(
                     advantage recursion does not cross into the next episode
     delta_t = r_t + discount (1 - term_t) V(s'_t) - V(s_t)
     A_t     = delta_t + discount gae_lambda (1 - end_t) A_{t+1},  A_T = 0
+    return_advantages_t = delta_t + discount (1 - end_t) A_{t+1}
     """
     # where, not a product: V(s') of a terminal step is never read, even if it is not finite.
     bootstrap = jnp.where(terminations > 0, 0.0, next_values)
@@ -64,7 +72,10 @@ def gae(
     _, advantages = jax.lax.scan(
         backward_step, jnp.zeros_like(deltas[0]), (deltas, carry_on), reverse=True
     )
-    return Advantages(advantages=advantages, value_targets=advantages + values)
+    next_advantages = jnp.concatenate([advantages[1:], jnp.zeros_like(advantages[:1])], axis=0)
+    return_advantages = deltas + discount * (1.0 - episode_ends) * next_advantages
+    return Advantages(advantages=advantages, value_targets=advantages + values,
+                      return_advantages=return_advantages)
 
 
 def normalize_advantages(advantages: jax.Array) -> jax.Array:

@@ -9,8 +9,9 @@ One iteration:
 3. with the new normaliser, compute the values and the GAE advantages (a time-limit end
    bootstraps from the value of the episode's last observation, `info["final_obs"]`; a
    terminal step, `info["termination"]`: non-finite physics or, with early termination, a
-   cube out of the workspace, is not bootstrapped) and standardise the advantages over the
-   whole batch;
+   cube out of the workspace, is not bootstrapped); the policy's advantage is
+   r_t + gamma G_{t+1} - V(s_t) with G the lambda-return (the authors' compute_gae), and it is
+   standardised over the whole batch;
 4. `num_epochs` passes of `num_minibatches` minibatches of Adam steps on the
    clipped-surrogate loss (losses.ppo_loss), the ratio taken against the rollout's own
    log-probabilities; each epoch permutes the time axis only, so a minibatch is
@@ -200,7 +201,7 @@ def make_agent(cfg: PPOConfig, env=None) -> Agent:
             tr.reward, values, next_values, tr.termination, tr.episode_end,
             discount=cfg.discount, gae_lambda=cfg.gae_lambda,
         )
-        advantages = adv.advantages
+        advantages = adv.return_advantages  # the authors' (Brax's) policy advantage
         if cfg.normalize_advantage:
             advantages = losses.normalize_advantages(advantages)
         batch = losses.Minibatch(
