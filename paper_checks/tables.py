@@ -67,7 +67,7 @@ def to_markdown(verdicts: list[Verdict], scale: str, rule: Rule = RULE) -> str:
         f"margins) on each seed's mean of its last {rule.final_evals} evaluations within the last "
         f"{rule.final_fraction:.0%} of its steps, no narrower than the evaluation resolves; every "
         f"claim needs a SUPPORTED learning control (else NOT SHOWN: the agent did not learn); the "
-        f"{sum(v.family for v in verdicts)} directional claims are decided together "
+        f"directional claims ({sum(v.family for v in verdicts)} tested) are decided together "
         f"({METHOD_NAMES[rule.multiplicity]} at {rule.alpha:g}); MDE: the distance from the limit "
         f"detectable with power {rule.power:g}; p (adjusted, directional claims). "
         f"The rule: docs/statistics.md.",
