@@ -3,20 +3,28 @@
 Every claim compares final performance (`paper_checks.stats`; docs/statistics.md states
 the rule, the bounds, margins and controls) of experiments named in the registry
 (`repro.experiments.FIGURES`), or, for Figure 2, the throughput ratio in
-`results/bench/sps.csv`. Kinds, each a question "is the true value in (lo, hi)?":
+`results/bench/sps.csv`. Kinds, each a question "is the true value in (lo, hi)?" on the
+metric's analysis scale (the log for ratios):
 
 - ``greater`` / ``less``: mean(a) - mean(b) above / below 0 (Welch).
 - ``above`` / ``below``: mean(a) above / below ``bound`` (one-sample t).
 - ``not_greater``: mean(a) - mean(b) below ``margin`` (one side of a TOST).
 - ``comparable``: |mean(a) - mean(b)| below ``margin`` (TOST).
-- ``magnitude``: mean(a) within a factor ``factor`` of ``target`` (both bounds inside).
-- ``more_variable``: var(a) > var(b) (one-sided F-test).
+- ``magnitude``: mean(a) inside ``window`` (both bounds; windows of one metric are
+  disjoint, `magnitude_windows`).
+- ``more_variable``: var(a) > var(b) (one-sided F-test; both arms resolved).
 - ``speedup``: Figure 2, GPU-native (mjx) over host-stepped raw steps per second of
-  training, at least ``target / factor``.
+  training, within a factor ``factor`` of ``target`` (at least target / factor for
+  ``up_to``).
 
-Negative kinds (``below``, ``not_greater``, ``comparable``) are what an agent that learns
-nothing would also show, so each names a positive `Control`: an arm of the same run set
-that must itself be SUPPORTED as learning, else the claim is NOT SHOWN.
+Every claim about a trained agent names a learning `Control`: an arm that must itself be
+SUPPORTED as learning, else the claim is NOT SHOWN ("the agent did not learn") and carries
+no p-value into the family. The directional kinds (``greater``, ``less``,
+``more_variable``) of one run are decided together (`family_rule`, `Rule.multiplicity`).
+
+`CLAIMS` is the one list; a claim naming `scales` is an analogue judged only at those
+scales (`claims_for`). The functions on arrays (`test_claim`, `learned`, `family_rule`) are
+the rule `judge_all` applies and `paper_checks.power` simulates.
 
 The sentences are quoted verbatim from the passages in `paper_quotes.json` (package data,
 with their section); " [...] " marks text the paper breaks off (a figure in between).
