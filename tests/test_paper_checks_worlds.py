@@ -73,11 +73,12 @@ def test_one_value_supports_at_most_one_magnitude():
     assert supported.max() == 1 and supported[0].sum() > 250  # exact values: one window each, inside 0.94-612
 
 
-def test_a_ratio_of_five_for_pd1_and_pd5_supports_at_most_one_of_9_and_2(tmp_path):
+@pytest.mark.parametrize("spread_", [0.02, 0.25])
+def test_a_ratio_of_five_for_pd1_and_pd5_supports_at_most_one_of_9_and_2(tmp_path, spread_):
     """The issue's world: PD-1 and PD-5 both at 5.0 supported "~9" and "~2" at once."""
     world = paper_world()
     world["crl_4c_pd1"]["distance_ratio"] = world["crl_4c_pd5"]["distance_ratio"] = 5.0
-    spread = {**paper_spread(), "crl_4c_pd1": 0.25, "crl_4c_pd5": 0.25}
+    spread = {**paper_spread(), "crl_4c_pd1": spread_, "crl_4c_pd5": spread_}
     ids = ["fig4_distance_ratio_pd1_about_9", "fig4_distance_ratio_pd5_about_2",
            "fig4_distance_ratio_pd5_lt_pd1"]
     write_runs(tmp_path, world, experiments=["crl_4c_raw", "crl_4c_pd1", "crl_4c_pd5"], spread=spread)
@@ -87,6 +88,8 @@ def test_a_ratio_of_five_for_pd1_and_pd5_supports_at_most_one_of_9_and_2(tmp_pat
     assert got["fig4_distance_ratio_pd5_about_2"].verdict != SUPPORTED  # 5.0 is not ~2
     assert got["fig4_distance_ratio_pd5_lt_pd1"].verdict == NOT_SHOWN  # a tie: no ordering shown
     assert got["fig4_distance_ratio_pd1_about_9"].a.level == pytest.approx(5.0, rel=0.05)
+    if spread_ < 0.05:  # seeds within the floor: 5.0 is shown to be ~9, and shown not to be ~2
+        assert about == [SUPPORTED, CONTRADICTED]
 
 
 # -- 2. a floor on uncertainty: ties -------------------------------------------------------
