@@ -2,18 +2,20 @@
 
 Three layers:
 
-1. The rule's helpers against scipy (t-tests, t intervals, noncentral-t power) and the
-   definition of Holm's method.
+1. The rule's helpers against scipy (t-tests, t intervals, noncentral-t power), the
+   evaluation floors, and the definitions of Holm's and Benjamini-Hochberg's methods.
 2. Simulations of many synthetic worlds at once (vectorised, fixed seeds) with realistic
-   seed-to-seed spread (a coefficient of variation of 30-50%, docs/statistics.md says
+   seed-to-seed spread (a coefficient of variation of 25-50%, docs/statistics.md says
    why): power at the paper's effect size and seed count, the false-SUPPORT rate of a
-   null world, a reversed world reading CONTRADICTED.
-3. The wiring, on synthetic results written as the pipeline writes them (per-seed
-   `runs/<experiment>/seed<k>/metrics.csv`, or `figN.csv` only): a clean "paper world"
-   (2% spread, 30% for StableCRL-Scaled) where every claim is SUPPORTED, each claim
-   reversed on its own and CONTRADICTED, a world where nothing learns and no negative
-   claim is SUPPORTED, missing or unfinished runs NOT TESTABLE, the smoke scale NOT
-   TESTABLE throughout.
+   null world, a reversed world reading CONTRADICTED; the power table against the docs.
+3. The wiring, on synthetic results written as the pipeline writes them
+   (tests/claim_worlds.py: per-seed `runs/<experiment>/seed<k>/metrics.csv`, or
+   `figN.csv` only): a clean "paper world" (8% spread, 60% for StableCRL-Scaled) where
+   every claim is SUPPORTED, each claim reversed on its own and CONTRADICTED, a world
+   where nothing learns and no negative claim is SUPPORTED, missing or unfinished runs
+   NOT TESTABLE, the smoke scale NOT TESTABLE throughout.
+
+tests/test_paper_checks_worlds.py holds the worlds that used to fool the checker.
 """
 
 from __future__ import annotations
@@ -23,11 +25,9 @@ import json
 import math
 import os
 import re
-import statistics
 import subprocess
 import sys
 from pathlib import Path
-from unittest import mock
 
 import numpy as np
 import pandas as pd
@@ -44,7 +44,7 @@ from paper_checks.stats import bh, floor_sd, variance_outcome, variance_ratio
 from claim_worlds import (GPU, PAPER, curve, needed, paper_spread, paper_world, reverse, steps_of,
                           verdicts_by_id, write_bench, write_figures, write_runs)
 from repro import runs
-from repro.experiments import FIGURES, SCALES, get_experiment, seeds_for
+from repro.experiments import FIGURES, SCALES, get_experiment
 
 ROOT = Path(__file__).resolve().parents[1]
 CLAIMS = claims_for("paper")  # the paper's own claims (a scale's analogues are judged there)

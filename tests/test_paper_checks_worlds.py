@@ -23,9 +23,8 @@ from claim_worlds import (GPU, PAPER, curve, paper_spread, paper_world, publish,
                           verdicts_by_id, window_evals, write_bench, write_draws, write_figures,
                           write_runs)
 from paper_checks import CONTRADICTED, NOT_SHOWN, NOT_TESTABLE, RULE, SUPPORTED, judge_all, power
-from paper_checks.claims import Claim, check_claims, claims_for, magnitude_windows
-from paper_checks.stats import (decide, fmt, floor_sd, one_sample, safe_mean_std, summarise,
-                                variance_ratio, welch)
+from paper_checks.claims import check_claims, claims_for, magnitude_windows
+from paper_checks.stats import decide, fmt, one_sample, safe_mean_std, variance_ratio, welch
 from repro import runs
 
 CLAIMS = claims_for("paper")  # the paper's own claims (a scale's analogues are judged there)
