@@ -2,10 +2,14 @@
 # done rule, and the start-up summary of the runs' states.
 
 
+TRAIN_STAMP = "logs/{scale}/train/{experiment}/seed{seed}.trained"
+"""The train job's only output: a stamp outside the run folder (rules/train.smk says why)."""
+
+
 def run_inputs(figures, scale, name="metrics.csv"):
-    """The files of the run folders the figures need: a done run's own; for a run still to
-    train or to resume, the file its job produces; nothing for it with train=false. An
-    invalid folder stops the workflow (repro.runs says why)."""
+    """The files the figures' steps wait for: a done run's own file; for a run still to
+    train or to resume (absent or incomplete), its train job's stamp; nothing for it with
+    train=false. An invalid folder stops the workflow (repro.runs says why)."""
     files = []
     for (experiment, seed), status in runs.survey(figures, scale, SEEDS).items():
         folder = contracts.run_dir(scale, experiment, seed)
@@ -16,12 +20,8 @@ def run_inputs(figures, scale, name="metrics.csv"):
         elif status.state == "invalid":
             raise WorkflowError(f"{status.describe()}\nMove the folder aside or delete it; "
                                 "`python -m repro train --force` replaces it.")
-        elif status.published:
-            # metrics.csv and run.json exist but the run is not done (written in place by
-            # an older driver, or cut short): the resume job finishes it.
-            files.append(f"logs/{scale}/resume/{experiment}/seed{seed}.resumed")
         else:
-            files.append(f"{folder}/{name}")
+            files.append(TRAIN_STAMP.format(scale=scale, experiment=experiment, seed=seed))
     return files
 
 

@@ -200,7 +200,7 @@ def test_train_false_builds_from_done_runs_only_and_never_trains(fig4_world, fig
     result = fig4_built
     output = result.stdout + result.stderr
     assert result.returncode == 0, output[-3000:]
-    assert "rule train:" not in output and "rule resume:" not in output
+    assert "rule train:" not in output
     assert "2 of 6 runs of the configured figures are incomplete" in output
     assert "1 of 6 runs of the configured figures are invalid" in output
     assert "DIVERGED crl_4c_raw seed 1 diverged at env_steps 2,000 (non-finite reward)" in output
@@ -230,13 +230,16 @@ def test_train_true_resumes_incomplete_runs_and_keeps_done_ones(fig4_world, tmp_
     shutil.rmtree(work / "results/smoke/runs/crl_4c_pd1/seed0")  # the invalid one, moved aside
     dry = snakemake(work, "-n", *FIG4, "train=true")
     assert dry.returncode == 0, dry.stderr[-3000:]
-    assert planned_jobs(dry.stdout, "train") == {("crl_4c_pd1", 0), ("crl_4c_pd1", 1)}
-    assert planned_jobs(dry.stdout, "resume") == {("crl_4c_raw", 0)}
-    # The marker of a killed Snakemake (as in fig4_world) is real: with train=true,
-    # --rerun-incomplete reruns that job; the train=false test above saw none.
+    # the absent crl_4c_pd1 seed 1 is trained, the incomplete crl_4c_raw seed 0 resumed: one
+    # rule, whose only output is a stamp outside the run folder
+    assert planned_jobs(dry.stdout, "train") == {("crl_4c_pd1", 0), ("crl_4c_pd1", 1), ("crl_4c_raw", 0)}
+    # The marker of a killed Snakemake (as in fig4_world) names a complete run: no option
+    # plans it again (tests/test_integrity.py runs the whole sequence with a failing job).
     mark_incomplete(work, "results/smoke/runs/crl_4c_pd5/seed0/metrics.csv")
+    mark_incomplete(work, "logs/smoke/train/crl_4c_pd5/seed0.trained")
     again = snakemake(work, "-n", "--rerun-incomplete", *FIG4, "train=true")
-    assert ("crl_4c_pd5", 0) in planned_jobs(again.stdout, "train"), again.stdout[-3000:]
+    assert again.returncode == 0, again.stderr[-3000:]
+    assert ("crl_4c_pd5", 0) not in planned_jobs(again.stdout, "train"), again.stdout[-3000:]
 
 
 def test_figures_carry_their_scale_in_path_and_metadata(fig4_world, fig4_built, tmp_path, capsys):

@@ -185,6 +185,19 @@ def test_set_values_outside_their_range_stop_at_the_door(tmp_path, capsys, monke
     assert list(tmp_path.iterdir()) == []
 
 
+# FAULT: `--out results/smoke/runs/ppo_1c_pd5/seed0/variant` (an override run inside a run folder of the layout), or inside any folder holding a run.json | exit 2 naming the enclosing run folder, nothing created
+def test_a_run_folder_inside_a_run_folder_is_refused(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    outside = complete_run(tmp_path / "copy")  # copy/results/...: a run folder with run.json
+    for out in (f"results/{SCALE}/runs/{EXPERIMENT}/seed0/variant", str(outside / "variant" / "deeper")):
+        with pytest.raises(SystemExit) as exit_:
+            cli.main(["train", "--experiment", EXPERIMENT, "--seed", "0", "--scale", SCALE,
+                      "--out", out, "--set", "learning_rate=3e-4"])
+        err = capsys.readouterr().err
+        assert exit_.value.code == 2 and "is inside the run folder" in err, err
+    assert not (tmp_path / "results").exists() and not (outside / "variant").exists()
+
+
 def test_every_registry_config_is_inside_the_set_ranges():
     from repro import config, experiments
     from repro.agents import registry
@@ -491,3 +504,204 @@ def test_a_malformed_calibration_is_ignored_with_a_warning(tmp_path):
     assert len(warnings) == 5 and all(str(path) in w for w in warnings)
     assert "entry 0: seeds 0" in warnings[0] and "sps_per_seed 'x'" in warnings[1]
     assert campaign.estimate(campaign.Job(EXPERIMENT, [0], 0), SCALE, [good]) > 0
+
+
+# ---------------------------------------------------------------- Snakemake never deletes a complete run
+
+
+def _mark_incomplete(workdir: Path, path: str) -> None:
+    """What a killed Snakemake controller leaves for a job that was running: an `incomplete`
+    record of its output (.snakemake/incomplete/<urlsafe base64 of the path>)."""
+    import base64
+    import json
+
+    folder = workdir / ".snakemake" / "incomplete"
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / base64.urlsafe_b64encode(path.encode()).decode()).write_text(json.dumps({"external_jobid": None}))
+
+
+def _snapshot(root: Path) -> dict:
+    return {p.relative_to(root).as_posix(): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()}
+
+
+# FAULT: `snakemake <run>/metrics.csv --forcerun train` with a job that then fails; `--unlock` + `--rerun-incomplete` after the controller was killed while a job finished on its own (both deleted the complete run) | the train job's only output is a stamp outside the run folder (logs/<scale>/train/<experiment>/seed<k>.trained): the job fails (`repro train` refuses a complete run) or is never planned, and the run stays byte-identical
+def test_snakemake_never_deletes_a_complete_run(tmp_path):
+    import helpers
+
+    work = helpers.copy_workflow(tmp_path / "w")
+    for experiment in runs.experiments.experiments_for("fig4"):
+        for seed in (0, 1):
+            complete_run(work, seed, experiment)
+    runs_tree = work / "results" / SCALE / "runs"
+    before = _snapshot(runs_tree)
+    config = ["--config", "figures=[fig4]", "check=false", "seeds=null", "train=true"]
+    stamp = f"logs/{SCALE}/train/crl_4c_pd5/seed0.trained"
+    metrics = f"results/{SCALE}/runs/crl_4c_pd5/seed0/metrics.csv"
+
+    # 1. --forcerun: no rule makes a file of a run folder, so the issue's own command plans
+    #    nothing; forcing the job itself runs it, and it fails without touching the run
+    asked = helpers.snakemake(work, "--cores", "1", metrics, "--forcerun", "train", *config)
+    assert "No rule to produce" in asked.stderr and "rule train:" not in asked.stdout, asked.stderr[-2000:]
+    forced = helpers.snakemake(work, "--cores", "1", stamp, "--forcerun", "train", *config)
+    assert forced.returncode != 0 and "Error in rule train" in forced.stdout + forced.stderr
+    log = (work / f"logs/{SCALE}/train/crl_4c_pd5/seed0.log").read_text()
+    assert "holds a complete run" in log, log[-2000:]
+    assert _snapshot(runs_tree) == before
+
+    # 2. a controller killed while the job finished on its own, then --unlock and
+    #    --rerun-incomplete (what slurm/config.yaml sets)
+    _mark_incomplete(work, stamp)
+    _mark_incomplete(work, metrics)
+    assert helpers.snakemake(work, "--unlock", *config).returncode == 0
+    rerun = helpers.snakemake(work, "--cores", "1", "--rerun-incomplete", f"results/{SCALE}/fig4.csv", *config)
+    assert rerun.returncode == 0 and "rule train:" not in rerun.stdout, rerun.stderr[-2000:]
+    forced = helpers.snakemake(work, "--cores", "1", "--rerun-incomplete", stamp, *config)
+    assert forced.returncode != 0 and (work / f"results/{SCALE}/fig4.csv").is_file()
+    assert _snapshot(runs_tree) == before
+
+
+# ---------------------------------------------------------------- code identity
+
+
+class Built(Exception):
+    """Raised instead of building the agent: the driver got past its checks."""
+
+
+# FAULT: SIGTERM after the first checkpoint, a commit that changes a loss, resume (the folder became complete, run.json named only the new commit, its rows came from two programs) | a checkpoint records its code (commit and package source hash); resuming under another source is refused naming both, unless --allow-code-change (run.json's code_history names each code and the chunk it took over); --force starts over
+def test_resume_under_other_code_is_refused_unless_allowed(tmp_path, monkeypatch):
+    import numpy as np
+
+    from repro import checkpoint, training
+    from repro import config as run_config
+
+    def build(*args, **kwargs):
+        raise Built
+
+    monkeypatch.setattr(training, "make_agent", build)
+    config = run_config.resolve(EXPERIMENT, SCALE).to_dict()
+    out = tmp_path / "variant"
+    path = out / runs.CHECKPOINT_NAME
+    other = {"commit": "0123456789abcdef", "source": "sha256:" + "ab" * 32}
+
+    def write_checkpoint():
+        out.mkdir(exist_ok=True)
+        checkpoint.save(path, {"x": np.zeros(1)}, {
+            "config_hash": checkpoint.config_hash({"config": config, "seed": 0}),
+            "fingerprint": runs.fingerprint(config, 0), "seed": 0, "chunks": 1, "rows": [],
+            "wall_s": 1.0, "code": other, "code_history": [{"chunk": 0, **other}]})
+
+    write_checkpoint()
+    with pytest.raises(runs.RunError) as err:
+        training.run(config, 0, out, progress=None)
+    now = training.code_identity()
+    assert "written by commit 0123456789ab, source sha256:ababababab" in str(err.value)
+    assert f"this is commit {str(now['commit'])[:12]}, source {now['source'][:19]}" in str(err.value)
+    assert "--allow-code-change" in str(err.value) and path.exists()
+    with pytest.raises(Built):
+        training.run(config, 0, out, progress=None, allow_code_change=True)
+    history = training.check_checkpoint(path, runs.fingerprint(config, 0), "", False, True)
+    assert history == [{"chunk": 0, **other}, {"chunk": 1, **now}]
+    with pytest.raises(Built):
+        training.run(config, 0, out, progress=None, force=True)
+    assert not path.exists()  # --force: started over under this code
+    write_checkpoint()
+    with pytest.raises(SystemExit) as exit_:
+        cli.main(["train", "--experiment", EXPERIMENT, "--seed", "0", "--scale", SCALE,
+                  "--out", str(out), "--quiet"])
+    assert exit_.value.code == 2
+
+
+def test_the_source_hash_counts_an_uncommitted_change(tmp_path, monkeypatch):
+    from repro import training
+
+    before = training.source_hash()
+    assert before.startswith("sha256:") and len(before) == 71
+    package = tmp_path / "repro"
+    package.mkdir()
+    (package / "training.py").write_text("a = 1\n")
+    monkeypatch.setattr(training, "__file__", str(package / "training.py"))
+    training.source_hash.cache_clear()
+    try:
+        first = training.source_hash()
+        (package / "training.py").write_text("a = 2\n")
+        training.source_hash.cache_clear()
+        assert training.source_hash() != first
+    finally:
+        training.source_hash.cache_clear()
+
+
+# FAULT: a full disk while a run folder is written (a raw OSError traceback) | exit 2 "no space left on the device", the run left resumable
+def test_a_full_disk_is_a_clear_message(tmp_path, capsys, monkeypatch):
+    import errno
+
+    from repro import training
+
+    def full(*args, **kwargs):
+        raise OSError(errno.ENOSPC, "No space left on device", str(tmp_path / "variant/.staging/metrics.csv"))
+
+    monkeypatch.setattr(training, "_train", full)
+    with pytest.raises(SystemExit) as exit_:
+        cli.main(["train", "--experiment", EXPERIMENT, "--seed", "0", "--scale", SCALE,
+                  "--out", str(tmp_path / "variant"), "--quiet"])
+    err = capsys.readouterr().err
+    assert exit_.value.code == 2 and "no space left on the device" in err and "resumable" in err
+    assert "Traceback" not in err and runs.inspect(tmp_path / "variant").state == "absent"
+
+
+# ---------------------------------------------------------------- the tables of docs/interfaces.md
+
+INTERFACES = Path(__file__).resolve().parents[1] / "docs" / "interfaces.md"
+BLOCKS = {"faults": "<!-- fault table: generated by `python tests/test_integrity.py` -->",
+          "ranges": "<!-- --set ranges: generated by `python tests/test_integrity.py` -->"}
+END = "<!-- end of generated table -->"
+
+
+def fault_table() -> str:
+    """The fault table: each `# FAULT: fault | what happens` comment of this file and the
+    test that follows it."""
+    import re
+
+    text = Path(__file__).read_text()
+    found = re.findall(r"^# FAULT: (.+?) \| (.+?)\n(?:.*\n)*?def (test_\w+)", text, re.M)
+    lines = ["| fault | what happens | test |", "|---|---|---|"]
+    lines += [f"| {fault} | {outcome} | `tests/test_integrity.py::{test}` |" for fault, outcome, test in found]
+    return "\n".join(lines)
+
+
+def ranges_table() -> str:
+    from repro import config
+
+    lines = ["| field | allowed |", "|---|---|"]
+    for name, rule in config.RANGES.items():
+        allowed = "a goal of `repro.stacking.goals.GOALS`" if name == "goal" else rule.describe()
+        lines.append(f"| `{name}` | {allowed} |")
+    return "\n".join(lines)
+
+
+def _generated(text: str, marker: str) -> str:
+    start = text.index(marker) + len(marker)
+    return text[start:text.index(END, start)].strip()
+
+
+def write_tables() -> None:
+    text = INTERFACES.read_text()
+    for key, table in (("faults", fault_table()), ("ranges", ranges_table())):
+        marker = BLOCKS[key]
+        start = text.index(marker) + len(marker)
+        text = text[:start] + "\n" + table + "\n" + text[text.index(END, start):]
+    INTERFACES.write_text(text)
+
+
+def test_the_fault_table_is_generated_from_the_tests():
+    table = fault_table()
+    tests = {name for name in globals() if name.startswith("test_")}
+    named = [line.rsplit("::", 1)[1].strip(" `|") for line in table.splitlines()[2:]]
+    assert len(named) >= 20 and set(named) <= tests and len(named) == len(set(named))
+    assert _generated(INTERFACES.read_text(), BLOCKS["faults"]) == table, \
+        "docs/interfaces.md's fault table is stale: run `python tests/test_integrity.py`"
+    assert _generated(INTERFACES.read_text(), BLOCKS["ranges"]) == ranges_table(), \
+        "docs/interfaces.md's --set ranges are stale: run `python tests/test_integrity.py`"
+
+
+if __name__ == "__main__":
+    write_tables()

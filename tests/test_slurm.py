@@ -247,13 +247,20 @@ def _metrics(workdir: Path, run: str) -> Path:
     return workdir / run / "metrics.csv"
 
 
+def _stamp(run: str) -> str:
+    """The train job's output for a run folder: its stamp outside the folder (rules/train.smk:
+    Snakemake deletes a job's outputs, so no file of the run is one)."""
+    return run.replace(f"results/{SCALE}/runs/", f"logs/{SCALE}/train/", 1) + ".trained"
+
+
 def _training_logs(logs: list[Path]) -> dict[str, Path]:
-    """Map a run folder to the SLURM log of the job that wrote its metrics.csv."""
+    """Map a run folder to the SLURM log of the train job that wrote it (by its stamp)."""
     found = {}
     for log in logs:
         for out in _outputs_in_log(log):
-            if out.endswith("/metrics.csv") and "/runs/" in out:
-                found[str(Path(out).parent)] = log
+            m = re.fullmatch(r"logs/(\w+)/train/(\w+)/seed(\d+)\.trained", out)
+            if m:
+                found[_run_folder(m.group(2), int(m.group(3)))] = log
     return found
 
 
@@ -340,12 +347,12 @@ def test_failed_job_is_named_with_its_log(scenario):
         f"the injected failure did not happen in {failed_log}: does the train rule call "
         f"`python -m repro train --experiment E --seed K`?"
     )
-    reports = [b for b in _error_blocks(first.output) if f"{scenario.failed_run}/" in b]
+    reports = [b for b in _error_blocks(first.output) if _stamp(scenario.failed_run) in b]
     assert reports, "no error report names the failed run\n" + _show(first)
     assert any(str(failed_log) in b for b in reports), (
         f"the failed job's SLURM log {failed_log} is not named in its error report:\n{reports[0]}"
     )
-    others = [b for b in _error_blocks(first.output) if f"{scenario.failed_run}/" not in b]
+    others = [b for b in _error_blocks(first.output) if _stamp(scenario.failed_run) not in b]
     assert not others, "other jobs failed too:\n" + "\n".join(others)
     assert scenario.failed_run not in scenario.mtimes_before_rerun, "the failed run left a metrics.csv"
 
@@ -383,7 +390,7 @@ def test_preempted_job_is_requeued_and_resumes_from_its_checkpoint(scenario):
         f"{run} did not finish after its requeue (SLURM job {scenario.preempted_job})\n" + _show(scenario.first)
     )
     for block in _error_blocks(scenario.first.output):
-        assert f"{run}/" not in block, f"the preempted run was reported failed:\n{block}"
+        assert _stamp(run) not in block, f"the preempted run was reported failed:\n{block}"
     info = json.loads((scenario.workdir / run / "run.json").read_text())
     assert info["status"] == "complete"
     assert info["resumed_from_chunk"] is not None and info["resumed_from_chunk"] >= 1, (

@@ -191,13 +191,23 @@ def test_kill_leaves_whole_files_and_resume_finishes_the_same_run(tiny_ppo_confi
     assert (staged / "metrics.csv").read_text() == before and not leftovers(out)
     monkeypatch.setattr(repro.atomic.os, "replace", real_replace)
 
+    # Resuming under other code (a changed package source) is refused, naming both; with
+    # allow_code_change it goes on and run.json records both codes and where they changed.
+    wrote = training.code_identity()
+    monkeypatch.setattr(training, "source_hash", lambda: "sha256:" + "cd" * 32)
+    with pytest.raises(runs.RunError, match="was written by commit .*; this is commit .*sha256:cdcd"):
+        training.run(tiny_ppo_config, 0, out, progress=None)
+
     resumed = []
     agent, _ = training.make_agent(tiny_ppo_config)  # the cached agent every run here uses
     compiled_before = agent.train_chunk._cache_size()
-    training.run(tiny_ppo_config, 0, out, progress=resumed.append)
+    training.run(tiny_ppo_config, 0, out, progress=resumed.append, allow_code_change=True)
     assert agent.train_chunk._cache_size() == compiled_before  # a restored state compiles nothing new
     assert "resumed after chunk 1" in resumed[0]
     assert not (out / training.CHECKPOINT_NAME).exists()
+    record = json.loads((out / "run.json").read_text())
+    assert record["code_history"] == [{"chunk": 0, **wrote}, {"chunk": 1, **training.code_identity()}]
+    assert record["code"]["source"] == "sha256:" + "cd" * 32
     reference_dir, _ = tiny_ppo_run
     assert without_timing(read_csv(out / "metrics.csv")[1]) == without_timing(
         read_csv(reference_dir / "metrics.csv")[1])

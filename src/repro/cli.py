@@ -81,7 +81,8 @@ def cmd_train(args, parser: argparse.ArgumentParser) -> int:
     progress = None if args.quiet else training.print_to_stderr
     try:
         training.run(config, args.seed, out, progress=progress,
-                     checkpoint_every=args.checkpoint_every, force=args.force)
+                     checkpoint_every=args.checkpoint_every, force=args.force,
+                     allow_code_change=args.allow_code_change)
     except runs.RunError as err:
         parser.exit(EXIT_USAGE, f"{parser.prog}: error: {err}\n")
     if not args.quiet:
@@ -112,6 +113,9 @@ def _train_seed_group(args, parser, config) -> int:
     if args.out:
         parser.error("--out names one run folder; with --seeds use --out-root "
                      "(folders <out-root>/<experiment>/seed<k>)")
+    if args.allow_code_change:
+        parser.error("--allow-code-change resumes a checkpoint; a seed group keeps none "
+                     "(use --seed K)")
     from repro import multiseed
 
     try:
@@ -205,11 +209,10 @@ def _run_folder(args, parser) -> Path:
 def _json_out_problem(path: Path) -> str | None:
     """Why `eval --json` must not write `path`: a file inside a run folder (its manifest,
     metrics or policy, or any other) belongs to that run."""
-    for folder in (path.parent, *path.parent.parents):
-        if (folder / runs.MANIFEST).is_file() or (folder / runs.LOCK).exists() \
-                or (folder / runs.STAGING).is_dir() or runs.identity_of(folder) is not None:
-            return (f"--json {path} is inside the run folder {folder}; a run folder holds only "
-                    "its own files: write the report elsewhere")
+    folder = runs.enclosing_run(path)
+    if folder is not None:
+        return (f"--json {path} is inside the run folder {folder}; a run folder holds only "
+                "its own files: write the report elsewhere")
     return None
 
 
@@ -309,6 +312,10 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--force", action="store_true",
                        help="retrain over a complete run, an invalid folder or a checkpoint of "
                             "another config (the old files stay until the new run is published)")
+    train.add_argument("--allow-code-change", action="store_true",
+                       help="resume a checkpoint written by another commit or package source "
+                            "(refused otherwise); run.json records every code and the chunk "
+                            "where it changed")
     train.add_argument("--set", action="append", metavar="FIELD=VALUE",
                        help="override a field of the agent's config (repeatable), e.g. --set "
                             "learning_rate=3e-4; recorded in run.json's config as 'overrides'; "

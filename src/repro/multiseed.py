@@ -147,6 +147,7 @@ def run_seeds(
         if problem:
             raise runs.RunError(problem)
     with contextlib.ExitStack() as stack:
+        stack.enter_context(runs.disk_full_is_an_error(Path(out_root) / name))
         for s in seeds:
             stack.enter_context(runs.locked(dirs[s]))
             runs.claim(dirs[s], runs.Identity(scale, name, s), runs.fingerprint(resolved, s),
@@ -173,7 +174,8 @@ def _train_group(resolved: dict, seeds: list[int], dirs: dict, say) -> dict[int,
     compile_s = time.perf_counter() - t
     columns = list(runs.SHARED_COLUMNS) + [
         n for n in chunk_metric_names if n not in runs.SHARED_COLUMNS]
-    provenance = {"git": training.git_commit(), "versions": training.package_versions(),
+    provenance = {"git": training.git_commit(), "code": training.code_identity(),
+                  "versions": training.package_versions(),
                   "device": training.device_info(), "state_bytes": training.state_bytes(agent)}
     rows: dict[int, list[dict]] = {s: [] for s in seeds}
     chunk_times: list[float] = []

@@ -84,6 +84,29 @@ class RunLocked(RunError):
     """Another process holds the run folder's lock."""
 
 
+class DiskFull(RunError):
+    """The disk (or quota) filled up while a run folder was written; the run is left
+    resumable (atomic writes keep the previous file whole)."""
+
+
+DISK_FULL_ERRNOS = (28, 122)  # ENOSPC, EDQUOT
+
+
+@contextlib.contextmanager
+def disk_full_is_an_error(folder: str | os.PathLike) -> Iterator[None]:
+    """Turn an OSError of a full disk or quota inside the block into a DiskFull naming the
+    folder and what to do (any other OSError propagates)."""
+    try:
+        yield
+    except OSError as err:
+        if err.errno not in DISK_FULL_ERRNOS:
+            raise
+        raise DiskFull(f"{folder}: no space left on the device while writing "
+                       f"{err.filename or 'a file'} ({err.strerror}). Nothing complete was lost: "
+                       "the run is resumable from its last checkpoint and staged rows; free "
+                       "space and run the same command again") from None
+
+
 class MetricsError(RunError, ValueError):
     """A metrics.csv that is not a table of evaluations; the message names the file."""
 
@@ -109,10 +132,25 @@ def _is_numpy_int(value) -> bool:
     return isinstance(value, np.integer)
 
 
+def enclosing_run(path: str | os.PathLike) -> Path | None:
+    """The run folder that `path` is inside (not `path` itself), or None: a folder of the
+    results layout, or one holding a run.json, a lock or a staging area. A run folder holds
+    only its own files, so nothing else is written into one."""
+    path = Path(os.path.abspath(path))
+    for folder in path.parents:
+        if identity_of(folder) is not None or (folder / MANIFEST).is_file() \
+                or (folder / LOCK).exists() or (folder / STAGING).is_dir():
+            return folder
+    return None
+
+
 def out_dir_problem(folder: str | os.PathLike) -> str | None:
-    """Why `folder` cannot be a run folder (a file, or a place this process cannot write),
-    or None. Checked before anything is compiled or created."""
+    """Why `folder` cannot be a run folder (inside another run folder, a file, or a place
+    this process cannot write), or None. Checked before anything is compiled or created."""
     folder = Path(folder)
+    inside = enclosing_run(folder)
+    if inside is not None:
+        return f"{folder} is inside the run folder {inside}, which holds only its own files"
     if folder.exists() and not folder.is_dir():
         return f"{folder} exists and is not a folder"
     probe = folder

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import dataclasses
 import datetime
+import functools
 import math
 import os
 import platform
@@ -98,6 +99,34 @@ def git_commit() -> dict:
                 "dirty": os.environ.get("REPRO_GIT_DIRTY", "unknown") == "1",
                 "source": "REPRO_GIT_COMMIT"}
     return {"commit": commit, "dirty": bool(status) if status is not None else None}
+
+
+@functools.lru_cache(maxsize=1)
+def source_hash() -> str:
+    """SHA-256 of the package's source: every .py file under the installed `repro` package,
+    by relative path and content, so an uncommitted change counts."""
+    import hashlib
+
+    package = Path(__file__).resolve().parent
+    digest = hashlib.sha256()
+    for path in sorted(package.rglob("*.py")):
+        digest.update(path.relative_to(package).as_posix().encode() + b"\0")
+        digest.update(path.read_bytes() + b"\0")
+    return "sha256:" + digest.hexdigest()
+
+
+def code_identity() -> dict:
+    """The code a process runs: its git commit (or the launcher's REPRO_GIT_COMMIT) and the
+    hash of the package source. A checkpoint records it; resuming where the source differs
+    is refused unless allowed (`check_checkpoint`)."""
+    return {"commit": git_commit().get("commit"), "source": source_hash()}
+
+
+def describe_code(code: dict | None) -> str:
+    if not isinstance(code, dict) or not code.get("source"):
+        return "unknown code (a checkpoint written before checkpoints recorded it)"
+    commit = code.get("commit") or "no commit"
+    return f"commit {str(commit)[:12]}, source {str(code.get('source'))[:19]}"
 
 
 def package_versions() -> dict:
@@ -238,25 +267,53 @@ def _checkpoint_meta(path: Path) -> dict | None:
         return None
 
 
-def check_checkpoint(path: Path, wanted: dict, config_hash: str, force: bool) -> None:
+def check_checkpoint(path: Path, wanted: dict, config_hash: str, force: bool,
+                     allow_code_change: bool = False) -> list[dict] | None:
     """Refuse a checkpoint of another config (RunError naming the fields), or remove it
-    when `force`."""
+    when `force`; refuse one written by other code (RunError naming both) unless
+    `allow_code_change`. Returns the code history the resumed run continues (None: no
+    usable checkpoint): one {"chunk", "commit", "source"} per code that trained it, from
+    the chunk it started at."""
     if not path.exists():
-        return
+        return None
     meta = _checkpoint_meta(path)
     if meta is None:
-        return
+        return None
+    differs = _config_differences(meta, wanted, config_hash)
+    if differs:
+        if not force:
+            raise runs.RunError(f"{path} is the checkpoint of another config ({', '.join(differs)}); "
+                                "pass --force to discard it and start over")
+        path.unlink()
+        return None
+    history = meta.get("code_history")
+    if not isinstance(history, list) or not history or not all(isinstance(h, dict) for h in history):
+        code = meta.get("code") if isinstance(meta.get("code"), dict) else {}
+        history = [{"chunk": 0, "commit": code.get("commit"), "source": code.get("source")}]
+    written = {k: history[-1].get(k) for k in ("commit", "source")}
+    now = code_identity()
+    # The package source decides (an uncommitted edit counts, a commit of docs does not);
+    # the commit is named so the message says which program each side is.
+    if written["source"] == now["source"]:
+        return history
+    if force and not allow_code_change:
+        path.unlink()  # --force: start over under this code
+        return None
+    if not allow_code_change:
+        raise runs.RunError(
+            f"{path} was written by {describe_code(written)}; this is {describe_code(now)}. "
+            "Resuming would mix the rows of two programs in one run: pass --allow-code-change "
+            "to resume anyway (run.json then records every code and the chunk where it changed), "
+            "or --force to start over")
+    return history + [{"chunk": int(meta.get("chunks") or 0), **now}]
+
+
+def _config_differences(meta: dict, wanted: dict, config_hash: str) -> list[str]:
     if "fingerprint" in meta:
-        differs = runs.config_diff(meta["fingerprint"], wanted)
-    else:  # written before checkpoints recorded their config: only the hash is known
-        differs = [] if meta.get("config_hash") == config_hash else [
-            f"config hash {meta.get('config_hash')} != {config_hash} (the fields are not recorded)"]
-    if not differs:
-        return
-    if not force:
-        raise runs.RunError(f"{path} is the checkpoint of another config ({', '.join(differs)}); "
-                            "pass --force to discard it and start over")
-    path.unlink()
+        return runs.config_diff(meta["fingerprint"], wanted)
+    # written before checkpoints recorded their config: only the hash is known
+    return [] if meta.get("config_hash") == config_hash else [
+        f"config hash {meta.get('config_hash')} != {config_hash} (the fields are not recorded)"]
 
 
 def run(
@@ -266,6 +323,7 @@ def run(
     progress: Callable[[str], None] | None = print_to_stderr,
     checkpoint_every: int = 1,
     force: bool = False,
+    allow_code_change: bool = False,
 ) -> list[dict]:
     """Train one seed of a resolved config; publish out_dir/{metrics.csv, run.json}.
 
@@ -276,8 +334,12 @@ def run(
     checkpoint_every: evaluations between checkpoints; 0 turns checkpoints and resume off.
     force:            retrain over a complete run, an invalid folder, or a checkpoint or
                       staged run of another config (otherwise a repro.runs.RunError).
+    allow_code_change: resume a checkpoint written by other code (commit or package
+                      source); run.json's `code_history` then names every code and the
+                      chunk where it took over. Without it such a resume is a RunError.
     Returns the rows of metrics.csv as dicts. Raises repro.runs.RunError (RunLocked when
-    another process writes the folder) before anything is compiled.
+    another process writes the folder) before anything is compiled, and
+    repro.runs.DiskFull when the disk fills up (the run stays resumable).
     """
     seed = runs.check_seed(seed)
     out_dir = Path(out_dir)
@@ -288,17 +350,18 @@ def run(
     say = progress or (lambda line: None)
     identity = runs.Identity(resolved["scale"]["name"], resolved["experiment"]["name"], seed)
     wanted = runs.fingerprint(resolved, seed)
-    with runs.locked(out_dir):
+    with runs.disk_full_is_an_error(out_dir), runs.locked(out_dir):
         runs.claim(out_dir, identity, wanted, force=force)
         if runs.finish_publish(out_dir):  # a kill interrupted the publish of a finished run
             say(f"[{identity.experiment} seed {seed}] published the finished run staged in "
                 f"{runs.staging_dir(out_dir)}")
             return [dict(r) for r in runs.read_metrics(out_dir / runs.METRICS).rows]
-        return _train(resolved, seed, out_dir, say, checkpoint_every, force, wanted)
+        return _train(resolved, seed, out_dir, say, checkpoint_every, force, wanted,
+                      allow_code_change)
 
 
 def _train(resolved: dict, seed: int, out_dir: Path, say, checkpoint_every: int, force: bool,
-           wanted: dict) -> list[dict]:
+           wanted: dict, allow_code_change: bool = False) -> list[dict]:
     """The training loop of `run`, holding the folder's lock."""
     wall_start = time.perf_counter()
     started = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
@@ -309,8 +372,9 @@ def _train(resolved: dict, seed: int, out_dir: Path, say, checkpoint_every: int,
     ckpt = checkpoint if checkpoint_every else None
     ckpt_path = out_dir / CHECKPOINT_NAME
     ckpt_hash = ckpt.config_hash({"config": resolved, "seed": seed}) if ckpt is not None else None
+    code_history = None
     if ckpt is not None:
-        check_checkpoint(ckpt_path, wanted, ckpt_hash, force)
+        code_history = check_checkpoint(ckpt_path, wanted, ckpt_hash, force, allow_code_change)
     agent, _ = make_agent(resolved)
     init_key, eval_root = run_keys(jax.random.PRNGKey(seed))
     num_evals = agent.num_chunks + 1
@@ -324,6 +388,10 @@ def _train(resolved: dict, seed: int, out_dir: Path, say, checkpoint_every: int,
             rows, done_chunks = list(meta["rows"]), int(meta["chunks"])
             wall_before, resumed_from = float(meta["wall_s"]), done_chunks
             say(f"[{label}] resumed after chunk {done_chunks} of {agent.num_chunks}")
+            if code_history and code_history[-1]["chunk"] == done_chunks and len(code_history) > 1:
+                say(f"[{label}] the code changed after chunk {done_chunks} "
+                    f"({describe_code(code_history[-2])} -> {describe_code(code_history[-1])}); "
+                    "run.json records both (--allow-code-change)")
 
     # ---- compile (timed apart, so SPS excludes it)
     train_chunk = agent.train_chunk if hasattr(agent.train_chunk, "lower") else jax.jit(agent.train_chunk)
@@ -335,8 +403,13 @@ def _train(resolved: dict, seed: int, out_dir: Path, say, checkpoint_every: int,
     compile_s = time.perf_counter() - t
     columns = list(SHARED_COLUMNS) + [n for n in chunk_metric_names if n not in SHARED_COLUMNS]
 
-    provenance = {"git": git_commit(), "versions": package_versions(), "device": device_info(),
-                  "state_bytes": state_bytes(agent)}
+    code = code_identity()
+    if resumed_from is None or not code_history:
+        code_history = [{"chunk": 0, **code}]  # a fresh start (or an unusable checkpoint)
+    provenance = {"git": git_commit(), "code": code, "versions": package_versions(),
+                  "device": device_info(), "state_bytes": state_bytes(agent)}
+    if len(code_history) > 1:
+        provenance["code_history"] = code_history
     chunk_times: list[float] = []
     eval_times: list[float] = []
 
@@ -396,6 +469,7 @@ def _train(resolved: dict, seed: int, out_dir: Path, say, checkpoint_every: int,
         if ckpt is not None and (chunk + 1) % checkpoint_every == 0:
             ckpt.save(ckpt_path, state, {
                 "config_hash": ckpt_hash, "fingerprint": wanted, "seed": seed,
+                "code": code, "code_history": code_history,
                 "chunks": chunk + 1, "rows": rows,
                 "wall_s": wall_before + time.perf_counter() - wall_start,
             })
