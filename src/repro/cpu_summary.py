@@ -4,8 +4,10 @@ Per positive control (`experiments.FIGURES["cpu_controls"]`) and seed: the untra
 success (the evaluation before training), and the final success and easy success (the last
 evaluation); per experiment of the cpu scale's figures: the decisions trained, the wall
 time of its run (one vmapped seed group) and its compile time; and the elapsed time from
-the first run's start to the last run's end. Everything comes from run.json and
-metrics.csv of complete runs, so the README never holds a number no run produced:
+the first run's start to the last run's end; and the verdicts of the scale's analogue
+claims from its claims.csv. Everything comes from run.json and metrics.csv of complete
+runs (through paper_checks for the verdicts), so the README never holds a number no run
+produced:
 
     python -m repro.cpu_summary                    # print the block
     python -m repro.cpu_summary --check README.md  # exit 1 when the README's block differs
@@ -95,7 +97,25 @@ def block(root: str | os.PathLike = contracts.RESULTS, scale: str = SCALE) -> st
                   f"{_minutes((last - first).total_seconds())} ({first:%Y-%m-%d %H:%M} to "
                   f"{last:%H:%M} UTC); the runs' wall times add up to {_minutes(busy)}. "
                   f"Commit(s): {', '.join(commits)}."]
+    lines += _verdicts(root, scale)
     return "\n".join(lines)
+
+
+def _verdicts(root, scale: str) -> list[str]:
+    """The analogue claims' verdicts from the scale's claims.csv (paper_checks), if written."""
+    path = Path(contracts.claims_csv(scale, root))
+    if not path.is_file():
+        return []
+    import csv
+
+    with path.open(newline="") as f:
+        rows = [r for r in csv.DictReader(f) if r["claim"].startswith(f"{scale}_")]
+    if not rows:
+        return []
+    out = ["", f"Analogue claims (`{path.as_posix()}`; `claims.md` beside it has the reasons):", "",
+           "| claim | verdict | compared |", "|---|---|---|"]
+    out += [f"| {r['summary']} | {r['verdict']} | {r['compared']} |" for r in rows]
+    return out
 
 
 def _span(text: str, path: str) -> tuple[int, int]:
