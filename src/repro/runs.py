@@ -134,12 +134,12 @@ def _is_numpy_int(value) -> bool:
 
 def enclosing_run(path: str | os.PathLike) -> Path | None:
     """The run folder that `path` is inside (not `path` itself), or None: a folder of the
-    results layout, or one holding a run.json, a lock or a staging area. A run folder holds
+    results layout, or one holding a run.json (published or staged). A run folder holds
     only its own files, so nothing else is written into one."""
     path = Path(os.path.abspath(path))
     for folder in path.parents:
         if identity_of(folder) is not None or (folder / MANIFEST).is_file() \
-                or (folder / LOCK).exists() or (folder / STAGING).is_dir():
+                or (folder / STAGING / MANIFEST).is_file():
             return folder
     return None
 
