@@ -20,10 +20,12 @@ import time
 from pathlib import Path
 
 ORDER = [
-    # the positive controls first: they are the pipeline's proof that the agents learn
-    "ppo_1c_pd5", "crl_1c_pd5", "stablecrl_1c_pd5",
-    "crl_2c_pd5", "stablecrl_2c_pd5", "crl_2c_pd5_r12", "crl_2c_pd5_r2", "ppo_2c_pd5",
-    "crl_2c_pd1", "crl_2c_raw", "ppo_2c_pd1", "ppo_2c_raw",
+    # the positive controls early (the pipeline's proof that the agents learn), the longest
+    # groups (2 cubes, PD-5) before the short ones (raw and PD-1 step 4 physics steps a
+    # decision, PD-5 20), PPO's raw and PD-1 arms last
+    "ppo_1c_pd5", "crl_2c_pd5", "crl_1c_pd5", "stablecrl_2c_pd5", "stablecrl_1c_pd5",
+    "crl_2c_pd5_r12", "crl_2c_pd5_r2", "ppo_2c_pd5", "crl_2c_pd1", "crl_2c_raw",
+    "ppo_2c_pd1", "ppo_2c_raw",
 ]
 PARALLEL = 2
 
@@ -51,6 +53,8 @@ def main() -> int:
     parser.add_argument("--source", required=True, type=Path)
     parser.add_argument("--repo", required=True, type=Path)
     parser.add_argument("--no-commit", action="store_true")
+    parser.add_argument("--latest-start", metavar="HH:MM",
+                        help="start no group after this local time (the rest are listed as skipped)")
     parser.add_argument("names", nargs="*")
     args = parser.parse_args()
     repo, source = args.repo.resolve(), args.source.resolve()
@@ -64,6 +68,10 @@ def main() -> int:
     started = time.time()
     while queue or running:
         while queue and len(running) < PARALLEL:
+            if args.latest_start and time.strftime("%H:%M") > args.latest_start:
+                log(f"past {args.latest_start}: skipped {', '.join(queue)}")
+                queue = []
+                break
             name = queue.pop(0)
             cmd = [sys.executable, "-m", "repro", "train", "--experiment", name, "--seeds", "0-2",
                    "--scale", "cpu", "--out-root", str(out_root)]
