@@ -212,22 +212,25 @@ SCALES: dict[str, Scale] = {
             # One before training and the authors' 50 (num_eval_steps, every script).
             doc="the paper's protocol: 2e8 steps, 3 seeds (10 for StableCRL-Scaled)",
         ),
-        # Sized on the shared 2-core machine (December 2026, load 9-12 from other work,
-        # one vmapped group of 3 seeds getting about a quarter of a core): 2-cube PD-5 CRL
-        # groups train at 650-1,500 decisions per second over the 3 seeds, and a group's
-        # compile and first evaluation take 2-4 minutes. With 2 x 256 towers, CRL on 2
-        # cubes PD-5 (r = 1) reached easy success 0.74-0.81 at 82k decisions and
-        # 0.78-1.0 at 123k per seed (success still 0-0.03: the 0.02 m threshold needs
-        # several times that), and PPO on 1 cube rose from 0 to 0.81 easy success at 123k
-        # (1.0 at 330k). 122,880 decisions (48 iterations of 64 envs x 40) is where those
-        # curves flatten and what 12 groups fit in about an hour, two at a time. Towers of
-        # 2 x 256 (issue 25's measurements: 2.2-4.7k decisions per second alone on the
-        # machine) keep the networks a small part of a host-stepped iteration; the
-        # BuilderBench rollouts and batches are cut as smoke's are (batch and budget sizes,
-        # never the algorithm: losses, coefficients and r are the registry's).
+        # Sized on the shared 2-core machine (December 2026, load 7-13 from other work, a
+        # vmapped group of 3 seeds getting a fraction of a core): a 2-cube PD-5 CRL group
+        # trains at 450-1,500 decisions per second over its 3 seeds (raw actions 1,100-1,400,
+        # one cube about 600-1,100), and compiles for 1.5-4.5 minutes, every time: programs
+        # that step native MuJoCo through host callbacks never enter JAX's persistent cache.
+        # With 2 x 256 towers, CRL on 2 cubes PD-5 (r = 1) reached easy success 0-0.81 per
+        # seed at 82k decisions and 0.78-1.0 at 123k (success 0-0.03: the 0.02 m threshold
+        # needs several times that); StableCRL on one cube 0.05-0.84 at 61k and 0.34-0.68
+        # (final window) at 123k; PPO on one cube 0.81 at 123k (1.0 at 330k). 102,400
+        # decisions (40 iterations of 64 envs x 40) is what ten groups fit in about an hour,
+        # two at a time, where those curves have risen most of the way; a one-cube control
+        # alone takes 5-15 minutes. 2 x 256 towers (issue 25's measurements: 2.2-4.7k
+        # decisions per second alone on the machine) keep the networks a small part of a
+        # host-stepped iteration; the BuilderBench rollouts and batches are cut as smoke's
+        # are (batch and budget sizes, never the algorithm: losses, coefficients and r are
+        # the registry's).
         Scale(
             name="cpu",
-            env_steps=122_880,
+            env_steps=102_400,
             num_evals=9,
             # 64 episodes (the paper: 128): an evaluation of 3 x 128 PD-5 episodes took about
             # 20 s of a group's time here, a third of its training; seeds, not episodes,
@@ -247,7 +250,7 @@ SCALES: dict[str, Scale] = {
                             gradient_steps_per_iteration=16, buffer_capacity=2000,
                             min_replay_size=200),
             },
-            doc=("native MuJoCo (backend=host) and 2 x 256 towers, 122,880 decisions, 3 seeds, "
+            doc=("native MuJoCo (backend=host) and 2 x 256 towers, 102,400 decisions, 3 seeds, "
                  "64 evaluation episodes: "
                  "the agents learning on a 2-core CPU and the paper's trends at 2 cubes, as "
                  "analogues"),
