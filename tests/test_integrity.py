@@ -226,6 +226,17 @@ def test_seed_ranges_are_checked_before_expansion(tmp_path, capsys, monkeypatch,
     assert time.perf_counter() - start < 5 and list(tmp_path.iterdir()) == []
 
 
+def test_a_campaign_seed_count_is_capped(capsys):
+    from repro import campaign
+
+    with pytest.raises(SystemExit) as exit_:
+        campaign.main(["--scale", SCALE, "--experiments", EXPERIMENT, "--seeds", "30000000",
+                       "--budget-minutes", "1", "--dry-run"])
+    assert exit_.value.code == 2 and f"--seeds must be <= {runs.MAX_SEEDS}" in capsys.readouterr().err
+    with pytest.raises(ValueError, match="seeds must be 1 <= seeds <= 1000"):
+        runs.run_seeds(EXPERIMENT, SCALE, 1001)
+
+
 # ---------------------------------------------------------------- eval and render read only what run.json lists
 
 

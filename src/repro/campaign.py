@@ -538,6 +538,8 @@ def main(argv: list[str]) -> int:
                         ("--max-archive-mb", args.max_archive_mb)):
         if not value > 0:
             parser.error(f"{flag} must be > 0, got {value}")
+    if args.seeds is not None and args.seeds > runs.MAX_SEEDS:
+        parser.error(f"--seeds must be <= {runs.MAX_SEEDS} (seeds per experiment), got {args.seeds}")
     root = Path(args.root)
     archive = Path(args.archive) if args.archive else root / args.scale / "campaign.tar.gz"
     calibration_path = root / args.scale / CALIBRATION

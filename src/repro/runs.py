@@ -70,6 +70,8 @@ CHECKPOINT_NAME = "checkpoint.ckpt"
 STAGING = ".staging"
 """Sub-folder holding the files of a run until they are published."""
 LOCK = ".lock"
+MAX_SEEDS = 1000
+"""The most seeds per experiment a plan may ask for (`run_seeds`; the paper uses 3 or 10)."""
 SEED_LIMIT = 2**32
 """Seeds are 0 <= seed < 2**32: jax.random.PRNGKey(seed) is the key [0, seed] there, one
 key per seed; larger integers wrap around onto those keys."""
@@ -193,8 +195,8 @@ def run_seeds(experiment: str, scale: str, seeds: int | None = None) -> list[int
     """Seeds of an experiment at a scale; `seeds` (the config knob) overrides the registry."""
     if seeds is None:
         return experiments.seeds_for(experiment, scale)
-    if seeds < 1:
-        raise ValueError(f"seeds must be >= 1 or None, got {seeds}")
+    if seeds < 1 or seeds > MAX_SEEDS:
+        raise ValueError(f"seeds must be 1 <= seeds <= {MAX_SEEDS} or None, got {seeds}")
     return list(range(seeds))
 
 
