@@ -63,11 +63,15 @@ def test_campaign_archive_imports_into_a_clean_copy_and_rebuilds_a_figure(tmp_pa
            "SEEDS": "1", "SLOTS": "1"}
     done = subprocess.run(["bash", "benchmarks/gpu_campaign.sh"], cwd=gpu, env=env,
                           capture_output=True, text=True, timeout=1800)
-    assert done.returncode == 0, (done.stdout + done.stderr)[-4000:]
+    # Exit 1 means a job was killed at the deadline or failed; killed is the budget doing
+    # its work (this CPU's speed decides how many fit), failed is a mistake.
+    assert done.returncode in (0, 1), (done.stdout + done.stderr)[-4000:]
     archive = out / "campaign.tar.gz"
     with tarfile.open(archive) as tar:
         summary = json.load(tar.extractfile("campaign.json"))
-    trained = sorted(e for j in summary["jobs"] if j["state"] == "done" for e in [j["experiment"]])
+    states = {j["experiment"]: j["state"] for j in summary["jobs"]}
+    assert "failed" not in states.values(), (summary, done.stdout[-3000:])
+    trained = sorted(e for e, state in states.items() if state == "done")
     assert trained, summary  # at least the calibration job fits six minutes
 
     clone = _repository_copy(tmp_path / "clone")
