@@ -63,12 +63,14 @@ def test_parse_seeds():
 def test_vmapped_seed_equals_its_single_seed_run(group_and_single):
     agent, group, single = group_and_single
     if agent == "ppo":
-        # Since the PPO update of 9beed64/4e97fc1 (unclipped normaliser, whole-batch
-        # advantages) the smoke PPO run's first chunk ends with a large approx_kl, and
-        # rounding differences of batched kernels grow to order one inside it. Visible,
-        # not silent: remove this once the smoke PPO update is stable again.
-        pytest.xfail("smoke PPO first chunk is numerically unstable (approx_kl ~ 4-13): "
-                     "vmapped and single-seed runs diverge at order one")
+        # The authors' normaliser (unclipped, std floor 1e-6) multiplies rounding
+        # differences of batched kernels in near-constant inputs by up to 1e6, and the
+        # ratio is taken across a normaliser update: approx_kl reaches 1e6-1e7 in smoke
+        # iterations even at learning rate 0 (docs/agents_reference.md, "PPO's large
+        # approx_kl", issue 24). Kept as the authors' behaviour; visible, not silent.
+        pytest.xfail("smoke PPO: the authors' normaliser amplifies rounding (std floor 1e-6; "
+                     "approx_kl 1e6-1e7 at learning rate 0): vmapped and single-seed runs "
+                     "diverge at order one")
     vmapped_rows = read_rows(group / f"seed{COMPARED}" / "metrics.csv")
     single_rows = read_rows(single / "metrics.csv")
     assert list(vmapped_rows[0]) == list(single_rows[0])  # same columns, same order
