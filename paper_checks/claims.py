@@ -332,7 +332,10 @@ class Verdict:
 
     @property
     def label(self) -> str:
-        return EARLY if self.claim.final and self.budget_fraction < 1.0 else ""
+        early = EARLY if self.claim.final and self.budget_fraction < 1.0 else ""
+        if self.claim.scales:  # a scale's analogue of a paper claim, never the claim itself
+            return "analogue" + (f", {early}" if early else "")
+        return early
 
     @property
     def source(self) -> str:
@@ -625,7 +628,9 @@ def _claims() -> list[Claim]:
     return out
 
 
-CLAIMS: list[Claim] = _claims()
+from .cpu_analogues import analogue_claims  # noqa: E402 (builds on Claim and the statements above)
+
+CLAIMS: list[Claim] = _claims() + analogue_claims()
 """Every claim, the paper's and (with `Claim.scales`) any scale's analogues: the one list.
 A new scale's analogue claims are appended here with `scales=("<scale>",)`."""
 check_claims(CLAIMS)

@@ -54,9 +54,14 @@ def analogue_claims() -> list:
             summary=f"{PREFIX}: r = 12 > r = {lo}", metric="easy_success",
             a=f"crl_{n}c_pd5_r12", b=exp)
 
-    # Figure 1: StableCRL against CRL and PPO, short horizon (PD-5), success.
-    add(id=f"cpu_fig1_stablecrl_gt_crl_{n}c_pd5", statement=c._S1_CRL, kind="greater",
-        summary=f"{PREFIX}: StableCRL > CRL, PD-5", a=f"stablecrl_{n}c_pd5", b=f"crl_{n}c_pd5")
-    add(id=f"cpu_fig1_stablecrl_gt_ppo_{n}c_pd5", statement=c._S1_PPO, kind="greater",
-        summary=f"{PREFIX}: StableCRL > PPO, PD-5", a=f"stablecrl_{n}c_pd5", b=f"ppo_{n}c_pd5")
+    # Figure 1: StableCRL against CRL and PPO, short horizon (PD-5): success, the paper's
+    # metric, and easy success, since within the cpu budget success at 2 cubes stays near
+    # its floor for every agent (the 0.02 m threshold) while easy success separates them.
+    for metric, tag, what in (("success", "", "success"), ("easy_success", "_easy", "easy success")):
+        add(id=f"cpu_fig1_stablecrl_gt_crl_{n}c_pd5{tag}", statement=c._S1_CRL, kind="greater",
+            summary=f"{PREFIX}: StableCRL > CRL, PD-5, {what}", metric=metric,
+            a=f"stablecrl_{n}c_pd5", b=f"crl_{n}c_pd5")
+        add(id=f"cpu_fig1_stablecrl_gt_ppo_{n}c_pd5{tag}", statement=c._S1_PPO, kind="greater",
+            summary=f"{PREFIX}: StableCRL > PPO, PD-5, {what}", metric=metric,
+            a=f"stablecrl_{n}c_pd5", b=f"ppo_{n}c_pd5")
     return out
