@@ -5,9 +5,10 @@
 #   throughput  the throughput table of benchmarks/gpu_throughput.py (4-cube PD-5 CRL and
 #               PPO: alone, 3 vmapped seeds, 3 processes, physics ceiling, breakdown)
 # Results under $OUT (default ./gpu_out); runs packed in $OUT/runs.tgz with the logs.
-#   SCALE=smoke CUBES=1 bash benchmarks/gpu_first_call.sh   # the CPU rehearsal of the same commands
+#   SCALE=smoke CUBES=1 SEEDS=2 bash benchmarks/gpu_first_call.sh   # the CPU rehearsal
 # Size knobs (the only things a rehearsal changes): SCALE, CUBES (throughput scene),
-# REPEATS, and the time limits CONTROL_S, THROUGHPUT_S, WORKER_S.
+# REPEATS, SEEDS (of the throughput's vmap and procs modes), and the time limits
+# CONTROL_S, THROUGHPUT_S, WORKER_S.
 . "$(dirname "$0")/gpu_prologue.sh"
 STAGES=${*:-controls throughput}
 for stage in $STAGES; do
@@ -27,10 +28,11 @@ controls)
   # A seed group that ran out of time leaves nothing (seed groups do not checkpoint): say so.
   grep -v ": complete" $OUT/logs/controls_state.txt && { echo "CONTROLS INCOMPLETE (limit CONTROL_S=${CONTROL_S:-330} s)"; status=1; } ;;
 throughput)
-  timeout ${THROUGHPUT_S:-330} python3 benchmarks/gpu_throughput.py $TINY --agents crl,ppo --seeds 3 \
-    --num-cubes ${CUBES:-4} --repeats ${REPEATS:-2} --timeout ${WORKER_S:-120} --out $OUT/gpu_throughput.csv > $OUT/logs/throughput.log 2>&1
-  tail -n 40 $OUT/logs/throughput.log
-  grep -q FAILED $OUT/logs/throughput.log && status=1 ;;
+  # Exit status 1: a worker failed (the others' rows are written); 124: the limit cut it short.
+  timeout ${THROUGHPUT_S:-330} python3 benchmarks/gpu_throughput.py $TINY --agents crl,ppo --seeds ${SEEDS:-3} \
+    --num-cubes ${CUBES:-4} --repeats ${REPEATS:-2} --timeout ${WORKER_S:-120} --out $OUT/gpu_throughput.csv > $OUT/logs/throughput.log 2>&1 \
+    || { echo "THROUGHPUT INCOMPLETE (exit $?, limit THROUGHPUT_S=${THROUGHPUT_S:-330} s)"; status=1; }
+  tail -n 40 $OUT/logs/throughput.log ;;
 esac; done
 ls -la $OUT
 exit ${status:-0}

@@ -1,6 +1,6 @@
 """The CPU rehearsal of the first GPU call (issue 21): `benchmarks/gpu_first_call.sh` run
 exactly as a GPU call runs it, with only its size knobs changed (SCALE=smoke, CUBES=1,
-REPEATS=1, longer time limits for a CPU that compiles slowly). A path, flag or output
+SEEDS=2, REPEATS=1, longer time limits for a CPU that compiles slowly). A path, flag or output
 mistake in the script (a run folder whose path names the wrong scale, a throughput mode
 that fails, an archive without the runs) fails here instead of on a rare GPU lease.
 """
@@ -22,7 +22,7 @@ CONTROLS = ("ppo_3c_pd5", "stablecrl_3c_pd5")
 def test_first_call_trains_controls_and_measures_throughput(tmp_path):
     out = tmp_path / "out"
     env = {**os.environ, "OUT": str(out), "SCALE": "smoke", "CUBES": "1", "REPEATS": "1",
-           "CONTROL_S": "1500", "THROUGHPUT_S": "1800", "WORKER_S": "600"}
+           "SEEDS": "2", "CONTROL_S": "2400", "THROUGHPUT_S": "3000", "WORKER_S": "900"}
     done = subprocess.run(["bash", "benchmarks/gpu_first_call.sh"], cwd=REPO, env=env,
                           capture_output=True, text=True, timeout=3600)
     assert done.returncode == 0, (done.stdout + done.stderr)[-4000:]
@@ -44,7 +44,7 @@ def test_first_call_trains_controls_and_measures_throughput(tmp_path):
         rows = list(csv.DictReader(f))
     for agent in ("crl", "ppo"):
         modes = {(r["mode"], r["seeds"]) for r in rows if r["agent"] == agent}
-        assert {("alone", "1"), ("vmap", "3"), ("procs", "3"), ("physics", "1"), ("physics", "3"),
+        assert {("alone", "1"), ("vmap", "2"), ("procs", "2"), ("physics", "1"), ("physics", "2"),
                 ("breakdown", "1")} <= modes, (agent, modes)
     for r in rows:
         assert r["scale"] == "smoke" and r["device"].startswith("cpu") and len(r["commit"]) == 40

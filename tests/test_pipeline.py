@@ -29,7 +29,8 @@ from helpers import snakemake
 from repro import runs
 from repro.aggregate import COLUMNS
 from repro.runs import planned_runs
-from repro.experiments import ALL_FIGURES, EXPERIMENTS, FIGURES, SCALES, experiments_for, seeds_for
+from repro.experiments import (ALL_FIGURES, EXPERIMENTS, FIGURES, SCALES, experiments_for,
+                               figures_for, seeds_for)
 
 TRAIN_JOB = re.compile(r"rule train:.*?wildcards: scale=(\w+), experiment=(\w+), seed=(\d+)", re.S)
 copy_workflow = functools.partial(helpers.copy_workflow, share_jax_cache=True)
@@ -84,7 +85,7 @@ def test_slurm_profile_plans_the_whole_paper(workdir):
     result = snakemake(workdir, "-n", "--profile", "slurm", "--config", "scale=paper")
     assert result.returncode == 0, result.stderr + result.stdout
     jobs = planned_train_jobs(result.stdout)
-    assert jobs == sorted(("paper", e, s) for e, s in planned_runs(list(FIGURES), "paper"))
+    assert jobs == sorted(("paper", e, s) for e, s in planned_runs(figures_for("paper"), "paper"))
     # 134 runs of the paper plus ext_reset's two fresh-reset arms x 3 seeds; a run shared by
     # several figures is one job
     assert len(jobs) == len(set(jobs)) == 134 + 6
@@ -107,6 +108,7 @@ def test_lint_is_clean(workdir):
     ("scael=smoke", "scael", ["scale", "seeds", "figures", "train", "check"]),
     ("figures=[fig6,fig9]", "figures", ["fig1", "fig8"]),
     ("seeds=0", "seeds", ["minimum of 1"]),
+    (f"seeds={runs.MAX_SEEDS + 1}", "seeds", [f"maximum of {runs.MAX_SEEDS}"]),
     ("train=maybe", "train", ["boolean"]),
 ])
 def test_bad_config_is_refused_before_any_job(tmp_path, override, key, allowed):
