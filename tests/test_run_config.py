@@ -53,7 +53,7 @@ def test_the_smoke_reductions_belong_to_the_scale():
 
 @pytest.mark.parametrize("sets, expected", [
     (["learning_rate=3e-4"], {"learning_rate": 3e-4}),
-    (["agent.num_envs=5.12e2", "unroll_length=20"], {"num_envs": 512, "unroll_length": 20}),
+    (["agent.num_envs=5.12e2", "unroll_length=64"], {"num_envs": 512, "unroll_length": 64}),
     (["max_grad_norm=none"], {"max_grad_norm": None}),
     (["max_grad_norm=0.5", "normalize_advantage=false"], {"max_grad_norm": 0.5, "normalize_advantage": False}),
     (["auto_reset=fresh"], {"auto_reset": "fresh"}),

@@ -167,6 +167,11 @@ class Scale:
     batch and budget sizes, never the algorithm (losses, coefficients and r are untouched)."""
     doc: str = ""
 
+    def __post_init__(self):
+        # run.json holds `figures` as a JSON list; the scale read back must equal the registry's.
+        if self.figures is not None:
+            object.__setattr__(self, "figures", tuple(self.figures))
+
 
 SCALES: dict[str, Scale] = {
     s.name: s
