@@ -176,10 +176,14 @@ def test_config_for_every_crl_experiment(scale):
         assert cfg.num_trajectories >= 2
         assert cfg.entropy_cost == (exp.entropy_cost if exp.entropy_cost is not None else 0.1)
         if sc.max_width is not None:
-            assert cfg.width <= sc.max_width and cfg.depth <= sc.max_depth
+            # A capped residual tower keeps its smallest legal depth, one block of 4 (config_for).
+            cap = max(sc.max_depth, 4) if cfg.architecture == "residual" else sc.max_depth
+            assert cfg.width <= sc.max_width and cfg.depth <= cap
         elif exp.depth is not None:
             assert (cfg.depth, cfg.width) == (exp.depth, exp.width)
-        assert cfg.min_replay_size < cfg.iterations_per_chunk * cfg.unroll_length, \
+        # The buffer is filled before the readiness test (train_iteration), so a first chunk
+        # that stores exactly min_replay_size decisions per column learns in its last iteration.
+        assert cfg.min_replay_size <= cfg.iterations_per_chunk * cfg.unroll_length, \
             "the first chunk must reach the learning phase"
         assert CRLConfig.from_dict(dataclasses.asdict(cfg)) == cfg
 
