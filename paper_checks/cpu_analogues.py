@@ -10,14 +10,11 @@ scale (`Claim.scales`), so it is judged there and only there; its id starts with
 and its summary with "analogue, 2 cubes": a verdict here is about the trend at 2 cubes on
 a CPU budget, never about the paper's numbers.
 
-Left out: Figure 6's r = 6 and r = 48 and PPO's raw arm (not trained at the cpu scale),
-Figure 1's long horizon (raw StableCRL) and Figure 4's critic diagnostics (logged, not
-claimed here).
+Left out: Figure 6's r = 6 and r = 48 (not trained at the cpu scale), Figure 1's long
+horizon (raw StableCRL) and Figure 4's critic diagnostics (logged, not claimed here).
 """
 
 from __future__ import annotations
-
-from repro.experiments import CPU_HORIZONS
 
 SCALE = "cpu"
 CUBES = 2
@@ -35,13 +32,11 @@ def analogue_claims() -> list:
         kw.setdefault("control", c._rose(*(e for e in (kw.get("a"), kw.get("b")) if e)))
         out.append(c.Claim(figure=FIGURE, scales=(SCALE,), **kw))
 
-    # Figure 3: horizon reduction (raw -> PD-1 reward, PD-1 -> PD-5 easy success), for the
-    # action spaces the cpu scale trains (CPU_HORIZONS: PPO has no raw arm).
+    # Figure 3: horizon reduction (raw -> PD-1 reward, PD-1 -> PD-5 easy success).
     for agent, name in (("ppo", "PPO"), ("crl", "CRL")):
-        if "raw" in CPU_HORIZONS[agent]:
-            add(id=f"cpu_fig3_{agent}_pd1_reward_gt_raw", statement=c._S3_PD1, kind="greater",
-                summary=f"{PREFIX}: {name} PD-1 reward > raw", metric="reward",
-                a=f"{agent}_{n}c_pd1", b=f"{agent}_{n}c_raw")
+        add(id=f"cpu_fig3_{agent}_pd1_reward_gt_raw", statement=c._S3_PD1, kind="greater",
+            summary=f"{PREFIX}: {name} PD-1 reward > raw", metric="reward",
+            a=f"{agent}_{n}c_pd1", b=f"{agent}_{n}c_raw")
         add(id=f"cpu_fig3_{agent}_pd5_easy_gt_pd1", statement=c._S3_PD5, kind="greater",
             summary=f"{PREFIX}: {name} PD-5 easy success > PD-1", metric="easy_success",
             a=f"{agent}_{n}c_pd5", b=f"{agent}_{n}c_pd1")

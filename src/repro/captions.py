@@ -66,8 +66,8 @@ CAPTIONS: dict[str, str] = {
                   "about an hour for the whole scale (the paper's smallest is 3 cubes). Top: "
                   "easy success and success of CRL with repetition factor r = 1, 2, 12 "
                   "(entropy 0.1; PPO dashed), and of PPO, CRL and StableCRL (r = 12, entropy "
-                  "0.01). Bottom: easy success and reward of PPO with PD-1 and PD-5 and of CRL "
-                  "with raw actions, PD-1 and PD-5 (no raw PPO arm: it did not fit the hour). Analogues of the paper's claims, judged as such "
+                  "0.01). Bottom: easy success and reward of PPO and CRL with raw actions, "
+                  "PD-1 and PD-5. Analogues of the paper's claims, judged as such "
                   "(paper_checks/cpu_analogues.py); they test the trends at 2 cubes, not the "
                   "paper's numbers.",
 }

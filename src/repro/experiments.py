@@ -41,11 +41,6 @@ stable_crl.py) with early termination off; the copy of BuilderBench's original c
 (4a275cf) had it on. `ppo.py` of the same commit keeps it on."""
 
 
-CPU_HORIZONS = {"ppo": ("pd1", "pd5"), "crl": ("raw", "pd1", "pd5")}
-"""Action spaces of the cpu scale's Figure 3 arms, per agent. PPO's raw arm is left out: on
-the shared machine the eleven groups before it took the hour (results/cpu/runs' run.json
-wall times), so PPO is the PD-1 against PD-5 comparison and the PD-5 reference only."""
-
 CPU_CUBES = 2
 """Cubes of the cpu scale's trend runs (cpu_trends): the paper's smallest task is 3 cubes
 (Figure 1), but on the 2-core CPU one 3-cube run needs about 17 minutes to reach 0.3 easy
@@ -389,11 +384,10 @@ def _entries() -> list[Experiment]:
     n = CPU_CUBES
     why_cpu = (f"not in the paper: Figures 1, 3 and 6's arms at {n} cubes, which a 2-core CPU "
                "trains in minutes (the cpu scale), for analogues of the paper's claims")
-    for agent, tags in CPU_HORIZONS.items():
+    for agent in ("ppo", "crl"):
         for control, steps, tag in (("raw", 5, "raw"), ("pd", 1, "pd1"), ("pd", 5, "pd5")):
-            if tag in tags:
-                add(name=f"{agent}_{n}c_{tag}", agent=agent, num_cubes=n, control=control,
-                    pd_steps=steps, label=agent.upper(), why=why_cpu)
+            add(name=f"{agent}_{n}c_{tag}", agent=agent, num_cubes=n, control=control,
+                pd_steps=steps, label=agent.upper(), why=why_cpu)
     add(name=f"stablecrl_{n}c_pd5", num_cubes=n, label="StableCRL", why=why_cpu, **_stablecrl())
     for r in (2, 12):
         add(name=f"crl_{n}c_pd5_r{r}", agent="crl", num_cubes=n, repetition_factor=r,
@@ -417,7 +411,7 @@ FIGURES: dict[str, list[str]] = {
              for v in ("stablecrl", "stablecrl_scaled")] + ["ppo_5c_raw", "crl_5c_raw"],
     "ext_reset": ["crl_4c_pd5", "crl_4c_pd5_fresh", "stablecrl_4c_pd5", "stablecrl_4c_pd5_fresh"],
     "cpu_controls": ["ppo_1c_pd5", "crl_1c_pd5", "stablecrl_1c_pd5"],
-    "cpu_trends": [f"{a}_{CPU_CUBES}c_{t}" for a, tags in CPU_HORIZONS.items() for t in tags]
+    "cpu_trends": [f"{a}_{CPU_CUBES}c_{t}" for a in ("ppo", "crl") for t in ("raw", "pd1", "pd5")]
                   + [f"stablecrl_{CPU_CUBES}c_pd5", f"crl_{CPU_CUBES}c_pd5_r2",
                      f"crl_{CPU_CUBES}c_pd5_r12"],
 }

@@ -33,7 +33,7 @@ import pandas as pd  # noqa: E402
 import seaborn as sns  # noqa: E402
 
 from repro import contracts  # noqa: E402
-from repro.experiments import CPU_CUBES, CPU_HORIZONS, EXPERIMENTS, FIGURES, SCALES  # noqa: E402
+from repro.experiments import CPU_CUBES, EXPERIMENTS, FIGURES, SCALES  # noqa: E402
 
 METRIC_LABELS = {
     "success": "success rate",
@@ -136,10 +136,10 @@ def _layouts() -> dict[str, Layout]:
         Panel(f"Fig. 1 at {n} cubes, PD-5", "success", versus),
     ) + tuple(
         Panel(f"Fig. 3 at {n} cubes: {agent.upper()}", metric,
-              tuple(f"{agent}_{n}c_{c}" for c in CPU_HORIZONS[agent]),
+              tuple(f"{agent}_{n}c_{c}" for c in ("raw", "pd1", "pd5")),
               labels=tuple((f"{agent}_{n}c_{c}", _control_label(f"{agent}_{n}c_{c}"))
-                           for c in CPU_HORIZONS[agent]), dashed=())
-        for agent in CPU_HORIZONS for metric in ("easy_success", "reward")
+                           for c in ("raw", "pd1", "pd5")), dashed=())
+        for agent in ("ppo", "crl") for metric in ("easy_success", "reward")
     )
     fig8 = []
     for n, tag in ((4, "pd5"), (4, "raw"), (5, "pd5"), (5, "raw"), (6, "pd5")):
