@@ -74,11 +74,13 @@ def block(root: str | os.PathLike = contracts.RESULTS, scale: str = SCALE) -> st
             if not statuses:
                 lines.append(f"| {figure} | {name} | 0 | | not run | | |")
                 continue
-            groups = {}
+            groups = {}  # a seed group's folders share `started`; each records its own wall_s
             for status in statuses:
                 record = status.record
                 start = datetime.datetime.fromisoformat(record["started"])
-                groups[(record["started"], record["wall_s"])] = (start, record)
+                kept = groups.get(record["started"])
+                if kept is None or record["wall_s"] > kept[1]["wall_s"]:
+                    groups[record["started"]] = (start, record)
             wall = sum(r["wall_s"] for _, r in groups.values())
             compile_s = sum(r.get("compile_s") or 0.0 for _, r in groups.values())
             for start, record in groups.values():
