@@ -226,9 +226,9 @@ SCALES: dict[str, Scale] = {
         # seed at 82k decisions and 0.78-1.0 at 123k (success 0-0.03: the 0.02 m threshold
         # needs several times that); StableCRL on one cube 0.05-0.84 at 61k and 0.34-0.68
         # (final window) at 123k; PPO on one cube 0.81 at 123k (1.0 at 330k). 102,400
-        # decisions (40 iterations of 64 envs x 40) is what ten groups fit in about an hour,
-        # two at a time, where those curves have risen most of the way; a one-cube control
-        # alone takes 5-15 minutes. 2 x 256 towers (issue 25's measurements: 2.2-4.7k
+        # decisions (40 iterations of 64 envs x 40) is what the scale's twelve groups fit in
+        # about an hour, two at a time (65 minutes: README, "On a CPU in an hour"), where
+        # those curves have risen most of the way. 2 x 256 towers (issue 25's measurements: 2.2-4.7k
         # decisions per second alone on the machine) keep the networks a small part of a
         # host-stepped iteration; the BuilderBench rollouts and batches are cut as smoke's
         # are (batch and budget sizes, never the algorithm: losses, coefficients and r are
