@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+from typing import ClassVar
 
 import jax
 import jax.numpy as jnp
@@ -19,6 +20,7 @@ import numpy as np
 import pytest
 
 from repro import config as run_config
+from repro.config import Range
 from repro import experiments, stacking
 from repro.agents import registry
 from repro.agents.base import Agent, task_env
@@ -33,6 +35,8 @@ class RandomConfig(TaskConfig):
     unroll_length: int = 3
     action_scale: float = 1.0
     """Half-width of the uniform actions (the agent's one hyperparameter)."""
+    field_ranges: ClassVar[dict] = {"action_scale": Range(low=0.0, high=1.0)}
+    """The allowed values of the agent's own fields, checked at the door like RANGES."""
 
 
 def config_for(exp, scale) -> RandomConfig:

@@ -196,13 +196,17 @@ def set_problems(agent) -> list[str]:
     field against RANGES. The rules between fields (PPO's minibatches dividing the rollout)
     are the agent config's own checks, which `resolve` reports the same way."""
     problems = []
+    # An agent's own hyperparameters document their ranges beside them (`field_ranges`, a
+    # ClassVar of its config); the shared fields' are RANGES.
+    own = getattr(type(agent), "field_ranges", {})
     for f in dataclasses.fields(agent):
         value = getattr(agent, f.name)
-        rule = RANGES.get(f.name)
+        rule = own.get(f.name, RANGES.get(f.name))
         if f.name == "goal":
             rule = Range(choices=_goals())
         if rule is None:
-            problems.append(f"{f.name} has no documented range (repro.config.RANGES)")
+            problems.append(f"{f.name} has no documented range (repro.config.RANGES or the "
+                            "config's field_ranges)")
             continue
         if f.name == "experiment":
             continue
