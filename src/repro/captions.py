@@ -55,8 +55,8 @@ CAPTIONS: dict[str, str] = {
                  "first-state auto-reset (solid, the runs of Figures 6-7) and with a fresh "
                  "start and goal at every auto-reset (dashed). Success, easy success, shortcut "
                  "accuracy and the raw-space distance ratio.",
-    "cpu_controls": "Positive controls of the cpu scale (not a figure of the paper): PPO "
-                    "(dashed, trained on the dense reward), CRL and StableCRL (goals only) on "
+    "cpu_controls": "Beyond the paper: positive controls of the cpu scale (not a figure of "
+                    "the paper): PPO (dashed, trained on the dense reward), CRL and StableCRL (goals only) on "
                     "one cube with PD-5, native MuJoCo and 2 x 256 towers on a 2-core CPU. "
                     "Each agent must end far above its untrained first evaluation; if one does "
                     "not, the pipeline is broken, and no analogue claim that needs it as a "
