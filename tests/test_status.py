@@ -31,7 +31,7 @@ def world(tmp_path_factory):
     write(root, "crl_4c_pd5", 1, reward_last=math.nan)    # complete, diverged
     write(root, "crl_4c_raw", 0, steps=(0, BUDGET // 2))  # incomplete: short of the budget
     write(root, "crl_4c_pd1", 1, named_seed=0)            # invalid: run.json of another seed
-    write(root, "ppo_1c_pd5", 0)                          # in no figure
+    write(root, "ppo_1c_pd5", 0)                          # complete, in cpu_controls only
     write(root, "crl_4c_pd5", 7)                          # a seed no figure plans
     return root
 
@@ -63,8 +63,9 @@ def test_rows_count_each_state(world):
     assert counts(table["smoke", "fig8"], *NAMES) == ("12", "2", "24", "0", "0", "0", "24", "0")
     planned = 2 * len({e for exps in FIGURES.values() for e in exps})
     assert counts(table["smoke", status.ALL], *NAMES) == (
-        str(len(set().union(*FIGURES.values()))), "2", str(planned), "2", "1", "1", str(planned - 4), "1")
-    assert counts(table["smoke", status.NOT_PLANNED], *NAMES) == ("2", "", "", "2", "0", "0", "", "0")
+        str(len(set().union(*FIGURES.values()))), "2", str(planned), "3", "1", "1", str(planned - 5), "1")
+    assert counts(table["smoke", "cpu_controls"], *NAMES)[3] == "1"  # ppo_1c_pd5 seed 0
+    assert counts(table["smoke", status.NOT_PLANNED], *NAMES) == ("1", "", "", "1", "0", "0", "", "0")
 
 
 def test_no_runs_says_so(tmp_path):
