@@ -7,7 +7,9 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 rm -rf .snap && mkdir .snap
-git archive HEAD | tar -x -C .snap
+# results/ and tests/ stay behind: the call's results come back under $OUT, and the working
+# tree travels too, so a copy of them would only push the call past its 64 MiB.
+git archive HEAD -- . ':!results' ':!tests' | tar -x -C .snap
 git rev-parse HEAD > .snap/COMMIT
 [ -d .whl ] && cp -r .whl .snap/.whl
 du -sh .snap

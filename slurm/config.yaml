@@ -24,7 +24,7 @@ keep-going: true
 rerun-incomplete: true
 # Retrain only missing runs, never because code or file dates changed (see
 # docs/pipeline.md, "Committed results").
-rerun-triggers: [mtime]
+rerun-triggers: [mtime, params]
 
 # Preempted jobs go back into the queue (`sbatch --requeue`).
 slurm-requeue: true

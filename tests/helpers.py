@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-WORKFLOW_FILES = ["Snakefile", "rules", "config", "report", "envs", "slurm", "paper_checks"]
+WORKFLOW_FILES = ["Snakefile", "rules", "config", "report", "envs", "slurm", "profiles", "paper_checks"]
 """What a workflow copy holds: the package itself is installed."""
 SNAKEMAKE = str(Path(sys.executable).with_name("snakemake"))
 

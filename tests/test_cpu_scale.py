@@ -43,8 +43,8 @@ def _complete_runs() -> list[tuple[str, int]]:
             if runs.inspect(contracts.run_dir(SCALE, e, s, REPO / contracts.RESULTS)).state == "complete"]
 
 
-def test_readme_cpu_summary_is_generated_from_the_committed_runs():
-    out = subprocess.run([sys.executable, "-m", "repro.cpu_summary", "--check", "README.md"],
+def test_docs_cpu_summary_is_generated_from_the_committed_runs():
+    out = subprocess.run([sys.executable, "-m", "repro.cpu_summary", "--check", "docs/cpu.md"],
                          cwd=REPO, capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
 

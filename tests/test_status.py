@@ -75,20 +75,20 @@ def test_no_runs_says_so(tmp_path):
 
 def test_check_and_write_round_trip(world, tmp_path, capsys):
     readme = tmp_path / "README.md"
-    readme.write_text(f"# Title\n\nbefore\n\n{status.BEGIN}\nold table\n{status.END}\n\nafter\n")
+    readme.write_text(f"# Title\n\nbefore\n\n{status.BLOCK.begin}\nold table\n{status.BLOCK.end}\n\nafter\n")
     args = ["--root", str(world)]
     assert status.main([*args, "--check", str(readme)]) == 1
     assert "--write" in capsys.readouterr().err
     assert status.main([*args, "--write", str(readme)]) == 0
     text = readme.read_text()
     assert text.startswith("# Title\n\nbefore\n\n") and text.endswith("\n\nafter\n")
-    assert status.block_of(text) == status.table(world)
+    assert status.BLOCK.of(text) == status.table(world)
     assert status.main([*args, "--check", str(readme)]) == 0
     assert status.main(["--root", str(tmp_path / "empty"), "--check", str(readme)]) == 1
 
 
-@pytest.mark.parametrize("text", ["no markers\n", f"{status.END}\n{status.BEGIN}\n",
-                                  f"{status.BEGIN}\n{status.BEGIN}\n{status.END}\n"])
+@pytest.mark.parametrize("text", ["no markers\n", f"{status.BLOCK.end}\n{status.BLOCK.begin}\n",
+                                  f"{status.BLOCK.begin}\n{status.BLOCK.begin}\n{status.BLOCK.end}\n"])
 def test_check_refuses_a_file_without_one_block(tmp_path, text, capsys):
     readme = tmp_path / "README.md"
     readme.write_text(text)
@@ -96,14 +96,11 @@ def test_check_refuses_a_file_without_one_block(tmp_path, text, capsys):
         with pytest.raises(SystemExit) as exit_:
             status.main(["--root", str(tmp_path), flag, str(readme)])
         assert exit_.value.code == 2
-        assert status.BEGIN in capsys.readouterr().err
+        assert status.BLOCK.begin in capsys.readouterr().err
     assert readme.read_text() == text
 
 
 def test_committed_readme_table_is_generated():
     text = (ROOT / "README.md").read_text()
-    if not status.has_block(text):
-        pytest.skip(f"README.md has no {status.BEGIN} / {status.END} block yet; add one and "
-                    "fill it with `python -m repro.status --write README.md`")
-    assert status.block_of(text) == status.table(ROOT / contracts.RESULTS), (
+    assert status.BLOCK.of(text) == status.table(ROOT / contracts.RESULTS), (
         "README.md's status table is stale: run `python -m repro.status --write README.md`")

@@ -1,4 +1,4 @@
-"""The README's "On a CPU in an hour" numbers, read from the committed cpu-scale runs.
+"""The numbers of docs/cpu.md's "`cpu` scale" section, read from the committed cpu-scale runs.
 
 Per positive control (`experiments.FIGURES["cpu_controls"]`) and seed: the untrained easy
 success (the evaluation before training), and the final success and easy success (the last
@@ -6,39 +6,30 @@ evaluation); per experiment of the cpu scale's figures: the decisions trained, t
 time of its run (one vmapped seed group) and its compile time; and the elapsed time from
 the first run's start to the last run's end; and the verdicts of the scale's analogue
 claims from its claims.csv. Everything comes from run.json and metrics.csv of complete
-runs (through paper_checks for the verdicts), so the README never holds a number no run
+runs (through paper_checks for the verdicts), so the page never holds a number no run
 produced:
 
     python -m repro.cpu_summary                    # print the block
-    python -m repro.cpu_summary --check README.md  # exit 1 when the README's block differs
-    python -m repro.cpu_summary --write README.md  # replace the README's block
+    python -m repro.cpu_summary --check docs/cpu.md  # exit 1 when the page's block differs
+    python -m repro.cpu_summary --write docs/cpu.md  # replace the page's block
 """
 
 from __future__ import annotations
 
-import argparse
+import csv
 import datetime
-import json
 import os
-import sys
 from pathlib import Path
 
-from repro import contracts, experiments, runs
+from repro import contracts, experiments, generated, runs
 
-BEGIN = "<!-- cpu-summary:begin -->"
-END = "<!-- cpu-summary:end -->"
+BLOCK = generated.Block("cpu-summary")
 SCALE = "cpu"
 
 
 def _complete(scale: str, root) -> dict[tuple[str, int], runs.RunStatus]:
-    found = {}
-    for figure in experiments.figures_for(scale):
-        for name in experiments.experiments_for(figure):
-            for seed in experiments.seeds_for(name, scale):
-                status = runs.inspect(contracts.run_dir(scale, name, seed, root))
-                if status.state == "complete":
-                    found[(name, seed)] = status
-    return found
+    statuses = runs.survey(experiments.figures_for(scale), scale, root=root)
+    return {key: status for key, status in statuses.items() if status.state == "complete"}
 
 
 def _minutes(seconds: float) -> str:
@@ -108,8 +99,6 @@ def _verdicts(root, scale: str) -> list[str]:
     path = Path(contracts.claims_csv(scale, root))
     if not path.is_file():
         return []
-    import csv
-
     with path.open(newline="") as f:
         rows = [r for r in csv.DictReader(f) if r["claim"].startswith(f"{scale}_")]
     if not rows:
@@ -120,35 +109,9 @@ def _verdicts(root, scale: str) -> list[str]:
     return out
 
 
-def _span(text: str, path: str) -> tuple[int, int]:
-    if text.count(BEGIN) != 1 or text.count(END) != 1 or text.index(BEGIN) > text.index(END):
-        raise SystemExit(f"{path}: needs exactly one {BEGIN} ... {END} block")
-    return text.index(BEGIN) + len(BEGIN), text.index(END)
-
-
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m repro.cpu_summary",
-                                     description=__doc__.splitlines()[0])
-    parser.add_argument("--root", default=contracts.RESULTS, help="results root")
-    what = parser.add_mutually_exclusive_group()
-    what.add_argument("--check", metavar="FILE", help="exit 1 when FILE's block differs")
-    what.add_argument("--write", metavar="FILE", help="replace FILE's block")
-    args = parser.parse_args(argv)
-    text = block(args.root)
-    if not (args.check or args.write):
-        print(text)
-        return 0
-    path = Path(args.check or args.write)
-    page = path.read_text()
-    a, b = _span(page, str(path))
-    if args.check:
-        if page[a:b].strip() != text.strip():
-            print(f"{path}: the {BEGIN} block is stale: run python -m repro.cpu_summary "
-                  f"--write {path}", file=sys.stderr)
-            return 1
-        return 0
-    path.write_text(page[:a] + "\n" + text + "\n" + page[b:])
-    return 0
+    return generated.main(BLOCK, block, "python -m repro.cpu_summary", __doc__.splitlines()[0],
+                          contracts.RESULTS, argv)
 
 
 if __name__ == "__main__":

@@ -227,7 +227,7 @@ SCALES: dict[str, Scale] = {
         # needs several times that); StableCRL on one cube 0.05-0.84 at 61k and 0.34-0.68
         # (final window) at 123k; PPO on one cube 0.81 at 123k (1.0 at 330k). 102,400
         # decisions (40 iterations of 64 envs x 40) is what the scale's twelve groups fit in
-        # about an hour, two at a time (65 minutes: README, "On a CPU in an hour"), where
+        # about an hour, two at a time (65 minutes: docs/cpu.md), where
         # those curves have risen most of the way. 2 x 256 towers (issue 25's measurements: 2.2-4.7k
         # decisions per second alone on the machine) keep the networks a small part of a
         # host-stepped iteration; the BuilderBench rollouts and batches are cut as smoke's

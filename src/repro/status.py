@@ -16,24 +16,17 @@ extra seed). The table is what the README shows between `<!-- status:begin -->` 
 
 from __future__ import annotations
 
-import argparse
 import os
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from repro import contracts, experiments, runs
+from repro import contracts, experiments, generated, runs
 
-BEGIN = "<!-- status:begin -->"
-END = "<!-- status:end -->"
+BLOCK = generated.Block("status")
 ALL = "all figures"
 NOT_PLANNED = "not planned"
 HEADER = ("scale", "figure", "experiments", "seeds", "planned", "complete", "incomplete",
           "invalid", "absent", "diverged")
-
-
-class StatusError(Exception):
-    """A file whose status block cannot be checked or written; the message says why."""
 
 
 @dataclass(frozen=True)
@@ -127,70 +120,9 @@ def table(root: str | os.PathLike = contracts.RESULTS) -> str:
     return lead + "\n\n" + "\n".join(lines)
 
 
-def _span(text: str, path: str) -> tuple[int, int]:
-    begins, ends = text.count(BEGIN), text.count(END)
-    if begins != 1 or ends != 1:
-        raise StatusError(f"{path}: needs exactly one {BEGIN} and one {END} line "
-                          f"(found {begins} and {ends})")
-    start, end = text.index(BEGIN) + len(BEGIN), text.index(END)
-    if end < start:
-        raise StatusError(f"{path}: {END} comes before {BEGIN}")
-    return start, end
-
-
-def has_block(text: str) -> bool:
-    """Whether `text` holds a status block's markers."""
-    return BEGIN in text or END in text
-
-
-def block_of(text: str, path: str = "README.md") -> str:
-    """The text between the markers, without its surrounding blank lines."""
-    start, end = _span(text, path)
-    return text[start:end].strip("\n")
-
-
-def replace_block(text: str, block: str, path: str = "README.md") -> str:
-    """`text` with the text between the markers replaced by `block`."""
-    start, end = _span(text, path)
-    return text[:start] + "\n" + block + "\n" + text[end:]
-
-
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m repro.status",
-                                     description=__doc__.split("\n")[0])
-    parser.add_argument("--root", default=contracts.RESULTS, help="results tree (default results)")
-    what = parser.add_mutually_exclusive_group()
-    what.add_argument("--check", metavar="FILE",
-                      help=f"exit 1 when FILE's table (between {BEGIN} and {END}) differs")
-    what.add_argument("--write", metavar="FILE", help="replace FILE's table with the current one")
-    args = parser.parse_args(argv)
-
-    block = table(args.root)
-    path = args.check or args.write
-    if path is None:
-        print(block)
-        return 0
-    try:
-        text = Path(path).read_text()
-        if args.check:
-            if block_of(text, path) == block:
-                print(f"{path}: the status table is current", file=sys.stderr)
-                return 0
-            print(f"{path}: the status table differs from the results; run "
-                  f"`python -m repro.status --write {path}`. Current table:\n{block}",
-                  file=sys.stderr)
-            return 1
-        new = replace_block(text, block, path)
-    except (OSError, StatusError) as err:
-        parser.exit(2, f"{parser.prog}: error: {err}\n")
-    if new != text:
-        from repro.atomic import atomic_write_text
-
-        atomic_write_text(path, new)
-        print(f"{path}: status table updated", file=sys.stderr)
-    else:
-        print(f"{path}: the status table is current", file=sys.stderr)
-    return 0
+    return generated.main(BLOCK, table, "python -m repro.status", __doc__.split("\n")[0],
+                          contracts.RESULTS, argv)
 
 
 if __name__ == "__main__":

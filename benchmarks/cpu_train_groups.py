@@ -3,7 +3,7 @@ one vmapped seed group (`python -m repro train --experiment NAME --seeds 0-2 --s
 two groups at a time on the shared 2-core machine, each group committed as soon as it
 finishes (its three run folders under results/cpu/runs/NAME/).
 
-    python results/cpu/train_groups.py --source /tmp/cpu-tree --repo . [NAME ...]
+    python benchmarks/cpu_train_groups.py --source /tmp/cpu-tree --repo . [NAME ...]
 
 `--source` is a clean checkout of the commit to train (a `git worktree`), so that run.json
 names a commit without uncommitted changes; the run folders are written into `--repo`'s
