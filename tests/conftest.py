@@ -13,8 +13,20 @@
 from __future__ import annotations
 
 import math
+import os
+from pathlib import Path
 
 import pytest
+
+# One persistent XLA compilation cache for the whole suite, in-process and in every child
+# (`repro train`, Snakemake's jobs, the GPU-script rehearsals): JAX reads the variable when
+# it is first imported, and the children inherit it. Most of the suite's time is XLA
+# compiling the same smoke-scale programs in different processes; with the cache each is
+# compiled once per suite run (on a clean clone too) and loaded after that. It is the
+# folder the workflow copies of tests/test_pipeline.py share and the smoke train rule uses.
+# Set JAX_COMPILATION_CACHE_DIR yourself to use another (an empty one measures a cold run).
+os.environ.setdefault("JAX_COMPILATION_CACHE_DIR",
+                      str(Path(__file__).resolve().parents[1] / ".jax_cache" / "smoke"))
 
 
 @pytest.fixture(scope="session")

@@ -30,9 +30,10 @@ def run_cli(capsys, *argv) -> tuple[int, str]:
     return code, capsys.readouterr().err
 
 
-def copy_workflow(dest: Path, share_jax_cache: bool = False) -> Path:
-    """A copy of the workflow files in `dest`; with `share_jax_cache`, its .jax_cache/ is a
-    link to the repository's, so that compiled programs carry over between test runs."""
+def copy_workflow(dest: Path) -> Path:
+    """A copy of the workflow files in `dest` whose .jax_cache/ is a link to the
+    repository's, so that its train jobs load the programs the suite compiled already (the
+    folder conftest.py points every process of the suite at)."""
     dest.mkdir(parents=True, exist_ok=True)
     for name in WORKFLOW_FILES:
         src = REPO / name
@@ -40,10 +41,9 @@ def copy_workflow(dest: Path, share_jax_cache: bool = False) -> Path:
             shutil.copytree(src, dest / name, ignore=shutil.ignore_patterns("__pycache__"))
         elif src.exists():
             shutil.copy2(src, dest / name)
-    if share_jax_cache:
-        cache = REPO / ".jax_cache"
-        cache.mkdir(exist_ok=True)
-        (dest / ".jax_cache").symlink_to(cache)
+    cache = REPO / ".jax_cache"
+    cache.mkdir(exist_ok=True)
+    (dest / ".jax_cache").symlink_to(cache)
     return dest
 
 

@@ -3,8 +3,8 @@ committed runs reused without retraining, and an end-to-end smoke figure.
 
 Every test runs snakemake in a temporary copy of the workflow files (the package itself is
 installed), so that no test sees, locks or writes the repository's own results/. The
-copies share the repository's .jax_cache/ so that compiled programs carry over between
-test runs.
+copies share the repository's .jax_cache/ (tests/helpers.copy_workflow) so that compiled
+programs carry over between tests and test runs.
 
 Time on the project's 2-core CPU machine: the 24 dry runs, the paper DAG and lint take
 about 40 CPU-seconds; the schema and reuse tests about 30. The end-to-end test trains 6
@@ -13,7 +13,6 @@ compilation cache while the machine's load stood near 10, so about 4-6 min on an
 2-core CI machine (keep .jax_cache/ between CI runs to stay near the low end).
 """
 
-import functools
 import importlib.util
 import json
 import os
@@ -24,8 +23,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-import helpers
-from helpers import snakemake
+from helpers import copy_workflow, snakemake
 from repro import runs
 from repro.aggregate import COLUMNS
 from repro.runs import planned_runs
@@ -33,7 +31,6 @@ from repro.experiments import (ALL_FIGURES, EXPERIMENTS, FIGURES, SCALES, experi
                                figures_for, seeds_for)
 
 TRAIN_JOB = re.compile(r"rule train:.*?wildcards: scale=(\w+), experiment=(\w+), seed=(\d+)", re.S)
-copy_workflow = functools.partial(helpers.copy_workflow, share_jax_cache=True)
 
 
 def figure_target(figure: str, scale: str) -> str:
