@@ -23,7 +23,7 @@ controls)
   done
   wait
   tail -n 5 $OUT/logs/ppo_3c_pd5.log $OUT/logs/stablecrl_3c_pd5.log
-  python3 -m repro.runs $RUNS/*/* | tee $OUT/logs/controls_state.txt
+  python3 -m repro.done_rule $RUNS/*/* | tee $OUT/logs/controls_state.txt
   tar czf $OUT/runs.tgz -C $OUT results logs
   # A seed group that ran out of time leaves nothing (seed groups do not checkpoint): say so.
   grep -v ": complete" $OUT/logs/controls_state.txt && { echo "CONTROLS INCOMPLETE (limit CONTROL_S=${CONTROL_S:-330} s)"; status=1; } ;;

@@ -16,10 +16,10 @@ Two sources, in this order of preference:
    B" claims; every row says which source it used. For a ratio (`stats.LOG_METRICS`) the
    log's mean and spread are the log-normal ones of that mean and std.
 
-Whether a seed's run counts is `repro.runs`'s rule (the one definition every stage uses):
+Whether a seed's run counts is `repro.done_rule`'s rule (the one definition every stage uses):
 only a **complete** run folder is read (`seed_problem` says why another is not). A seed
 that diverged keeps its last finite values in place of its later non-finite ones
-(`repro.runs.carry_forward`, as the figure CSVs do), and the verdict's reason names it.
+(`repro.metrics_io.carry_forward`, as the figure CSVs do), and the verdict's reason names it.
 
 Besides final performance, `Results.arm(..., at="start")` gives the arm at its first
 evaluation (before training): a positive control "learns" when its final value is
@@ -34,7 +34,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from repro import contracts, runs
+from repro import contracts, done_rule, metrics_io
 from repro.experiments import Scale, figures_of
 
 from .stats import LOG_METRICS, RULE, Arm, Rule, final_window, on_scale, safe_mean, summarise
@@ -44,11 +44,11 @@ FIGURE_NEEDED = set(contracts.FIGURE_COLUMNS) - {"diverged"}
 """Columns of a figure CSV an arm is read from (`diverged` is read where present)."""
 
 
-def seed_problem(status: runs.RunStatus, metric: str) -> str:
+def seed_problem(status: done_rule.RunStatus, metric: str) -> str:
     """Why one seed's run folder cannot be used for `metric` ("" when it can).
 
     The single place paper_checks decides "is this run done and usable": the folder must
-    be complete under `repro.runs.inspect`, record the metric, and have a value of it
+    be complete under `repro.done_rule.inspect_run`, record the metric, and have a value of it
     (finite, or carried forward from a finite one) throughout its final window.
     """
     if not status.done:
@@ -109,7 +109,7 @@ class Results:
 
     # -- run folders -------------------------------------------------------------------
 
-    def _seed_runs(self, experiment: str) -> dict[int, runs.RunStatus] | None:
+    def _seed_runs(self, experiment: str) -> dict[int, done_rule.RunStatus] | None:
         if experiment not in self._runs:
             folder = Path(contracts.runs_root(self.scale.name, self.results_dir)) / experiment
             found = None
@@ -119,7 +119,7 @@ class Results:
                     seed = contracts.seed_of_dir(sub.name)
                     if seed is not None:
                         # The run this folder must hold, wherever the results folder lies.
-                        status = runs.inspect(sub, contracts.Identity(self.scale.name, experiment, seed))
+                        status = done_rule.inspect_run(sub, contracts.Identity(self.scale.name, experiment, seed))
                         if status.state != "absent":
                             found[seed] = status
             self._runs[experiment] = found
@@ -133,7 +133,7 @@ class Results:
         for seed, status in sorted(seeds.items()):
             why = seed_problem(status, metric)
             if not why:
-                metrics, flags = runs.carry_forward(status.metrics)
+                metrics, flags = metrics_io.carry_forward(status.metrics)
                 pairs = [(r["env_steps"], r[metric], f) for r, f in
                          zip(metrics.rows, flags.get(metric, [False] * len(metrics.rows)))]
                 pairs = [p for p in pairs if p[1] is not None]

@@ -1,6 +1,6 @@
 # Per figure: mean and std over seeds of every metric, long format
 # (experiment, env_steps, metric, mean, std, n_seeds, diverged). Only runs that
-# repro.runs calls done are read; with train=false the others are left out (and listed
+# repro.done_rule calls done are read; with train=false the others are left out (and listed
 # at start-up and in the provenance table).
 
 

@@ -1,4 +1,4 @@
-# Helpers of the rules: which files of which run folders a step needs, under repro.runs'
+# Helpers of the rules: which files of which run folders a step needs, under repro.done_rule's
 # done rule, and the start-up summary of the runs' states.
 
 
@@ -9,9 +9,9 @@ TRAIN_STAMP = "logs/{scale}/train/{experiment}/seed{seed}.trained"
 def run_inputs(figures, scale, name="metrics.csv"):
     """The files the figures' steps wait for: a done run's own file; for a run still to
     train or to resume (absent or incomplete), its train job's stamp; nothing for it with
-    train=false. An invalid folder stops the workflow (repro.runs says why)."""
+    train=false. An invalid folder stops the workflow (repro.done_rule says why)."""
     files = []
-    for (experiment, seed), status in runs.survey(figures, scale, SEEDS).items():
+    for (experiment, seed), status in run_plan.survey(figures, scale, SEEDS).items():
         folder = contracts.run_dir(scale, experiment, seed)
         if status.done:
             files.append(f"{folder}/{name}")
@@ -27,13 +27,13 @@ def run_inputs(figures, scale, name="metrics.csv"):
 
 def run_folders(figures, scale):
     """The run folders the aggregate and provenance steps read (done once the jobs ran)."""
-    return [contracts.run_dir(scale, e, s) for (e, s), status in runs.survey(figures, scale, SEEDS).items()
+    return [contracts.run_dir(scale, e, s) for (e, s), status in run_plan.survey(figures, scale, SEEDS).items()
             if config["train"] or status.done]
 
 
 def announce(scale):
     """Say up front what is done and what is not (fresh clones with committed runs)."""
-    survey = runs.survey(config["figures"], scale, SEEDS)
+    survey = run_plan.survey(config["figures"], scale, SEEDS)
     actions = {"absent": "a target trains those it needs",
                "incomplete": "a target resumes those it needs",
                "invalid": "refused: move them aside or delete them"}
@@ -44,7 +44,7 @@ def announce(scale):
         action = actions[state] if config["train"] else "train=false: figures use the done runs only"
         print(f"results/{scale}: {len(listed)} of {len(survey)} runs of the configured figures "
               f"are {verb} ({action}):", file=sys.stderr)
-        print(runs.describe_runs(listed), file=sys.stderr)
+        print(run_plan.describe_runs(listed), file=sys.stderr)
         if state != "absent":
             for key in listed:
                 print(f"    {survey[key].describe()}", file=sys.stderr)

@@ -4,10 +4,10 @@
 # incomplete one (--rerun-incomplete after a killed controller), so no file of a run
 # folder is ever one of them. The run folder belongs to `repro train`: it refuses a
 # complete run, resumes an incomplete one from its checkpoint, and publishes the new
-# files only once they are whole (repro.runs); a complete run stays until its replacement
+# files only once they are whole (repro.publishing); a complete run stays until its replacement
 # is published, whatever Snakemake is asked.
 #
-# The job has no input files on purpose: a run folder that repro.runs calls done (run.json
+# The job has no input files on purpose: a run folder that repro.done_rule calls done (run.json
 # says complete, names this folder's run, and its metrics.csv reached the scale's budget;
 # committed from GPU runs, say) is read as it is and never planned, so neither a change of
 # code nor file dates make Snakemake retrain it (docs/pipeline.md, "Committed results"). To

@@ -1,7 +1,7 @@
 """Synthetic results for the claim checker's tests, written as the pipeline writes them.
 
 Run folders `results/<scale>/runs/<experiment>/seed<k>/` are published with
-`repro.runs.publish` (metrics.csv and run.json, complete), so the checker reads them
+`repro.publishing.publish` (metrics.csv and run.json, complete), so the checker reads them
 through the one done rule; figure CSVs and the Figure 2 benchmark table as `repro`
 writes them. Worlds are `paper_checks.power`'s: a world maps experiment -> metric ->
 final value, a spread maps experiment -> relative seed spread.
@@ -19,7 +19,7 @@ import pandas as pd
 
 from paper_checks import RULE, final_window, power
 from paper_checks.stats import ACCURACY_METRICS, RATE_METRICS, floor_sd
-from repro import runs
+from repro import contracts, metrics_io, publishing
 from repro.experiments import FIGURES, SCALES, seeds_for
 
 PAPER = SCALES["paper"]
@@ -77,13 +77,13 @@ def n_seeds(name, scale):
 def publish(root: Path, scale, name: str, seed: int, columns: dict[str, list[float]], steps) -> None:
     """One complete run folder holding `columns` (metric -> value per evaluation)."""
     metrics = list(columns)
-    order = [*runs.SHARED_COLUMNS, *(m for m in metrics if m not in runs.SHARED_COLUMNS)]
+    order = [*contracts.SHARED_COLUMNS, *(m for m in metrics if m not in contracts.SHARED_COLUMNS)]
     rows = [{"env_steps": step, "raw_steps": step, "sps": 1e5,
              **{m: float(columns[m][i]) for m in metrics}} for i, step in enumerate(steps)]
     # Synthetic files need no durability: skipping fsync makes a world ~10x faster to write.
     with mock.patch.object(os, "fsync", lambda fd: None):
-        runs.publish(runs.run_dir(scale.name, name, seed, root),
-                     {runs.METRICS: runs.metrics_csv(rows, order)},
+        publishing.publish(contracts.run_dir(scale.name, name, seed, root),
+                     {contracts.METRICS: metrics_io.metrics_csv(rows, order)},
                      {"scale": scale.name, "experiment": name, "seed": seed, "num_evals": len(steps)})
 
 

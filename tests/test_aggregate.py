@@ -1,11 +1,11 @@
 """repro.aggregate: mean/std over seeds (hand-computed), complete runs only, the registry's
-grid (repro.runs' planner), and the divergence rule in the figure CSV."""
+grid (repro.run_plan), and the divergence rule in the figure CSV."""
 
 import numpy as np
 import pandas as pd
 import pytest
 
-from repro import aggregate, runs
+from repro import aggregate, contracts, publishing, run_layout, run_plan
 from repro.experiments import EXPERIMENTS, FIGURES, SCALES, experiments_for, seeds_for
 
 SMOKE = SCALES["smoke"]
@@ -17,7 +17,7 @@ def write_run(root, scale, experiment, seed, offset=0.0, steps=STEPS, override=N
     """A synthetic complete run folder (metrics.csv with CRL columns only for CRL, run.json)
     published as a trained run is; `override` sets cells: {(row, column): value}."""
     crl = EXPERIMENTS[experiment].agent == "crl"
-    columns = list(runs.SHARED_COLUMNS) + (list(CRL_EXTRA) if crl else [])
+    columns = list(contracts.SHARED_COLUMNS) + (list(CRL_EXTRA) if crl else [])
     rows = []
     for i, step in enumerate(steps):
         frac = i / (len(steps) - 1)
@@ -29,8 +29,8 @@ def write_run(root, scale, experiment, seed, offset=0.0, steps=STEPS, override=N
         rows.append(row)
     for (i, column), value in (override or {}).items():
         rows[i][column] = value
-    folder = runs.run_dir(scale, experiment, seed, root)
-    status = runs.write_run(folder, runs.Identity(scale, experiment, seed), rows, columns,
+    folder = contracts.run_dir(scale, experiment, seed, root)
+    status = publishing.write_run(folder, contracts.Identity(scale, experiment, seed), rows, columns,
                             device="cpu", git={"commit": "abc123def4567890"}, wall_s=1.5)
     assert status.done == done, status.describe()
     return folder
@@ -39,30 +39,30 @@ def write_run(root, scale, experiment, seed, offset=0.0, steps=STEPS, override=N
 def test_planned_runs_are_the_registry_grid():
     for scale in SCALES:
         for figure in FIGURES:
-            planned = runs.planned_runs([figure], scale)
+            planned = run_plan.planned_runs([figure], scale)
             assert planned == [(e, s) for e in experiments_for(figure) for s in seeds_for(e, scale)]
 
 
 def test_runs_shared_by_figures_are_planned_once():
-    planned = runs.planned_runs(list(FIGURES), "paper")
+    planned = run_plan.planned_runs(list(FIGURES), "paper")
     assert len(planned) == len(set(planned))
     expected = {(e, s) for f in FIGURES for e in FIGURES[f] for s in seeds_for(e, "paper")}
     assert set(planned) == expected
-    assert runs.run_seeds("stablecrl_scaled_5c_raw", "paper") == list(range(10))
-    assert runs.run_seeds("crl_5c_raw", "paper") == [0, 1, 2]
-    assert runs.run_seeds("crl_4c_pd5", "smoke", 4) == [0, 1, 2, 3]
+    assert run_plan.planned_seeds("stablecrl_scaled_5c_raw", "paper") == list(range(10))
+    assert run_plan.planned_seeds("crl_5c_raw", "paper") == [0, 1, 2]
+    assert run_plan.planned_seeds("crl_4c_pd5", "smoke", 4) == [0, 1, 2, 3]
     with pytest.raises(ValueError):
-        runs.run_seeds("crl_4c_pd5", "smoke", 0)
+        run_plan.planned_seeds("crl_4c_pd5", "smoke", 0)
 
 
 def test_survey_sees_done_and_missing_runs(tmp_path):
     write_run(tmp_path, "smoke", "crl_4c_pd5", 0)
     (tmp_path / "smoke/runs/crl_4c_pd5_r2/seed0").mkdir(parents=True)  # empty: absent
-    found = runs.survey(["fig6"], "smoke", root=tmp_path)
+    found = run_plan.survey(["fig6"], "smoke", root=tmp_path)
     assert found[("crl_4c_pd5", 0)].done
     assert found[("crl_4c_pd5", 1)].state == found[("crl_4c_pd5_r2", 0)].state == "absent"
     assert sum(s.done for s in found.values()) == 1
-    assert "crl_4c_pd5_r2 (seeds 0, 1)" in runs.describe_runs(
+    assert "crl_4c_pd5_r2 (seeds 0, 1)" in run_plan.describe_runs(
         [k for k, s in found.items() if not s.done])
 
 
@@ -119,15 +119,15 @@ def test_diverged_seed_keeps_its_last_finite_value_and_is_named(tmp_path, capsys
 
 def test_only_complete_runs_of_one_scale_each_once(tmp_path):
     good = write_run(tmp_path, "smoke", "crl_4c_pd5", 0)
-    with pytest.raises(runs.RunError, match="given twice"):
+    with pytest.raises(run_layout.RunError, match="given twice"):
         aggregate.figure_table("fig6", [good, f"{good}/metrics.csv"])
     other = write_run(tmp_path, "gpu", "crl_4c_pd5", 1, steps=[0, 1000, SCALES["gpu"].env_steps])
-    with pytest.raises(runs.RunError, match="several scales"):
+    with pytest.raises(run_layout.RunError, match="several scales"):
         aggregate.figure_table("fig6", [good, other])
-    with pytest.raises(runs.RunError, match="of scale gpu, not smoke"):
+    with pytest.raises(run_layout.RunError, match="of scale gpu, not smoke"):
         aggregate.figure_table("fig6", [other], scale="smoke")
     short = write_run(tmp_path, "smoke", "crl_4c_pd5", 2, steps=[0, 1000], done=False)  # budget
-    with pytest.raises(runs.RunError, match=r"incomplete.*reached 1,000 of the smoke scale's 4,000"):
+    with pytest.raises(run_layout.RunError, match=r"incomplete.*reached 1,000 of the smoke scale's 4,000"):
         aggregate.figure_table("fig6", [good, short])
 
 

@@ -15,7 +15,7 @@ import tarfile
 
 import pytest
 
-from repro import campaign, runs
+from repro import calibration, campaign, done_rule
 
 SCALE = "smoke"
 
@@ -79,7 +79,7 @@ def test_a_run_killed_at_the_deadline_leaves_nothing(tmp_path):
     done = _campaign(tmp_path, "--budget-minutes", "0.05")
     assert done.returncode == 1, done.stderr[-2000:]
     folder = tmp_path / "results" / SCALE / "runs" / "ppo_1c_pd5" / "seed0"
-    assert runs.inspect(folder).state == "absent"
+    assert done_rule.inspect_run(folder).state == "absent"
     assert not (tmp_path / "results" / SCALE / ".campaign").exists()
     names, summary = _archive(tmp_path)
     assert names == ["campaign.json"]
@@ -90,14 +90,14 @@ def test_campaign_trains_packs_and_calibrates(tmp_path):
     done = _campaign(tmp_path, "--budget-minutes", "12")
     assert done.returncode == 0, done.stderr[-3000:]
     folder = tmp_path / "results" / SCALE / "runs" / "ppo_1c_pd5" / "seed0"
-    assert runs.inspect(folder).done
+    assert done_rule.inspect_run(folder).done
     names, summary = _archive(tmp_path)
     prefix = "smoke/runs/ppo_1c_pd5/seed0/"  # relative to the results root
     assert {prefix + f for f in ("metrics.csv", "run.json", "policy.msgpack")} <= set(names)
-    assert f"{SCALE}/{campaign.CALIBRATION}" in names  # the next call starts calibrated
+    assert f"{SCALE}/{calibration.CALIBRATION}" in names  # the next call starts calibrated
     assert (tmp_path / "out.tar.gz").stat().st_size < 16 * 2**20
     assert summary["jobs"][0]["state"] == "done" and summary["policies_left_out"] == []
-    calibration = json.loads((tmp_path / "results" / SCALE / campaign.CALIBRATION).read_text())
+    calibration = json.loads((tmp_path / "results" / SCALE / calibration.CALIBRATION).read_text())
     assert calibration[0]["sps_per_seed"] > 0
     # Nothing is missing now: a second campaign plans no job and packs nothing new.
     again = _campaign(tmp_path, "--budget-minutes", "1", "--dry-run")
@@ -109,8 +109,8 @@ def test_campaign_trains_packs_and_calibrates(tmp_path):
     report = archive.import_archive(tmp_path / "out.tar.gz", clone)
     assert [o.action for o in report.runs] == ["imported"], report.describe()
     imported = clone / SCALE / "runs" / "ppo_1c_pd5" / "seed0"
-    assert runs.inspect(imported).done
+    assert done_rule.inspect_run(imported).done
     for name in ("metrics.csv", "run.json", "policy.msgpack"):
         assert (imported / name).read_bytes() == (folder / name).read_bytes()
-    assert json.loads((clone / SCALE / campaign.CALIBRATION).read_text()) == calibration
+    assert json.loads((clone / SCALE / calibration.CALIBRATION).read_text()) == calibration
     assert [o.action for o in archive.import_archive(tmp_path / "out.tar.gz", clone).runs] == ["unchanged"]

@@ -23,7 +23,7 @@ import numpy as np
 import optax
 import pytest
 
-from repro import checkpoint, runs, training
+from repro import checkpoint, contracts, run_layout
 from repro.checkpoint import CheckpointWarning
 
 
@@ -262,7 +262,7 @@ def test_config_hash_is_canonical():
 # and started again with the same output folder must end with the same metrics.csv as an
 # uninterrupted run of the same seed: every column bitwise (the CSV holds each float's
 # shortest round-trip repr) except the wall-time column `sps`
-# (repro.training.TIMING_COLUMNS). A checkpoint cut short before the restart is refused
+# (repro.contracts.TIMING_COLUMNS). A checkpoint cut short before the restart is refused
 # with a warning and the run starts over, to the same result.
 
 RESUME_EXPERIMENTS = os.environ.get("REPRO_RESUME_TEST_EXPERIMENTS", "crl_3c_pd5 ppo_3c_pd5").split()
@@ -273,8 +273,9 @@ def _train_command(experiment: str, out) -> list[str]:
             "--scale", "smoke", "--out", str(out)]
 
 
-def _train_env(cache) -> dict:
-    env = dict(os.environ, JAX_PLATFORMS="cpu", JAX_COMPILATION_CACHE_DIR=str(cache))
+def _train_env() -> dict:
+    """The suite's environment (its compilation cache, conftest.py) on the CPU."""
+    env = dict(os.environ, JAX_PLATFORMS="cpu")
     env.pop("REPRO_JAX_CACHE", None)
     return env
 
@@ -287,7 +288,7 @@ def _finish(experiment: str, out, env) -> str:
 
 
 def _kill_after_first_checkpoint(experiment: str, out, env) -> None:
-    ckpt = out / training.CHECKPOINT_NAME
+    ckpt = out / run_layout.CHECKPOINT_NAME
     proc = subprocess.Popen(_train_command(experiment, out), env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 1800
@@ -310,34 +311,34 @@ def _metrics_rows(out) -> tuple[list[str], list[list[str]]]:
 
 
 def _without_timing(header, rows):
-    keep = [i for i, name in enumerate(header) if name not in training.TIMING_COLUMNS]
+    keep = [i for i, name in enumerate(header) if name not in contracts.TIMING_COLUMNS]
     return [header[i] for i in keep], [[row[i] for i in keep] for row in rows]
 
 
 @pytest.mark.parametrize("experiment", RESUME_EXPERIMENTS)
 def test_killed_run_resumes_to_the_same_metrics(tmp_path, experiment):
-    assert training.TIMING_COLUMNS == ("sps",)  # the only column excluded below; widen knowingly
-    env = _train_env(tmp_path / "xla_cache")
+    assert contracts.TIMING_COLUMNS == ("sps",)  # the only column excluded below; widen knowingly
+    env = _train_env()
     uninterrupted, resumed, restarted = tmp_path / "whole", tmp_path / "resumed", tmp_path / "corrupt"
     _finish(experiment, uninterrupted, env)
 
     _kill_after_first_checkpoint(experiment, resumed, env)
-    # A killed run publishes nothing: its rows so far are staged (repro.runs).
+    # A killed run publishes nothing: its rows so far are staged (repro.publishing).
     assert not (resumed / "run.json").exists()
-    header, rows = _metrics_rows(runs.staging_dir(resumed))
-    assert json.loads((runs.staging_dir(resumed) / "run.json").read_text())["status"] == "running"
+    header, rows = _metrics_rows(run_layout.staging_dir(resumed))
+    assert json.loads((run_layout.staging_dir(resumed) / "run.json").read_text())["status"] == "running"
     expected_header, expected_rows = _metrics_rows(uninterrupted)
     assert len(rows) < len(expected_rows), "killed too late: nothing left to resume"
     # The same killed folder, with its checkpoint cut short (a partial write).
     shutil.copytree(resumed, restarted)
-    ckpt = restarted / training.CHECKPOINT_NAME
+    ckpt = restarted / run_layout.CHECKPOINT_NAME
     ckpt.write_bytes(ckpt.read_bytes()[: ckpt.stat().st_size // 2])
 
     log = _finish(experiment, resumed, env)
     assert "resumed after chunk" in log, log[-3000:]
     assert json.loads((resumed / "run.json").read_text())["resumed_from_chunk"] == len(rows) - 1
     assert _without_timing(*_metrics_rows(resumed)) == _without_timing(expected_header, expected_rows)
-    assert not (resumed / training.CHECKPOINT_NAME).exists()  # removed once the run is complete
+    assert not (resumed / run_layout.CHECKPOINT_NAME).exists()  # removed once the run is complete
 
     log = _finish(experiment, restarted, env)
     assert "CheckpointWarning" in log and "not used" in log, log[-3000:]

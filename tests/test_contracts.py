@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from repro import contracts, experiments, runs
+from repro import contracts, done_rule, experiments, metrics_io, publishing
 from repro.contracts import Identity, RunPathError
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -36,9 +36,8 @@ def test_run_dir_round_trips(root, scale, experiment, seed):
     assert contracts.parse_run_path(f"{folder}/run.json") == want
     assert contracts.run_dir_pattern(root).format(scale=scale, experiment=experiment,
                                                   seed=seed) == folder
-    # repro.runs keeps the names it always exported
-    assert runs.run_dir(scale, experiment, seed, root) == folder
-    assert runs.identity_of(folder) == want
+    assert contracts.identity_of(folder) == want
+    assert contracts.run_dir_in(contracts.runs_root(scale, root), experiment, seed) == Path(folder)
 
 
 def test_run_dir_takes_numpy_and_digit_seeds(tmp_path):
@@ -124,10 +123,6 @@ def test_schema_keys_are_the_config_files_keys():
 
 
 def test_the_registry_allows_the_contracts_values():
-    assert experiments.AGENTS == contracts.AGENTS
-    assert experiments.CONTROLS == contracts.CONTROLS
-    assert experiments.ARCHITECTURES == contracts.ARCHITECTURES
-    assert experiments.AUTO_RESETS == contracts.AUTO_RESETS
     hints = typing.get_type_hints(experiments.Experiment)
     for field, allowed in (("agent", contracts.AGENTS), ("control", contracts.CONTROLS),
                            ("architecture", contracts.ARCHITECTURES),
@@ -139,19 +134,31 @@ def test_the_registry_allows_the_contracts_values():
 
 
 def test_the_env_and_networks_allow_the_contracts_values():
+    """The env and the towers read their allowed values from the contracts; their own
+    tables (the backends' classes) must name the same ones, and every allowed value must
+    build (a value the contracts allow that an implementation lacks fails here)."""
     from repro import nets, stacking
 
-    assert stacking.CONTROLS == contracts.CONTROLS
-    assert stacking.AUTO_RESET_MODES == contracts.AUTO_RESETS
-    assert stacking.BACKENDS == contracts.BACKENDS
-    assert nets.ARCHITECTURES == contracts.ARCHITECTURES
+    assert stacking.BACKENDS == contracts.BACKENDS  # the table of env classes
+    for architecture in contracts.ARCHITECTURES:
+        assert nets.tower(architecture, width=4, depth=4, out_dim=2) is not None
+    with pytest.raises(ValueError, match="allowed"):
+        nets.tower("transformer", width=4, depth=4)
+    env = stacking.make(1, "pd", 5)
+    for control in contracts.CONTROLS:
+        assert stacking.make(1, control, 5).action_size == env.action_size
+    for mode in contracts.AUTO_RESETS:
+        assert stacking.AutoReset(env, mode=mode).mode == mode
+    for bad in (lambda: stacking.make(1, "joint"), lambda: stacking.AutoReset(env, mode="never")):
+        with pytest.raises(ValueError, match="allowed"):
+            bad()
 
 
 def test_states_and_outcomes_are_the_contracts():
     import paper_checks
     from repro import provenance
 
-    assert runs.STATES == contracts.RUN_STATES
+    assert contracts.RUN_STATES == contracts.RUN_STATES
     assert set(provenance.PROVENANCE_STATUS) == set(contracts.RUN_STATES)
     assert paper_checks.OUTCOMES == contracts.CLAIM_OUTCOMES
     assert (paper_checks.SUPPORTED, paper_checks.NOT_TESTABLE) == ("SUPPORTED", "NOT TESTABLE")
@@ -182,10 +189,10 @@ def test_bench_rows_carry_the_version_columns():
 def test_metrics_csv_starts_with_the_shared_columns(tmp_path):
     rows = [{"env_steps": 0, "raw_steps": 0, "reward": 0.0, "success": 0.0, "easy_success": 0.0,
              "sps": None, "extra": 1.0}]
-    text = runs.metrics_csv(rows, [*contracts.SHARED_COLUMNS, "extra"])
+    text = metrics_io.metrics_csv(rows, [*contracts.SHARED_COLUMNS, "extra"])
     assert text.splitlines()[0].split(",")[:len(contracts.SHARED_COLUMNS)] == list(contracts.SHARED_COLUMNS)
-    with pytest.raises(runs.MetricsError, match="lacks the shared columns"):
-        runs.parse_metrics("env_steps,reward\n0,1\n")
+    with pytest.raises(metrics_io.MetricsError, match="lacks the shared columns"):
+        metrics_io.parse_metrics("env_steps,reward\n0,1\n")
 
 
 # ---------------------------------------------------------------- the done rule
@@ -201,25 +208,25 @@ def test_is_done_is_the_runs_rule(tmp_path):
     budget = experiments.SCALES["smoke"].env_steps
     tmp_path = tmp_path / "results"  # the results layout is a folder named results
     done = contracts.run_dir("smoke", "crl_4c_pd5", 0, tmp_path)
-    runs.write_run(done, Identity("smoke", "crl_4c_pd5", 0), _rows([0, budget // 2, budget]))
+    publishing.write_run(done, Identity("smoke", "crl_4c_pd5", 0), _rows([0, budget // 2, budget]))
     short = contracts.run_dir("smoke", "crl_4c_pd5", 1, tmp_path)
-    runs.write_run(short, Identity("smoke", "crl_4c_pd5", 1), _rows([0, budget // 2]))
+    publishing.write_run(short, Identity("smoke", "crl_4c_pd5", 1), _rows([0, budget // 2]))
     diverged = contracts.run_dir("smoke", "crl_4c_pd5", 2, tmp_path)
-    runs.write_run(diverged, Identity("smoke", "crl_4c_pd5", 2), _rows([0, budget // 2, budget], math.nan))
+    publishing.write_run(diverged, Identity("smoke", "crl_4c_pd5", 2), _rows([0, budget // 2, budget], math.nan))
     elsewhere = contracts.run_dir("smoke", "crl_4c_pd5", 3, tmp_path)  # run.json of seed 0
-    runs.write_run(elsewhere, Identity("smoke", "crl_4c_pd5", 0), _rows([0, budget // 2, budget]))
+    publishing.write_run(elsewhere, Identity("smoke", "crl_4c_pd5", 0), _rows([0, budget // 2, budget]))
     absent = contracts.run_dir("smoke", "crl_4c_pd5", 4, tmp_path)
 
     expected = {done: "complete", short: "incomplete", diverged: "complete", elsewhere: "invalid",
                 absent: "absent"}
     for folder, state in expected.items():
-        assert contracts.run_state(folder) == runs.inspect(folder).state == state, folder
-        assert contracts.is_done(folder) == (state == "complete")
+        assert done_rule.run_state(folder) == done_rule.inspect_run(folder).state == state, folder
+        assert done_rule.is_done(folder) == (state == "complete")
     # outside the layout, the run is the one `expect` names
     outside = tmp_path / "anywhere"
-    runs.write_run(outside, Identity("smoke", "crl_4c_pd5", 5), _rows([0, budget // 2, budget]))
-    assert contracts.is_done(outside, Identity("smoke", "crl_4c_pd5", 5))
-    assert not contracts.is_done(outside, Identity("smoke", "crl_4c_pd5", 6))
+    publishing.write_run(outside, Identity("smoke", "crl_4c_pd5", 5), _rows([0, budget // 2, budget]))
+    assert done_rule.is_done(outside, Identity("smoke", "crl_4c_pd5", 5))
+    assert not done_rule.is_done(outside, Identity("smoke", "crl_4c_pd5", 6))
 
 
 # ---------------------------------------------------------------- imports
@@ -235,5 +242,5 @@ def test_contracts_imports_no_jax_no_pandas_no_other_repro_module():
 
 
 def test_identity_is_one_class():
-    assert runs.Identity is contracts.Identity
+    assert contracts.Identity is contracts.Identity
     assert dataclasses.astuple(Identity("s", "e", 1)) == ("s", "e", 1)

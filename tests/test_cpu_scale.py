@@ -16,7 +16,7 @@ import pandas as pd
 import pytest
 
 from helpers import REPO, copy_workflow, snakemake
-from repro import config, contracts, experiments, runs
+from repro import config, contracts, done_rule, experiments
 
 SCALE = "cpu"
 COMMITTED = REPO / contracts.RESULTS / SCALE / contracts.RUNS
@@ -40,7 +40,7 @@ def test_cpu_scale_steps_native_mujoco_and_names_its_figures():
 def _complete_runs() -> list[tuple[str, int]]:
     return [(e, s) for f in experiments.figures_for(SCALE) for e in experiments.experiments_for(f)
             for s in experiments.seeds_for(e, SCALE)
-            if runs.inspect(contracts.run_dir(SCALE, e, s, REPO / contracts.RESULTS)).state == "complete"]
+            if done_rule.inspect_run(contracts.run_dir(SCALE, e, s, REPO / contracts.RESULTS)).state == "complete"]
 
 
 def test_docs_cpu_summary_is_generated_from_the_committed_runs():

@@ -21,7 +21,7 @@ import pytest
 
 from repro import config as run_config
 from repro.config import Range
-from repro import experiments, stacking
+from repro import contracts, experiments, stacking
 from repro.agents import registry
 from repro.agents.base import Agent, task_env
 from repro.agents.task_config import TaskConfig, task_fields
@@ -78,7 +78,7 @@ RANDOM = registry.AgentSpec("random", RandomConfig, config_for, make_agent, modu
 def random_agent(monkeypatch):
     """The entry and the name, for this test only (step 2 and the JAX-free name list)."""
     monkeypatch.setitem(registry.AGENTS, "random", RANDOM)
-    monkeypatch.setattr(experiments, "AGENTS", (*experiments.AGENTS, "random"))
+    monkeypatch.setattr(contracts, "AGENTS", (*contracts.AGENTS, "random"))
     exp = experiments.Experiment(name="random_1c_pd5", agent="random", num_cubes=1)  # step 3
     monkeypatch.setitem(experiments.EXPERIMENTS, exp.name, exp)
     return exp

@@ -1,7 +1,7 @@
 """Fault injection: each fault a skeptical user found in the pipeline, and kill -9 at random
 points of a real run.
 
-The faults (every one of them was observed before repro.runs existed):
+The faults (every one of them was observed before the done rule (repro.done_rule) existed):
 
 1. a run folder holding another run's files (`--out .../crl_4c_pd1/seed0` with
    `--experiment crl_4c_pd5 --seed 1`) was read as the folder's run;
@@ -49,7 +49,7 @@ import pytest
 
 import helpers
 from helpers import REPO, copy_workflow, run_cli
-from repro import aggregate, checkpoint, experiments, plots, provenance, runs, training
+from repro import aggregate, checkpoint, contracts, done_rule, experiments, metrics_io, plots, provenance, publishing, run_json, run_layout, run_request, training
 from repro import config as run_config
 
 EXPERIMENT = "ppo_1c_pd5"  # the smallest experiment of the registry: one cube, PD-5
@@ -71,11 +71,11 @@ def smoke_rows(reward=(0.1, 0.4, 0.9), steps=(0, BUDGET // 2, BUDGET)) -> list[d
 
 
 def synthetic(root: Path, experiment: str, seed: int, scale: str = SCALE, rows=None,
-              identity: runs.Identity | None = None) -> Path:
+              identity: contracts.Identity | None = None) -> Path:
     """A run folder published as a trained run is; `identity` puts another run's files in
     the folder of (experiment, seed)."""
-    folder = Path(runs.run_dir(scale, experiment, seed, root / "results"))
-    runs.write_run(folder, identity or runs.Identity(scale, experiment, seed), rows or smoke_rows(),
+    folder = Path(contracts.run_dir(scale, experiment, seed, root / "results"))
+    publishing.write_run(folder, identity or contracts.Identity(scale, experiment, seed), rows or smoke_rows(),
                    git={"commit": "0123456789abcdef"}, device="cpu", wall_s=1.0)
     return folder
 
@@ -127,8 +127,8 @@ def test_folder_of_another_run_is_refused_by_train_aggregate_and_provenance(tmp_
     assert not out.exists()
 
     # The same folder holding crl_4c_pd5 seed 1's files (as the old driver let happen).
-    folder = synthetic(tmp_path, "crl_4c_pd1", 0, identity=runs.Identity(SCALE, "crl_4c_pd5", 1))
-    status = runs.inspect(folder)
+    folder = synthetic(tmp_path, "crl_4c_pd1", 0, identity=contracts.Identity(SCALE, "crl_4c_pd5", 1))
+    status = done_rule.inspect_run(folder)
     assert status.state == "invalid"
     assert "experiment crl_4c_pd5 != crl_4c_pd1 (run.json != folder)" in status.reasons
     assert "seed 1 != 0 (run.json != folder)" in status.reasons
@@ -157,18 +157,18 @@ def fig4_world(tmp_path_factory) -> Path:
     crl_4c_pd5 seed1  complete
     """
     work = copy_workflow(tmp_path_factory.mktemp("fig4_world"))
-    synthetic(work, "crl_4c_pd1", 0, identity=runs.Identity(SCALE, "crl_4c_pd5", 1))
-    staged = Path(runs.run_dir(SCALE, "crl_4c_pd1", 1, work / "results"))
-    with runs.locked(staged):
-        runs.stage(staged, {runs.METRICS: runs.metrics_csv(smoke_rows()[:2], list(runs.SHARED_COLUMNS))},
+    synthetic(work, "crl_4c_pd1", 0, identity=contracts.Identity(SCALE, "crl_4c_pd5", 1))
+    staged = Path(contracts.run_dir(SCALE, "crl_4c_pd1", 1, work / "results"))
+    with publishing.locked(staged):
+        publishing.stage(staged, {contracts.METRICS: metrics_io.metrics_csv(smoke_rows()[:2], list(contracts.SHARED_COLUMNS))},
                    {"experiment": "crl_4c_pd1", "seed": 1, "scale": SCALE})
-    (staged / runs.CHECKPOINT_NAME).write_bytes(b"state")
-    legacy = Path(runs.run_dir(SCALE, "crl_4c_raw", 0, work / "results"))
+    (staged / run_layout.CHECKPOINT_NAME).write_bytes(b"state")
+    legacy = Path(contracts.run_dir(SCALE, "crl_4c_raw", 0, work / "results"))
     legacy.mkdir(parents=True)
-    (legacy / "metrics.csv").write_text(runs.metrics_csv(smoke_rows()[:2], list(runs.SHARED_COLUMNS)))
+    (legacy / "metrics.csv").write_text(metrics_io.metrics_csv(smoke_rows()[:2], list(contracts.SHARED_COLUMNS)))
     (legacy / "run.json").write_text(json.dumps({"experiment": "crl_4c_raw", "seed": 0,
                                                  "scale": SCALE, "status": "running"}))
-    (legacy / runs.CHECKPOINT_NAME).write_bytes(b"state")
+    (legacy / run_layout.CHECKPOINT_NAME).write_bytes(b"state")
     synthetic(work, "crl_4c_raw", 1, rows=smoke_rows(reward=(0.3, math.nan, math.nan)))
     synthetic(work, "crl_4c_pd5", 0)
     synthetic(work, "crl_4c_pd5", 1, rows=smoke_rows(reward=(0.2, 0.5, 1.1)))
@@ -277,8 +277,8 @@ def test_a_required_config_key_is_never_defaulted(tmp_path):
 def test_diverged_seed_is_named_in_provenance_and_figure(tmp_path):
     folders = [synthetic(tmp_path, "crl_4c_pd5", 0),
                synthetic(tmp_path, "crl_4c_pd5", 1, rows=smoke_rows(reward=(0.2, math.inf, math.nan)))]
-    status = runs.inspect(folders[1])
-    assert status.done and status.diverged == runs.Divergence(BUDGET // 2, ("reward",))
+    status = done_rule.inspect_run(folders[1])
+    assert status.done and status.diverged == metrics_io.Divergence(BUDGET // 2, ("reward",))
     table = aggregate.figure_table("fig5", folders)
     fig, record = plots.draw_training_figure("fig5", table, SCALE)
     assert record["diverged"] == ["crl_4c_pd5 seed 1"]
@@ -292,9 +292,9 @@ def test_diverged_seed_is_named_in_provenance_and_figure(tmp_path):
 
 def test_complete_run_is_kept_unless_forced(tmp_path, capsys, monkeypatch, no_compile):
     monkeypatch.chdir(tmp_path)  # the default --out is the committed-results path
-    folder = Path(runs.run_dir(SCALE, EXPERIMENT, 0))
+    folder = Path(contracts.run_dir(SCALE, EXPERIMENT, 0))
     config = resolved(config_of())
-    runs.write_run(folder, runs.Identity(SCALE, EXPERIMENT, 0), smoke_rows(), config=config)
+    publishing.write_run(folder, contracts.Identity(SCALE, EXPERIMENT, 0), smoke_rows(), config=config)
     before = {p.name: p.read_bytes() for p in folder.iterdir()}
     code, err = run_cli(capsys, "train", "--experiment", EXPERIMENT, "--seed", "0", "--scale", SCALE)
     assert code == 2 and "holds a complete run of ppo_1c_pd5 seed 0 (smoke)" in err and "--force" in err
@@ -302,7 +302,7 @@ def test_complete_run_is_kept_unless_forced(tmp_path, capsys, monkeypatch, no_co
 
     # A complete run of another config: the differing fields are named.
     other = {**config, "agent": {**config["agent"], "learning_rate": 0.5}}
-    runs.write_run(folder, runs.Identity(SCALE, EXPERIMENT, 0), smoke_rows(), config=other)
+    publishing.write_run(folder, contracts.Identity(SCALE, EXPERIMENT, 0), smoke_rows(), config=other)
     code, err = run_cli(capsys, "train", "--experiment", EXPERIMENT, "--seed", "0", "--scale", SCALE)
     assert code == 2 and "another config (agent.learning_rate 0.5 != 0.0001)" in err
 
@@ -312,34 +312,34 @@ def test_complete_run_is_kept_unless_forced(tmp_path, capsys, monkeypatch, no_co
     code, err = run_cli(capsys, "train", "--experiment", EXPERIMENT, "--seed", "0", "--scale", SCALE,
                         "--force", "--quiet")
     assert code == 0 and len(calls) == 1
-    assert runs.inspect(folder).done  # the old run stays until a new one is published
+    assert done_rule.inspect_run(folder).done  # the old run stays until a new one is published
 
 
 def test_checkpoint_of_another_config_is_refused_naming_the_fields(tmp_path, no_compile):
     config = config_of()
     folder = tmp_path / "run"
     folder.mkdir()
-    ckpt = folder / runs.CHECKPOINT_NAME
+    ckpt = folder / run_layout.CHECKPOINT_NAME
     checkpoint.save(ckpt, {"w": np.zeros(3, np.float32)},
-                    {"fingerprint": runs.fingerprint(resolved(config), 0), "chunks": 1})
+                    {"fingerprint": run_json.fingerprint(resolved(config), 0), "chunks": 1})
     saved = ckpt.read_bytes()
-    with pytest.raises(runs.RunError, match=r"checkpoint of another config \(seed 0 != 1\)"):
+    with pytest.raises(run_layout.RunError, match=r"checkpoint of another config \(seed 0 != 1\)"):
         training.run(config, 1, folder, progress=None)
     wider = {**config, "agent": {**config["agent"], "width": 64}}
-    with pytest.raises(runs.RunError, match=r"agent\.width 32 != 64"):
+    with pytest.raises(run_layout.RunError, match=r"agent\.width 32 != 64"):
         training.run(wider, 0, folder, progress=None)
-    assert ckpt.read_bytes() == saved and not (folder / runs.LOCK).exists()
+    assert ckpt.read_bytes() == saved and not (folder / run_layout.LOCK).exists()
 
 
 def test_staged_run_of_another_config_is_refused(tmp_path):
     folder = tmp_path / "run"
-    with runs.locked(folder):
-        runs.stage(folder, {runs.METRICS: "env_steps\n"}, {"config": config_of(), "seed": 3})
-        with pytest.raises(runs.RunError, match=r"staged run of another config \(seed 3 != 0"):
-            runs.claim(folder, runs.Identity(SCALE, EXPERIMENT, 0), runs.fingerprint(config_of(), 0))
-        runs.claim(folder, runs.Identity(SCALE, EXPERIMENT, 0), runs.fingerprint(config_of(), 0),
+    with publishing.locked(folder):
+        publishing.stage(folder, {contracts.METRICS: "env_steps\n"}, {"config": config_of(), "seed": 3})
+        with pytest.raises(run_layout.RunError, match=r"staged run of another config \(seed 3 != 0"):
+            publishing.claim(folder, contracts.Identity(SCALE, EXPERIMENT, 0), run_json.fingerprint(config_of(), 0))
+        publishing.claim(folder, contracts.Identity(SCALE, EXPERIMENT, 0), run_json.fingerprint(config_of(), 0),
                    force=True)
-    assert not runs.staging_dir(folder).exists()
+    assert not run_layout.staging_dir(folder).exists()
 
 
 # ---------------------------------------------------------------- 5. one writer
@@ -350,8 +350,8 @@ def test_second_writer_is_refused_by_the_lock(tmp_path, capsys, no_compile):
     holder = subprocess.Popen(
         [sys.executable, "-c", textwrap.dedent("""
             import sys, time
-            from repro import runs
-            with runs.locked(sys.argv[1]):
+            from repro import publishing
+            with publishing.locked(sys.argv[1]):
                 print("locked", flush=True)
                 time.sleep(120)
         """), str(folder)], stdout=subprocess.PIPE, text=True)
@@ -360,15 +360,15 @@ def test_second_writer_is_refused_by_the_lock(tmp_path, capsys, no_compile):
         code, err = run_cli(capsys, "train", "--experiment", EXPERIMENT, "--seed", "0",
                             "--scale", SCALE, "--out", str(folder))
         assert code == 2 and f"being written by another process (pid {holder.pid})" in err
-        with pytest.raises(runs.RunLocked):
-            with runs.locked(folder):
+        with pytest.raises(run_layout.RunLocked):
+            with publishing.locked(folder):
                 pass
     finally:
         holder.kill()
         holder.wait(timeout=30)
-    with runs.locked(folder):  # released with its holder's death
+    with publishing.locked(folder):  # released with its holder's death
         pass
-    assert not (folder / runs.LOCK).exists()
+    assert not (folder / run_layout.LOCK).exists()
 
 
 # ---------------------------------------------------------------- 6. seeds
@@ -381,12 +381,12 @@ def test_seeds_are_checked_and_never_share_a_key(tmp_path, capsys):
                             "--scale", SCALE, "--out", str(out))
         assert code == 2 and "0 <= seed < 2**32" in err and not out.exists()
         with pytest.raises(ValueError, match=r"0 <= seed < 2\*\*32"):
-            runs.check_seed(seed)
+            run_request.check_seed(seed)
     # Below 2**32, PRNGKey(seed) is the key [0, seed]: one key per seed (the map is
     # injective), checked at the boundaries and at random seeds.
     rng = random.Random(0)
     for seed in [0, 1, 2**31 - 1, 2**31, 2**32 - 1] + [rng.randrange(2**32) for _ in range(20)]:
-        assert runs.check_seed(seed) == seed
+        assert run_request.check_seed(seed) == seed
         assert np.asarray(jax.random.key_data(jax.random.PRNGKey(seed))).tolist() == [0, seed]
 
 
@@ -422,19 +422,19 @@ def test_outputs_honour_the_umask(tmp_path, mask):
 
 @pytest.mark.parametrize("text, says", [
     ("", "empty (no header, no evaluations)"),
-    (",".join(runs.SHARED_COLUMNS) + "\n", "a header and no evaluations"),
+    (",".join(contracts.SHARED_COLUMNS) + "\n", "a header and no evaluations"),
     ("env_steps,reward\n0,1.0\n", "lacks the shared columns"),
-    (runs.metrics_csv(smoke_rows() + smoke_rows()[-1:], list(runs.SHARED_COLUMNS)),
+    (metrics_io.metrics_csv(smoke_rows() + smoke_rows()[-1:], list(contracts.SHARED_COLUMNS)),
      "duplicated evaluations at env_steps [4000]"),
-    (runs.metrics_csv(smoke_rows(), list(runs.SHARED_COLUMNS)).replace("0.4", "lots"), "'lots' is not a number"),
+    (metrics_io.metrics_csv(smoke_rows(), list(contracts.SHARED_COLUMNS)).replace("0.4", "lots"), "'lots' is not a number"),
 ], ids=["empty", "header-only", "columns", "duplicated-rows", "text"])
 def test_malformed_metrics_are_errors_naming_the_file(tmp_path, capsys, text, says):
     folder = synthetic(tmp_path, EXPERIMENT, 0)
     (folder / "metrics.csv").write_text(text)
     manifest = json.loads((folder / "run.json").read_text())
-    manifest["files"]["metrics.csv"] = runs.sha256_file(folder / "metrics.csv")
+    manifest["files"]["metrics.csv"] = run_json.sha256_file(folder / "metrics.csv")
     (folder / "run.json").write_text(json.dumps(manifest))
-    status = runs.inspect(folder)
+    status = done_rule.inspect_run(folder)
     assert status.state == "invalid" and says in status.reasons[0] and str(folder) in status.reasons[0]
     with pytest.raises(SystemExit) as exit_:
         aggregate.main(["--figure", "fig1", "--out", str(tmp_path / "f.csv"), str(folder)])
@@ -443,14 +443,14 @@ def test_malformed_metrics_are_errors_naming_the_file(tmp_path, capsys, text, sa
 
 def test_a_seed_given_twice_counts_once_or_not_at_all(tmp_path):
     folder = synthetic(tmp_path, "crl_4c_pd5", 0)
-    with pytest.raises(runs.RunError, match="given twice"):
+    with pytest.raises(run_layout.RunError, match="given twice"):
         aggregate.figure_table("fig5", [folder, folder / "metrics.csv"])
 
 
 def test_edited_metrics_no_longer_match_the_manifest(tmp_path):
     folder = synthetic(tmp_path, EXPERIMENT, 0)
-    (folder / "metrics.csv").write_text(runs.metrics_csv(smoke_rows(reward=(9, 9, 9)), list(runs.SHARED_COLUMNS)))
-    status = runs.inspect(folder)
+    (folder / "metrics.csv").write_text(metrics_io.metrics_csv(smoke_rows(reward=(9, 9, 9)), list(contracts.SHARED_COLUMNS)))
+    status = done_rule.inspect_run(folder)
     assert status.state == "incomplete" and "not the file run.json lists" in status.reasons[0]
 
 
@@ -530,39 +530,39 @@ def reference(tmp_path_factory, hook_dir) -> tuple[Path, list[str]]:
     """One uninterrupted run of the smallest experiment, and the file operations it made."""
     CACHE.mkdir(parents=True, exist_ok=True)
     root = tmp_path_factory.mktemp("reference")
-    folder = Path(runs.run_dir(SCALE, EXPERIMENT, 0, root / "results"))
+    folder = Path(contracts.run_dir(SCALE, EXPERIMENT, 0, root / "results"))
     log = root / "events.log"
     done = _train(folder, _train_env(hook_dir, folder, REPRO_FAULT_LOG=log))
     assert done.returncode == 0, done.stderr[-3000:]
-    assert runs.inspect(folder).done
+    assert done_rule.inspect_run(folder).done
     return folder, log.read_text().splitlines()
 
 
 def _state(folder: Path, expected: list[dict]) -> str:
     """The invariant: absent, incomplete, or complete with the uninterrupted run's metrics."""
-    status = runs.inspect(folder, runs.Identity(SCALE, EXPERIMENT, 0))
+    status = done_rule.inspect_run(folder, contracts.Identity(SCALE, EXPERIMENT, 0))
     assert status.state in ("absent", "incomplete", "complete"), status.describe()
     if status.done:
-        assert runs.timing_free(status.metrics) == expected, "a complete run that differs"
+        assert metrics_io.timing_free(status.metrics) == expected, "a complete run that differs"
     return status.state
 
 
 def _next_is_recovery(folder: Path) -> bool:
     """Whether the folder holds a staged complete run (a restart only finishes its publish)."""
-    staged = runs.staged_record(folder)
+    staged = publishing.staged_record(folder)
     return bool(staged) and staged.get("status") == "complete"
 
 
 def test_kill_9_at_random_points_never_leaves_a_wrong_run(reference, hook_dir, tmp_path):
     ref_folder, events = reference
-    expected = runs.timing_free(runs.read_metrics(ref_folder / "metrics.csv"))
+    expected = metrics_io.timing_free(metrics_io.read_metrics(ref_folder / "metrics.csv"))
     # The publish step: from the staging of the final files to the last write into the folder.
     end = events.index("unlink checkpoint.ckpt")
     publish_at = max(i for i in range(end) if events[i] == "replace .staging/metrics.csv")
     unique = [e for e in events[publish_at:events.index("unlink .lock")] if events.count(e) == 1]
     recovery = [e for e in RECOVERY_EVENTS if e in events]
     rng = random.Random(int(os.environ.get("REPRO_FAULT_SEED", "13")))
-    folder = Path(runs.run_dir(SCALE, EXPERIMENT, 0, tmp_path / "results"))
+    folder = Path(contracts.run_dir(SCALE, EXPERIMENT, 0, tmp_path / "results"))
     env = lambda kill: _train_env(hook_dir, folder, REPRO_FAULT_KILL=kill)  # noqa: E731
 
     history = []
@@ -621,24 +621,24 @@ def _crash_at(monkeypatch, index: int) -> list[str]:
 def test_publish_interrupted_anywhere_is_whole_or_recoverable(reference, tmp_path, monkeypatch,
                                                               over_old_run):
     ref_folder, _ = reference
-    files = {p.name: p.read_bytes() for p in ref_folder.iterdir() if p.name != runs.MANIFEST}
-    record = {k: v for k, v in runs.read_record(ref_folder / runs.MANIFEST).items()
+    files = {p.name: p.read_bytes() for p in ref_folder.iterdir() if p.name != contracts.MANIFEST}
+    record = {k: v for k, v in run_json.read_record(ref_folder / contracts.MANIFEST).items()
               if k not in ("status", "files")}
-    new = runs.timing_free(runs.read_metrics(ref_folder / runs.METRICS))
+    new = metrics_io.timing_free(metrics_io.read_metrics(ref_folder / contracts.METRICS))
     old_rows = smoke_rows()
 
     def prepared(k: int) -> Path:
-        folder = Path(runs.run_dir(SCALE, EXPERIMENT, 0, tmp_path / f"k{k}" / "results"))
+        folder = Path(contracts.run_dir(SCALE, EXPERIMENT, 0, tmp_path / f"k{k}" / "results"))
         if over_old_run:
-            runs.write_run(folder, runs.Identity(SCALE, EXPERIMENT, 0), old_rows)
+            publishing.write_run(folder, contracts.Identity(SCALE, EXPERIMENT, 0), old_rows)
         folder.mkdir(parents=True, exist_ok=True)
-        (folder / runs.CHECKPOINT_NAME).write_bytes(b"state")
+        (folder / run_layout.CHECKPOINT_NAME).write_bytes(b"state")
         return folder
 
     counted = prepared(0)
     with monkeypatch.context() as m:  # count the file operations of one publish
         seen = _crash_at(m, 0)
-        runs.publish(counted, files, record)
+        publishing.publish(counted, files, record)
     count = len(seen)
     assert count >= 6
     states = set()
@@ -647,13 +647,13 @@ def test_publish_interrupted_anywhere_is_whole_or_recoverable(reference, tmp_pat
         with monkeypatch.context() as m:
             _crash_at(m, k)
             with pytest.raises(Crash):
-                runs.publish(folder, files, record)
-        status = runs.inspect(folder)
+                publishing.publish(folder, files, record)
+        status = done_rule.inspect_run(folder)
         assert status.state in ("incomplete", "complete"), (k, status.describe())
         if status.done:  # the old run whole, or the new one whole: never a mix
-            assert runs.timing_free(status.metrics) in (new, runs.timing_free(
-                runs.parse_metrics(runs.metrics_csv(old_rows, list(runs.SHARED_COLUMNS))))), k
+            assert metrics_io.timing_free(status.metrics) in (new, metrics_io.timing_free(
+                metrics_io.parse_metrics(metrics_io.metrics_csv(old_rows, list(contracts.SHARED_COLUMNS))))), k
         states.add(status.state)
-        runs.finish_publish(folder) or runs.publish(folder, files, record)  # what a restart does
-        assert runs.inspect(folder).done and runs.timing_free(runs.inspect(folder).metrics) == new, k
+        publishing.finish_publish(folder) or publishing.publish(folder, files, record)  # what a restart does
+        assert done_rule.inspect_run(folder).done and metrics_io.timing_free(done_rule.inspect_run(folder).metrics) == new, k
     assert "incomplete" in states

@@ -14,7 +14,7 @@ import tarfile
 
 from helpers import REPO
 
-from repro import runs
+from repro import done_rule
 
 CONTROLS = ("ppo_3c_pd5", "stablecrl_3c_pd5")
 
@@ -31,7 +31,7 @@ def test_first_call_trains_controls_and_measures_throughput(tmp_path):
     for experiment in CONTROLS:
         for seed in range(3):
             folder = out / "results" / "smoke" / "runs" / experiment / f"seed{seed}"
-            status = runs.inspect(folder)
+            status = done_rule.inspect_run(folder)
             assert status.done, status.describe()
     with tarfile.open(out / "runs.tgz") as tar:
         names = set(tar.getnames())

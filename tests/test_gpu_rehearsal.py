@@ -17,7 +17,7 @@ import tarfile
 
 from helpers import REPO, copy_workflow, snakemake
 
-from repro import runs
+from repro import done_rule
 
 
 def _repository_copy(dest):
@@ -77,7 +77,7 @@ def test_campaign_archive_imports_into_a_clean_copy_and_rebuilds_a_figure(tmp_pa
     clone = _repository_copy(tmp_path / "clone")
     _import(archive, clone)
     for experiment in trained:
-        status = runs.inspect(clone / "results" / "smoke" / "runs" / experiment / "seed0")
+        status = done_rule.inspect_run(clone / "results" / "smoke" / "runs" / experiment / "seed0")
         assert status.done, status.describe()
     built = snakemake(clone, "results/smoke/fig6.csv", "--cores", "2", "--config", "scale=smoke",
                       "train=false", "seeds=1", timeout=900)

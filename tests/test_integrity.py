@@ -12,7 +12,8 @@ from pathlib import Path
 
 import pytest
 
-from repro import cli, multiseed, runs
+from repro import (calibration, cli, contracts, done_rule, experiments, metrics_io, multiseed, publishing,
+                   run_json, run_layout, run_plan)
 from repro.contracts import Identity
 
 SCALE = "smoke"
@@ -40,8 +41,8 @@ def test_out_root_anywhere_trains(tmp_path, no_training, monkeypatch):
         assert cli.main(["train", "--experiment", EXPERIMENT, "--seeds", "0-1", "--scale", SCALE,
                          "--out-root", root, "--quiet"]) == 0
         assert no_training[-1] == [str(Path(root) / EXPERIMENT / f"seed{s}") for s in (0, 1)]
-    assert runs.identity_of(tmp_path / "elsewhere/runs" / EXPERIMENT / "seed0") is None
-    assert runs.identity_of(tmp_path / "results/smoke/runs" / EXPERIMENT / "seed0") == \
+    assert contracts.identity_of(tmp_path / "elsewhere/runs" / EXPERIMENT / "seed0") is None
+    assert contracts.identity_of(tmp_path / "results/smoke/runs" / EXPERIMENT / "seed0") == \
         Identity(SCALE, EXPERIMENT, 0)
 
 
@@ -61,7 +62,7 @@ BUDGET = 4000
 
 
 def rows(success=(0.0, 0.1, 0.2), steps=None):
-    budget = runs.experiments.SCALES[SCALE].env_steps
+    budget = experiments.SCALES[SCALE].env_steps
     steps = steps or (0, budget // 2, budget)
     return [{"env_steps": s, "raw_steps": 5 * s, "reward": 0.1 * i, "success": r,
              "easy_success": r, "sps": None if i == 0 else 900.0}
@@ -69,8 +70,8 @@ def rows(success=(0.0, 0.1, 0.2), steps=None):
 
 
 def complete_run(root: Path, seed: int = 0, experiment: str = EXPERIMENT, **record) -> Path:
-    folder = Path(runs.run_dir(SCALE, experiment, seed, root / "results"))
-    status = runs.write_run(folder, Identity(SCALE, experiment, seed), rows(), **record)
+    folder = Path(contracts.run_dir(SCALE, experiment, seed, root / "results"))
+    status = publishing.write_run(folder, Identity(SCALE, experiment, seed), rows(), **record)
     assert status.done, status.reasons
     return folder
 
@@ -78,17 +79,17 @@ def complete_run(root: Path, seed: int = 0, experiment: str = EXPERIMENT, **reco
 def rewrite_record(folder: Path, **fields) -> None:
     import json
 
-    record = json.loads((folder / runs.MANIFEST).read_text())
+    record = json.loads((folder / contracts.MANIFEST).read_text())
     record.update(fields)
     for key in [k for k, v in fields.items() if v is DROP]:
         del record[key]
-    (folder / runs.MANIFEST).write_text(json.dumps(record))
+    (folder / contracts.MANIFEST).write_text(json.dumps(record))
 
 
 DROP = object()
 
 
-# FAULT: run.json with `files` "abc" or a list, `config` [1, 2], `config.experiment` not a mapping, no `files` nor `num_evals`, `num_evals` "3", `seed` "0", a `columns` entry metrics.csv lacks | `invalid` naming run.json's field; `repro status`, `python -m repro.runs` and the dry run keep going
+# FAULT: run.json with `files` "abc" or a list, `config` [1, 2], `config.experiment` not a mapping, no `files` nor `num_evals`, `num_evals` "3", `seed` "0", a `columns` entry metrics.csv lacks | `invalid` naming run.json's field; `repro status`, `python -m repro.done_rule` and the dry run keep going
 @pytest.mark.parametrize("fields, says", [
     ({"files": "abc"}, "files 'abc' is not a mapping"),
     ({"files": ["metrics.csv"]}, "is not a mapping"),
@@ -100,15 +101,15 @@ DROP = object()
     ({"num_evals": "3"}, "num_evals '3' is not a whole number"),
     ({"seed": "0"}, "seed '0' is not an integer"),
     ({"scale": ["smoke"]}, "is not a name"),
-    ({"columns": [*runs.SHARED_COLUMNS, "policy_loss"]}, "lacks the columns ['policy_loss']"),
+    ({"columns": [*contracts.SHARED_COLUMNS, "policy_loss"]}, "lacks the columns ['policy_loss']"),
 ], ids=["files-str", "files-list", "digest", "files-path", "config-list", "experiment-str",
         "no-manifest", "num-evals-str", "seed-str", "scale-list", "columns"])
 def test_malformed_run_json_is_invalid_never_a_crash(tmp_path, fields, says, capsys):
     folder = complete_run(tmp_path)
     rewrite_record(folder, **fields)
-    status = runs.inspect(folder)
+    status = done_rule.inspect_run(folder)
     assert status.state == "invalid" and says in "; ".join(status.reasons), status.reasons
-    assert runs.main([str(folder)]) == 1 and "invalid" in capsys.readouterr().out
+    assert done_rule.main([str(folder)]) == 1 and "invalid" in capsys.readouterr().out
     from repro import status as status_table
 
     assert "| smoke |" in status_table.table(tmp_path / "results")
@@ -120,9 +121,9 @@ def test_rates_outside_0_1_are_invalid(tmp_path, column, value):
     folder = complete_run(tmp_path)
     table = rows()
     table[-1][column] = value
-    (folder / runs.METRICS).write_text(runs.metrics_csv(table, list(runs.SHARED_COLUMNS)))
-    rewrite_record(folder, files={runs.METRICS: runs.sha256_file(folder / runs.METRICS)})
-    status = runs.inspect(folder)
+    (folder / contracts.METRICS).write_text(metrics_io.metrics_csv(table, list(contracts.SHARED_COLUMNS)))
+    rewrite_record(folder, files={contracts.METRICS: run_json.sha256_file(folder / contracts.METRICS)})
+    status = done_rule.inspect_run(folder)
     assert status.state == "invalid"
     assert f"line 4, column {column}" in status.reasons[0] and "[0, 1]" in status.reasons[0]
 
@@ -133,14 +134,14 @@ def test_a_nan_in_any_column_marks_the_seed_diverged_everywhere(tmp_path):
 
     from repro import aggregate, provenance
 
-    budget = runs.experiments.SCALES[SCALE].env_steps
+    budget = experiments.SCALES[SCALE].env_steps
     folders = []
     for seed in (0, 1):
         table = rows()
         if seed == 0:
             table[-1]["reward"] = math.nan
-        folder = Path(runs.run_dir(SCALE, "crl_4c_pd5", seed, tmp_path / "results"))
-        assert runs.write_run(folder, Identity(SCALE, "crl_4c_pd5", seed), table).done
+        folder = Path(contracts.run_dir(SCALE, "crl_4c_pd5", seed, tmp_path / "results"))
+        assert publishing.write_run(folder, Identity(SCALE, "crl_4c_pd5", seed), table).done
         folders.append(folder)
     figure, notes = aggregate.figure_table_and_notes("fig4", folders)
     last = figure[figure.env_steps == budget]
@@ -210,7 +211,7 @@ def test_every_registry_config_is_inside_the_set_ranges():
             assert config.set_problems(config.resolve(experiment, scale).agent) == [], (experiment, scale)
 
 
-# FAULT: `--seeds 0-4294967296` (MemoryError), `--seeds 0-30000000` (hung at 3 GB) | exit 2 at once: bounds and the group size (multiseed.MAX_GROUP) are checked before the range is expanded
+# FAULT: `--seeds 0-4294967296` (MemoryError), `--seeds 0-30000000` (hung at 3 GB) | exit 2 at once: bounds and the group size (run_request.MAX_GROUP) are checked before the range is expanded
 @pytest.mark.parametrize("seeds, says", [
     ("0-4294967296", "below 2**32"), ("0-30000000", "30,000,001 seeds, more than the 1024"),
     ("0-99999999999999999999999", "use a range"), ("5-1", "below the start"), ("0-2,1", "twice"),
@@ -232,22 +233,22 @@ def test_a_campaign_seed_count_is_capped(capsys):
     with pytest.raises(SystemExit) as exit_:
         campaign.main(["--scale", SCALE, "--experiments", EXPERIMENT, "--seeds", "30000000",
                        "--budget-minutes", "1", "--dry-run"])
-    assert exit_.value.code == 2 and f"--seeds must be <= {runs.MAX_SEEDS}" in capsys.readouterr().err
+    assert exit_.value.code == 2 and f"--seeds must be <= {run_plan.MAX_SEEDS}" in capsys.readouterr().err
     with pytest.raises(ValueError, match="seeds must be 1 <= seeds <= 1000"):
-        runs.run_seeds(EXPERIMENT, SCALE, 1001)
+        run_plan.planned_seeds(EXPERIMENT, SCALE, 1001)
 
 
 # ---------------------------------------------------------------- eval and render read only what run.json lists
 
 
 def run_with_policy(root: Path, policy: bytes = b"the kept policy") -> Path:
-    folder = Path(runs.run_dir(SCALE, EXPERIMENT, 0, root / "results"))
+    folder = Path(contracts.run_dir(SCALE, EXPERIMENT, 0, root / "results"))
     body = {"experiment": EXPERIMENT, "seed": 0, "scale": SCALE, "num_evals": 3,
-            "columns": list(runs.SHARED_COLUMNS)}
-    with runs.locked(folder):
-        runs.publish(folder, {runs.METRICS: runs.metrics_csv(rows(), list(runs.SHARED_COLUMNS)),
+            "columns": list(contracts.SHARED_COLUMNS)}
+    with publishing.locked(folder):
+        publishing.publish(folder, {contracts.METRICS: metrics_io.metrics_csv(rows(), list(contracts.SHARED_COLUMNS)),
                               "policy.msgpack": policy}, body)
-    assert runs.inspect(folder).done
+    assert done_rule.inspect_run(folder).done
     return folder
 
 
@@ -265,7 +266,7 @@ def test_eval_and_render_refuse_a_policy_run_json_does_not_list(tmp_path, capsys
     with pytest.raises(SystemExit):
         cli.main([command, "--run", str(folder), *extra])
     assert "missing; run.json lists it" in capsys.readouterr().err
-    (folder / runs.METRICS).write_text("env_steps\n")
+    (folder / contracts.METRICS).write_text("env_steps\n")
     with pytest.raises(SystemExit):
         cli.main([command, "--run", str(folder), *extra])
     assert "only a complete run's policy is evaluated" in capsys.readouterr().err
@@ -284,12 +285,12 @@ def test_a_malformed_policy_file_is_a_usage_error(tmp_path, capsys):
 # FAULT: `repro eval --run A --json B/run.json` (another complete run's manifest) | exit 2 before evaluating: --json may not name a file inside a run folder
 def test_eval_json_refuses_paths_inside_run_folders(tmp_path, capsys):
     folder = run_with_policy(tmp_path)
-    before = (folder / runs.MANIFEST).read_bytes()
-    for target in (folder / runs.MANIFEST, folder / "sub" / "report.json"):
+    before = (folder / contracts.MANIFEST).read_bytes()
+    for target in (folder / contracts.MANIFEST, folder / "sub" / "report.json"):
         with pytest.raises(SystemExit) as exit_:
             cli.main(["eval", "--run", str(folder), "--json", str(target)])
         assert exit_.value.code == 2 and "is inside the run folder" in capsys.readouterr().err
-    assert (folder / runs.MANIFEST).read_bytes() == before
+    assert (folder / contracts.MANIFEST).read_bytes() == before
 
 
 # ---------------------------------------------------------------- repro import
@@ -350,16 +351,16 @@ def test_import_verifies_every_listed_hash(tmp_path, capsys):
     good = run_with_policy(tmp_path / "src")
     members = run_members(good, src)
     members[f"{good.relative_to(src).as_posix()}/policy.msgpack"] = b"another run's policy"
-    other = Path(runs.run_dir(SCALE, "crl_4c_pd5", 1, src))
-    assert runs.write_run(other, Identity(SCALE, "crl_4c_pd5", 1), rows()).done
+    other = Path(contracts.run_dir(SCALE, "crl_4c_pd5", 1, src))
+    assert publishing.write_run(other, Identity(SCALE, "crl_4c_pd5", 1), rows()).done
     members.update(run_members(other, src, ("metrics.csv", "run.json")))
     archive = tar_of(tmp_path / "a.tar.gz", members)
     root = tmp_path / "dst" / "results"
     assert cli.main(["import", str(archive), "--root", str(root)]) == 1
     out = capsys.readouterr().out
     assert "refused" in out and "policy.msgpack is not the file its run.json lists" in out
-    assert runs.inspect(root / "smoke/runs/crl_4c_pd5/seed1").done
-    assert runs.inspect(root / "smoke/runs" / EXPERIMENT / "seed0").state == "absent"
+    assert done_rule.inspect_run(root / "smoke/runs/crl_4c_pd5/seed1").done
+    assert done_rule.inspect_run(root / "smoke/runs" / EXPERIMENT / "seed0").state == "absent"
     assert not list(root.glob(".import-*"))
 
 
@@ -369,10 +370,10 @@ def test_import_replaces_a_complete_run_only_if_identical_or_forced(tmp_path, ca
     old = run_with_policy(tmp_path, policy=b"the old policy")
     before = {p.name: p.read_bytes() for p in old.iterdir() if p.is_file()}
     src = tmp_path / "other" / "results"
-    new = Path(runs.run_dir(SCALE, EXPERIMENT, 0, src))
-    with runs.locked(new):
-        runs.publish(new, {runs.METRICS: runs.metrics_csv(rows(success=(0.0, 0.5, 0.9)),
-                                                          list(runs.SHARED_COLUMNS)),
+    new = Path(contracts.run_dir(SCALE, EXPERIMENT, 0, src))
+    with publishing.locked(new):
+        publishing.publish(new, {contracts.METRICS: metrics_io.metrics_csv(rows(success=(0.0, 0.5, 0.9)),
+                                                          list(contracts.SHARED_COLUMNS)),
                            "policy.msgpack": b"the new policy"},
                      {"experiment": EXPERIMENT, "seed": 0, "scale": SCALE, "num_evals": 3})
     archive = tar_of(tmp_path / "a.tar.gz", run_members(new, src, ("metrics.csv", "run.json")))
@@ -381,8 +382,8 @@ def test_import_replaces_a_complete_run_only_if_identical_or_forced(tmp_path, ca
     assert {p.name: p.read_bytes() for p in old.iterdir() if p.is_file()} == before
     assert cli.main(["import", str(archive), "--root", str(root), "--force"]) == 0
     assert "replaced" in capsys.readouterr().out
-    assert not (old / "policy.msgpack").exists() and runs.inspect(old).done
-    assert (old / runs.MANIFEST).read_bytes() == (new / runs.MANIFEST).read_bytes()
+    assert not (old / "policy.msgpack").exists() and done_rule.inspect_run(old).done
+    assert (old / contracts.MANIFEST).read_bytes() == (new / contracts.MANIFEST).read_bytes()
     assert cli.main(["import", str(archive), "--root", str(root)]) == 0
     assert "unchanged" in capsys.readouterr().out
 
@@ -393,10 +394,10 @@ def test_import_never_touches_a_locked_folder(tmp_path, capsys):
     good = complete_run(tmp_path / "src")
     archive = tar_of(tmp_path / "a.tar.gz", run_members(good, src, ("metrics.csv", "run.json")))
     root = tmp_path / "results"
-    dst = Path(runs.run_dir(SCALE, EXPERIMENT, 0, root))
-    with runs.locked(dst):
+    dst = Path(contracts.run_dir(SCALE, EXPERIMENT, 0, root))
+    with publishing.locked(dst):
         code = _import_in_child(archive, root)
-    assert code == 1 and runs.inspect(dst).state == "absent"
+    assert code == 1 and done_rule.inspect_run(dst).state == "absent"
 
 
 def _import_in_child(archive: Path, root: Path) -> int:
@@ -416,23 +417,23 @@ def test_adopt_never_touches_a_locked_folder(tmp_path):
 
     root = tmp_path / "results"
     staging = root / SCALE / ".campaign" / "job"
-    src = Path(multiseed.run_dir(staging, EXPERIMENT, 0))
-    assert runs.write_run(src, Identity(SCALE, EXPERIMENT, 0), rows()).done
-    dst = Path(runs.run_dir(SCALE, EXPERIMENT, 0, root))
-    with runs.locked(dst):
-        (dst / runs.CHECKPOINT_NAME).write_bytes(b"a live run's state")
+    src = Path(contracts.run_dir_in(staging, EXPERIMENT, 0))
+    assert publishing.write_run(src, Identity(SCALE, EXPERIMENT, 0), rows()).done
+    dst = Path(contracts.run_dir(SCALE, EXPERIMENT, 0, root))
+    with publishing.locked(dst):
+        (dst / run_layout.CHECKPOINT_NAME).write_bytes(b"a live run's state")
         problems = campaign.adopt(campaign.Job(EXPERIMENT, [0], 0), SCALE, staging, root)
         assert problems and "being written by another process" in problems[0]
-        assert (dst / runs.CHECKPOINT_NAME).read_bytes() == b"a live run's state"
-        assert not (dst / runs.MANIFEST).exists()
+        assert (dst / run_layout.CHECKPOINT_NAME).read_bytes() == b"a live run's state"
+        assert not (dst / contracts.MANIFEST).exists()
     assert campaign.adopt(campaign.Job(EXPERIMENT, [0], 0), SCALE, staging, root) == []
-    assert runs.inspect(dst).done and not (dst / runs.CHECKPOINT_NAME).exists()
+    assert done_rule.inspect_run(dst).done and not (dst / run_layout.CHECKPOINT_NAME).exists()
 
 
 FAKE_JOB = """
 import json, os, sys, time
 from pathlib import Path
-from repro import multiseed, runs
+from repro import contracts, publishing
 out, experiment, pid_file, config = sys.argv[1], sys.argv[2], sys.argv[3], json.loads(sys.argv[4])
 Path(pid_file).write_text(str(os.getpid()))
 if experiment == "crl_1c_pd5":
@@ -440,8 +441,8 @@ if experiment == "crl_1c_pd5":
 budget = config["scale"]["env_steps"]
 rows = [{"env_steps": s, "raw_steps": 5 * s, "reward": 0.1, "success": 0.1, "easy_success": 0.1,
          "sps": 9.0} for s in (0, budget // 2, budget)]
-runs.write_run(multiseed.run_dir(out, experiment, 0), runs.Identity("smoke", experiment, 0), rows,
-               config=config, compile_s=1.0, wall_s=2.0, train_s=1.0, eval_s=0.3)
+publishing.write_run(contracts.run_dir_in(out, experiment, 0), contracts.Identity("smoke", experiment, 0),
+                     rows, config=config, compile_s=1.0, wall_s=2.0, train_s=1.0, eval_s=0.3)
 """
 
 
@@ -484,7 +485,7 @@ def test_sigterm_stops_the_children_adopts_and_packs(tmp_path, monkeypatch):
     sleeper = int((pids / "crl_1c_pd5").read_text())
     with pytest.raises(ProcessLookupError):
         os.kill(sleeper, 0)
-    assert runs.inspect(root / SCALE / "runs/ppo_1c_pd5/seed0").done
+    assert done_rule.inspect_run(root / SCALE / "runs/ppo_1c_pd5/seed0").done
     assert not (root / SCALE / ".campaign").exists()
     with tarfile.open(archive) as tar:
         names = tar.getnames()
@@ -501,17 +502,17 @@ def test_a_malformed_calibration_is_ignored_with_a_warning(tmp_path):
 
     good = {"shape": campaign._shape(EXPERIMENT, SCALE), "seeds": 1, "compile_s": 1.0,
             "eval_s_per_eval": 0.1, "sps_per_seed": 100.0, "overhead_s": 0.0}
-    path = tmp_path / campaign.CALIBRATION
+    path = tmp_path / calibration.CALIBRATION
     warnings = []
     path.write_text(json.dumps({"not": "a list"}))
-    assert campaign.load_calibration(path, warnings.append) == [] and "not a list" in warnings[-1]
+    assert calibration.load_calibration(path, warnings.append) == [] and "not a list" in warnings[-1]
     path.write_text("{")
-    assert campaign.load_calibration(path, warnings.append) == [] and "unreadable" in warnings[-1]
+    assert calibration.load_calibration(path, warnings.append) == [] and "unreadable" in warnings[-1]
     bad = [{**good, "seeds": 0}, {**good, "sps_per_seed": "x"}, {**good, "sps_per_seed": float("nan")},
            {k: v for k, v in good.items() if k != "shape"}, 7, good]
     path.write_text(json.dumps(bad))
     warnings.clear()
-    assert campaign.load_calibration(path, warnings.append) == [good]
+    assert calibration.load_calibration(path, warnings.append) == [good]
     assert len(warnings) == 5 and all(str(path) in w for w in warnings)
     assert "entry 0: seeds 0" in warnings[0] and "sps_per_seed 'x'" in warnings[1]
     assert campaign.estimate(campaign.Job(EXPERIMENT, [0], 0), SCALE, [good]) > 0
@@ -540,7 +541,7 @@ def test_snakemake_never_deletes_a_complete_run(tmp_path):
     import helpers
 
     work = helpers.copy_workflow(tmp_path / "w")
-    for experiment in runs.experiments.experiments_for("fig4"):
+    for experiment in experiments.experiments_for("fig4"):
         for seed in (0, 1):
             complete_run(work, seed, experiment)
     runs_tree = work / "results" / SCALE / "runs"
@@ -591,18 +592,18 @@ def test_resume_under_other_code_is_refused_unless_allowed(tmp_path, monkeypatch
     monkeypatch.setattr(training, "make_agent", build)
     config = run_config.resolve(EXPERIMENT, SCALE).to_dict()
     out = tmp_path / "variant"
-    path = out / runs.CHECKPOINT_NAME
+    path = out / run_layout.CHECKPOINT_NAME
     other = {"commit": "0123456789abcdef", "source": "sha256:" + "ab" * 32}
 
     def write_checkpoint():
         out.mkdir(exist_ok=True)
         checkpoint.save(path, {"x": np.zeros(1)}, {
             "config_hash": checkpoint.config_hash({"config": config, "seed": 0}),
-            "fingerprint": runs.fingerprint(config, 0), "seed": 0, "chunks": 1, "rows": [],
+            "fingerprint": run_json.fingerprint(config, 0), "seed": 0, "chunks": 1, "rows": [],
             "wall_s": 1.0, "code": other, "code_history": [{"chunk": 0, **other}]})
 
     write_checkpoint()
-    with pytest.raises(runs.RunError) as err:
+    with pytest.raises(run_layout.RunError) as err:
         training.run(config, 0, out, progress=None)
     now = training.code_identity()
     assert "written by commit 0123456789ab, source sha256:ababababab" in str(err.value)
@@ -610,7 +611,7 @@ def test_resume_under_other_code_is_refused_unless_allowed(tmp_path, monkeypatch
     assert "--allow-code-change" in str(err.value) and path.exists()
     with pytest.raises(Built):
         training.run(config, 0, out, progress=None, allow_code_change=True)
-    history = training.check_checkpoint(path, runs.fingerprint(config, 0), "", False, True)
+    history = training.check_checkpoint(path, run_json.fingerprint(config, 0), "", False, True)
     assert history == [{"chunk": 0, **other}, {"chunk": 1, **now}]
     with pytest.raises(Built):
         training.run(config, 0, out, progress=None, force=True)
@@ -656,7 +657,7 @@ def test_a_full_disk_is_a_clear_message(tmp_path, capsys, monkeypatch):
                   "--out", str(tmp_path / "variant"), "--quiet"])
     err = capsys.readouterr().err
     assert exit_.value.code == 2 and "no space left on the device" in err and "resumable" in err
-    assert "Traceback" not in err and runs.inspect(tmp_path / "variant").state == "absent"
+    assert "Traceback" not in err and done_rule.inspect_run(tmp_path / "variant").state == "absent"
 
 
 # ---------------------------------------------------------------- the tables of docs/interfaces.md

@@ -14,7 +14,7 @@ import math
 import pytest
 
 import smoke_runs
-from repro import experiments, multiseed, policy, training
+from repro import contracts, experiments, multiseed, policy, run_request, training
 from repro import config as run_config
 
 AGENTS = smoke_runs.NAMES
@@ -52,12 +52,12 @@ def group_and_single(request, tmp_path_factory):
 
 
 def test_parse_seeds():
-    assert multiseed.parse_seeds("0-2") == [0, 1, 2]
-    assert multiseed.parse_seeds("0,3,5") == [0, 3, 5]
-    assert multiseed.parse_seeds("0-1,4") == [0, 1, 4]
+    assert run_request.parse_seeds("0-2") == [0, 1, 2]
+    assert run_request.parse_seeds("0,3,5") == [0, 3, 5]
+    assert run_request.parse_seeds("0-1,4") == [0, 1, 4]
     for bad in ("2-0", "a", "1,1", "-1", "4294967296"):
         with pytest.raises(ValueError, match="seed"):
-            multiseed.parse_seeds(bad)
+            run_request.parse_seeds(bad)
 
 
 def test_vmapped_seed_equals_its_single_seed_run(group_and_single):
@@ -85,7 +85,7 @@ def test_vmapped_seed_equals_its_single_seed_run(group_and_single):
     for index, (a, b) in enumerate(zip(vmapped_rows, single_rows)):
         assert a["env_steps"] == b["env_steps"] and a["raw_steps"] == b["raw_steps"]
         for column in a:
-            if column in training.TIMING_COLUMNS:
+            if column in contracts.TIMING_COLUMNS:
                 continue
             if b[column] == "":
                 assert a[column] == "", column

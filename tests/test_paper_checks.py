@@ -43,7 +43,7 @@ from paper_checks.claims import EARLY, NEGATIVE_KINDS, VERDICTS, Verdict, claims
 from paper_checks.stats import bh, floor_sd, variance_outcome, variance_ratio
 from claim_worlds import (GPU, PAPER, curve, needed, paper_spread, paper_world, reverse, steps_of,
                           verdicts_by_id, write_bench, write_figures, write_runs)
-from repro import runs
+from repro import contracts
 from repro.experiments import FIGURES, SCALES, get_experiment
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -148,19 +148,32 @@ def test_minimum_detectable_effect_has_the_stated_power():
         assert power == pytest.approx(RULE.power, abs=0.03), (n, power)
 
 
-def test_holm_matches_its_definition():
-    rng = np.random.default_rng(2)
+def _holm_by_definition(q, rank, m):
+    """Holm's adjusted p of the rank-th smallest of m p-values `q` (sorted): a step-down max."""
+    return min(1.0, max((m - j) * q[j] for j in range(rank + 1)))
+
+
+def _bh_by_definition(q, rank, m):
+    """Benjamini-Hochberg's adjusted p of the rank-th smallest: a step-up min."""
+    return min(1.0, min(m * q[j] / (j + 1) for j in range(rank, m)))
+
+
+@pytest.mark.parametrize("adjust, definition, seed", [(holm, _holm_by_definition, 2),
+                                                      (bh, _bh_by_definition, 4)])
+def test_adjustment_matches_its_definition(adjust, definition, seed):
+    """Random p-value sets with missing members, against the formula written as a loop."""
+    rng = np.random.default_rng(seed)
     for _ in range(20):
         p = rng.uniform(0, 0.2, rng.integers(1, 9))
         p[rng.uniform(size=p.size) < 0.2] = np.nan
-        got = holm(p)
-        valid = [i for i in range(p.size) if not np.isnan(p[i])]
-        order = sorted(valid, key=lambda i: p[i])
-        m = len(order)
+        got = adjust(p)
+        order = sorted((i for i in range(p.size) if not np.isnan(p[i])), key=lambda i: p[i])
+        q = [p[i] for i in order]
         for rank, i in enumerate(order):
-            ref = min(1.0, max((m - j) * p[order[j]] for j in range(rank + 1)))
-            assert got[i] == pytest.approx(ref)
+            assert got[i] == pytest.approx(definition(q, rank, len(order)))
         assert np.isnan(got[np.isnan(p)]).all()
+    rows = rng.uniform(size=(5, 7))  # along the last axis, row by row
+    assert np.allclose(adjust(rows), np.array([adjust(r) for r in rows]))
 
 
 def test_variance_ratio_is_the_f_test():
@@ -473,7 +486,7 @@ def test_unfinished_runs_are_not_testable(tmp_path):
 
 
 def test_a_diverged_seed_carries_its_last_finite_value_and_is_named(tmp_path):
-    """repro.runs' divergence rule, as in the figure CSVs: not dropped, not silently kept."""
+    """repro.metrics_io's divergence rule, as in the figure CSVs: not dropped, not silently kept."""
     claim = BY_ID["fig7_r12_gt_entropy"]
     bad = curve(0.6, steps_of(PAPER))
     bad[-1] = float("nan")
@@ -487,9 +500,9 @@ def test_a_diverged_seed_carries_its_last_finite_value_and_is_named(tmp_path):
 def test_a_run_of_another_experiment_in_the_folder_is_not_read(tmp_path):
     claim = BY_ID["fig7_r12_gt_entropy"]
     write_runs(tmp_path, paper_world(), experiments=claim.experiments)
-    folder = Path(runs.run_dir("paper", "crl_4c_pd5_r12", 0, tmp_path))
-    record = json.loads((folder / runs.MANIFEST).read_text())
-    (folder / runs.MANIFEST).write_text(json.dumps({**record, "seed": 7}))
+    folder = Path(contracts.run_dir("paper", "crl_4c_pd5_r12", 0, tmp_path))
+    record = json.loads((folder / contracts.MANIFEST).read_text())
+    (folder / contracts.MANIFEST).write_text(json.dumps({**record, "seed": 7}))
     (v,) = judge_all(tmp_path, "paper", claims=[claim])
     assert v.verdict == SUPPORTED and v.a.n == 2  # seed0's folder is invalid, seeds 1 and 2 count
 
@@ -541,23 +554,6 @@ def test_the_family_rule_is_benjamini_hochberg_over_the_directional_claims(world
         assert v.p_holm == pytest.approx(q) and "Holm over" in v.reason
     with pytest.raises(ValueError, match="multiplicity"):
         dataclasses.replace(RULE, multiplicity="bonferroni")
-
-
-def test_bh_matches_its_definition():
-    rng = np.random.default_rng(4)
-    for _ in range(20):
-        p = rng.uniform(0, 0.2, rng.integers(1, 9))
-        p[rng.uniform(size=p.size) < 0.2] = np.nan
-        got = bh(p)
-        valid = [i for i in range(p.size) if not np.isnan(p[i])]
-        order = sorted(valid, key=lambda i: p[i])
-        m = len(order)
-        for rank, i in enumerate(order):
-            ref = min(1.0, min(m * p[order[j]] / (j + 1) for j in range(rank, m)))
-            assert got[i] == pytest.approx(ref)
-        assert np.isnan(got[np.isnan(p)]).all()
-    rows = rng.uniform(size=(5, 7))  # along the last axis, row by row
-    assert np.allclose(bh(rows), np.array([bh(r) for r in rows]))
 
 
 # -- scales and Figure 2 -------------------------------------------------------------------

@@ -1,6 +1,6 @@
 """The claim checker on the synthetic worlds that used to fool it (issue 22).
 
-Each world is written as run folders with `repro.runs.publish` (tests/claim_worlds.py),
+Each world is written as run folders with `repro.publishing.publish` (tests/claim_worlds.py),
 128 episodes per evaluation, and judged by `paper_checks.judge_all` exactly as real runs
 are: overlapping "about" windows, ties read as certainty, many claims without family-wise
 control, a broken agent read as "the paper is wrong", overflowing numbers, unnamed dropped
@@ -25,7 +25,7 @@ from claim_worlds import (GPU, PAPER, curve, paper_spread, paper_world, publish,
 from paper_checks import CONTRADICTED, NOT_SHOWN, NOT_TESTABLE, RULE, SUPPORTED, judge_all, power
 from paper_checks.claims import check_claims, claims_for, magnitude_windows
 from paper_checks.stats import decide, fmt, one_sample, safe_mean_std, variance_ratio, welch
-from repro import runs
+from repro import contracts
 
 CLAIMS = claims_for("paper")  # the paper's own claims (a scale's analogues are judged there)
 BY_ID = {c.id: c for c in CLAIMS}
@@ -239,9 +239,9 @@ def test_huge_ratios_stay_finite(tmp_path):
 def test_every_dropped_seed_is_named_with_its_reason(tmp_path):
     claim = BY_ID["fig7_r12_gt_entropy"]
     write_runs(tmp_path, paper_world(), experiments=claim.reads)
-    folder = Path(runs.run_dir("paper", "crl_4c_pd5_r12", 0, tmp_path))
-    record = json.loads((folder / runs.MANIFEST).read_text())
-    (folder / runs.MANIFEST).write_text(json.dumps({**record, "status": "running"}))
+    folder = Path(contracts.run_dir("paper", "crl_4c_pd5_r12", 0, tmp_path))
+    record = json.loads((folder / contracts.MANIFEST).read_text())
+    (folder / contracts.MANIFEST).write_text(json.dumps({**record, "status": "running"}))
     steps = steps_of(PAPER)
     publish(tmp_path, PAPER, "crl_4c_pd5_ent001", 2,
             {"reward": curve(0.5, steps), "success": [0.0] * len(steps), "easy_success": [0.0] * len(steps),
@@ -266,7 +266,7 @@ def test_a_stale_figure_csv_never_stands_in_for_unfinished_runs(tmp_path):
     assert v.a is None and "incomplete" in v.reason
     # Without any run folder of the experiment the table is read, and says so.
     for seed in range(3):
-        for f in Path(runs.run_dir("paper", "crl_4c_pd5_r12", seed, tmp_path)).iterdir():
+        for f in Path(contracts.run_dir("paper", "crl_4c_pd5_r12", seed, tmp_path)).iterdir():
             f.unlink()
     (v,) = judge_all(tmp_path, "paper", claims=[claim])
     assert v.verdict == SUPPORTED and v.source == "fig7.csv"

@@ -24,9 +24,9 @@ import pandas as pd
 import pytest
 
 from helpers import copy_workflow, snakemake
-from repro import runs
+from repro import contracts, publishing, run_plan
 from repro.aggregate import COLUMNS
-from repro.runs import planned_runs
+from repro.run_plan import planned_runs
 from repro.experiments import (ALL_FIGURES, EXPERIMENTS, FIGURES, SCALES, experiments_for,
                                figures_for, seeds_for)
 
@@ -105,7 +105,7 @@ def test_lint_is_clean(workdir):
     ("scael=smoke", "scael", ["scale", "seeds", "figures", "train", "check"]),
     ("figures=[fig6,fig9]", "figures", ["fig1", "fig8"]),
     ("seeds=0", "seeds", ["minimum of 1"]),
-    (f"seeds={runs.MAX_SEEDS + 1}", "seeds", [f"maximum of {runs.MAX_SEEDS}"]),
+    (f"seeds={run_plan.MAX_SEEDS + 1}", "seeds", [f"maximum of {run_plan.MAX_SEEDS}"]),
     ("train=maybe", "train", ["boolean"]),
 ])
 def test_bad_config_is_refused_before_any_job(tmp_path, override, key, allowed):
@@ -132,7 +132,7 @@ def fake_run(workdir: Path, scale: str, experiment: str, seed: int, mtime: float
         columns.update(critic_accuracy=[0.1, 0.5, 0.7], shortcut_accuracy=[0.2, 0.6, 0.9],
                        distance_ratio=[1.0, 2.0, 3.0])
     rows = [dict(zip(columns, values)) for values in zip(*columns.values())]
-    status = runs.write_run(folder, runs.Identity(scale, experiment, seed), rows, list(columns),
+    status = publishing.write_run(folder, contracts.Identity(scale, experiment, seed), rows, list(columns),
                             git={"commit": "0123456789abcdef"}, device="NVIDIA H100", wall_s=600.0)
     assert status.done, status.describe()
     for name in ("metrics.csv", "run.json"):

@@ -18,7 +18,7 @@ import sys
 import pytest
 
 import smoke_runs
-from repro import cli, experiments, policy, training
+from repro import cli, contracts, experiments, policy, preflight, run_layout
 
 AGENTS = list(smoke_runs.NAMES)
 
@@ -37,7 +37,7 @@ def last_row(folder) -> dict:
 @pytest.mark.parametrize("agent", list(AGENTS))
 def test_complete_run_keeps_a_small_rebuildable_policy(finished_runs, agent):
     folder = finished_runs[agent]
-    path = folder / policy.POLICY_NAME
+    path = folder / contracts.POLICY
     assert path.is_file()
     assert path.stat().st_size < 2**20  # smoke towers: kilobytes, far from a buffer's size
     kept = policy.load(folder)
@@ -46,7 +46,7 @@ def test_complete_run_keeps_a_small_rebuildable_policy(finished_runs, agent):
     assert kept.seed == run_json["seed"] == 0
     assert kept.chunks == run_json["num_evals"] - 1
     assert kept.env_steps == int(last_row(folder)["env_steps"])
-    assert not (folder / training.CHECKPOINT_NAME).exists()
+    assert not (folder / run_layout.CHECKPOINT_NAME).exists()
 
 
 @pytest.mark.parametrize("agent", list(AGENTS))
@@ -76,20 +76,20 @@ def test_binomial_standard_error_matches_scipy():
 
 
 def test_broken_or_mismatched_policy_files_are_refused(finished_runs, tmp_path):
-    with pytest.raises(policy.PolicyError, match="no kept policy"):
+    with pytest.raises(preflight.PolicyError, match="no kept policy"):
         policy.load(tmp_path)
-    (tmp_path / policy.POLICY_NAME).write_bytes(b"\x00garbage")
-    with pytest.raises(policy.PolicyError, match="not a policy file|unknown policy format"):
+    (tmp_path / contracts.POLICY).write_bytes(b"\x00garbage")
+    with pytest.raises(preflight.PolicyError, match="not a policy file|unknown policy format"):
         policy.load(tmp_path)
     # A config that builds other shapes than the stored parameters: refused by name.
     import flax.serialization
 
-    raw = flax.serialization.msgpack_restore((finished_runs["ppo"] / policy.POLICY_NAME).read_bytes())
+    raw = flax.serialization.msgpack_restore((finished_runs["ppo"] / contracts.POLICY).read_bytes())
     config = json.loads(raw["config"])
     config["agent"]["width"] = 2 * config["agent"]["width"]
     raw["config"] = json.dumps(config)
-    (tmp_path / policy.POLICY_NAME).write_bytes(flax.serialization.msgpack_serialize(raw))
-    with pytest.raises(policy.PolicyError, match="has shape"):
+    (tmp_path / contracts.POLICY).write_bytes(flax.serialization.msgpack_serialize(raw))
+    with pytest.raises(preflight.PolicyError, match="has shape"):
         policy.load(tmp_path)
 
 
@@ -104,10 +104,10 @@ def test_cli_eval_errors(tmp_path, capsys):
 
 
 def test_render_writes_one_episode(finished_runs, tmp_path):
-    backend = policy.gl_backend()
+    backend = preflight.gl_backend()
     if backend is None:
         pytest.skip("no MuJoCo GL backend renders here (tried MUJOCO_GL="
-                    f"{os.environ.get('MUJOCO_GL') or ', '.join(policy.GL_BACKENDS)})")
+                    f"{os.environ.get('MUJOCO_GL') or ', '.join(preflight.GL_BACKENDS)})")
     out = tmp_path / "episode.gif"
     env = {**os.environ, "MUJOCO_GL": backend}
     done = subprocess.run(

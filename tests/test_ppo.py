@@ -11,7 +11,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from repro import experiments
+from repro import evaluation, experiments
 from repro import config as run_config
 from repro.agents.ppo import losses
 from repro.agents.ppo import networks as ppo_networks
@@ -380,7 +380,7 @@ def test_whole_run_vmaps_over_seeds(point_agent):
     assert history["evaluations"]["reward"].shape == (2, agent.num_chunks + 1)
     assert history["chunks"]["policy_loss"].shape == (2, agent.num_chunks)
     for i in range(2):
-        init_key, eval_root = training.run_keys(keys[i])
+        init_key, eval_root = evaluation.run_keys(keys[i])
         state = agent.init(init_key)
         rewards = [agent.evaluate(state, jax.random.fold_in(eval_root, 0))["reward"]]
         for chunk in range(1, agent.num_chunks + 1):

@@ -8,14 +8,16 @@ from pathlib import Path
 import pytest
 import yaml
 
-from repro import experiments
+from repro import contracts, experiments
 from repro.agents import registry
 
 SCHEMA = Path(__file__).resolve().parents[1] / "config" / "schema.yaml"
 
 
 def test_every_allowed_agent_has_a_spec():
-    assert tuple(registry.AGENTS) == experiments.AGENTS
+    """The agent table (the implementations, JAX) and the JAX-free names the experiment
+    registry, the CLI and the Snakefile check against are written apart: they must agree."""
+    assert tuple(registry.AGENTS) == contracts.AGENTS
 
 
 def test_config_for_dispatches_on_the_experiment_agent():

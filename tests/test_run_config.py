@@ -9,7 +9,7 @@ import json
 
 import pytest
 
-from repro import cli, experiments, runs, training
+from repro import cli, contracts, done_rule, experiments, publishing, run_layout, training
 from repro import config as run_config
 from repro.agents import registry
 from repro.agents.crl.config import CRLConfig
@@ -111,18 +111,18 @@ def test_a_run_with_overrides_in_the_layout_is_invalid(tmp_path):
     steps = cfg.scale.env_steps
     rows = [{"env_steps": k * steps // 2, "raw_steps": 0, "reward": 0.0, "success": 0.0,
              "easy_success": 0.0, "sps": None} for k in range(3)]
-    identity = runs.Identity("smoke", "crl_4c_pd5", 0)
-    inside = tmp_path / runs.run_dir("smoke", "crl_4c_pd5", 0, root="results")
-    status = runs.write_run(inside, identity, rows, config=cfg.to_dict(), status="complete")
+    identity = contracts.Identity("smoke", "crl_4c_pd5", 0)
+    inside = tmp_path / contracts.run_dir("smoke", "crl_4c_pd5", 0, root="results")
+    status = publishing.write_run(inside, identity, rows, config=cfg.to_dict(), status="complete")
     assert status.state == "invalid" and "overrides" in " ".join(status.reasons)
     # The same files outside the layout are a complete run of their own budget.
     outside = tmp_path / "variant"
     short = run_config.resolve("crl_4c_pd5", "smoke", ["entropy_cost=0.05", "env_steps=2000"])
     rows_short = [dict(r, env_steps=k * 1000) for k, r in enumerate(rows)]
-    status = runs.write_run(outside, identity, rows_short, config=short.to_dict(), status="complete")
+    status = publishing.write_run(outside, identity, rows_short, config=short.to_dict(), status="complete")
     assert status.state == "complete", status.reasons
-    plain = runs.write_run(tmp_path / runs.run_dir("smoke", "crl_4c_pd5", 1, root="results"),
-                           runs.Identity("smoke", "crl_4c_pd5", 1), rows,
+    plain = publishing.write_run(tmp_path / contracts.run_dir("smoke", "crl_4c_pd5", 1, root="results"),
+                           contracts.Identity("smoke", "crl_4c_pd5", 1), rows,
                            config=run_config.resolve("crl_4c_pd5", "smoke").to_dict(), status="complete")
     assert plain.state == "complete", plain.reasons
 
@@ -142,11 +142,11 @@ def test_the_drivers_refuse_overrides_in_the_layout_before_creating_anything(tmp
     from repro import multiseed
 
     cfg = run_config.resolve("crl_1c_pd5", "smoke", ["entropy_cost=0.05"])
-    inside = tmp_path / runs.run_dir("smoke", "crl_1c_pd5", 0, root="results")
-    with pytest.raises(runs.RunError, match="not the registry's crl_1c_pd5"):
+    inside = tmp_path / contracts.run_dir("smoke", "crl_1c_pd5", 0, root="results")
+    with pytest.raises(run_layout.RunError, match="not the registry's crl_1c_pd5"):
         training.run(cfg, 0, inside, progress=None)
-    with pytest.raises(runs.RunError, match="not the registry's crl_1c_pd5"):
+    with pytest.raises(run_layout.RunError, match="not the registry's crl_1c_pd5"):
         multiseed.run_seeds(cfg, [0, 1], inside.parent.parent, progress=None)
     assert not (tmp_path / "results").exists()
-    assert runs.overrides_problem(tmp_path / "variant", cfg.to_dict()) is None
-    assert runs.overrides_problem(inside, run_config.resolve("crl_1c_pd5", "smoke").to_dict()) is None
+    assert done_rule.overrides_problem(tmp_path / "variant", cfg.to_dict()) is None
+    assert done_rule.overrides_problem(inside, run_config.resolve("crl_1c_pd5", "smoke").to_dict()) is None

@@ -11,7 +11,7 @@ from mujoco import mjx
 from scipy import stats
 from scipy.optimize import linear_sum_assignment
 
-from repro import stacking
+from repro import contracts, stacking
 from repro.stacking import control, scene
 
 
@@ -236,7 +236,7 @@ def test_episode_length():
     assert stacking.make(1, "pd", 5, episode_steps=15).episode_length == 3
 
 
-@pytest.mark.parametrize("mode", stacking.AUTO_RESET_MODES)
+@pytest.mark.parametrize("mode", contracts.AUTO_RESETS)
 def test_done_and_auto_reset_under_vmap(mode):
     """Episodes end after episode_length decisions; AutoReset starts the next one in place:
     from the environment's own first state ("first_state", the authors') or a new draw."""

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from repro import contracts, runs, status
+from repro import contracts, publishing, status
 from repro.contracts import Identity
 from repro.experiments import FIGURES, SCALES
 
@@ -20,7 +20,7 @@ def write(root, experiment, seed, steps=(0, BUDGET // 2, BUDGET), reward_last=0.
              "success": 0.0, "easy_success": 0.0, "sps": None if i == 0 else 100.0}
             for i, s in enumerate(steps)]
     folder = contracts.run_dir("smoke", experiment, seed, root)
-    runs.write_run(folder, Identity("smoke", experiment, seed if named_seed is None else named_seed), rows)
+    publishing.write_run(folder, Identity("smoke", experiment, seed if named_seed is None else named_seed), rows)
     return folder
 
 

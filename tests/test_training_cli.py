@@ -17,10 +17,10 @@ from pathlib import Path
 import pytest
 
 from helpers import run_cli
-from repro import cli, experiments, runs, training
+from repro import cli, contracts, done_rule, experiments, run_layout, training
 from repro import config as run_config
 
-TIMING = set(training.TIMING_COLUMNS)
+TIMING = set(contracts.TIMING_COLUMNS)
 PPO_COLUMNS = ["approx_kl", "clip_fraction", "entropy", "nonfinite_episodes", "policy_loss",
                "terminated_episodes",
                "total_loss", "train_reward", "value_loss"]
@@ -122,9 +122,9 @@ def test_cli_round_trip_files_columns_and_determinism(tiny_ppo_config, tiny_ppo_
                      "--out", str(out)]) == 0
     # No checkpoint, staging area or lock left; the kept policy where repro.policy exists.
     assert set(published(out)) - {"policy.msgpack"} == {"metrics.csv", "run.json"}
-    assert runs.inspect(out, runs.Identity("smoke", "ppo_1c_pd5_tiny", 0)).done
+    assert done_rule.inspect_run(out, contracts.Identity("smoke", "ppo_1c_pd5_tiny", 0)).done
     columns, rows = read_csv(out / "metrics.csv")
-    assert columns == list(training.SHARED_COLUMNS) + PPO_COLUMNS
+    assert columns == list(contracts.SHARED_COLUMNS) + PPO_COLUMNS
     assert len(rows) == tiny_ppo_config["scale"]["num_evals"]
     steps = [int(r["env_steps"]) for r in rows]
     assert steps[0] == 0 and len(set(b - a for a, b in zip(steps, steps[1:]))) == 1
@@ -166,15 +166,15 @@ def test_kill_leaves_whole_files_and_resume_finishes_the_same_run(tiny_ppo_confi
         training.run(tiny_ppo_config, 0, out, progress=killer)
     # Nothing is published before the run is complete: the rows so far are staged.
     assert not (out / "metrics.csv").exists() and not (out / "run.json").exists()
-    staged = runs.staging_dir(out)
+    staged = run_layout.staging_dir(out)
     columns, rows = read_csv(staged / "metrics.csv")
-    assert len(rows) == 2 and columns[: len(training.SHARED_COLUMNS)] == list(training.SHARED_COLUMNS)
+    assert len(rows) == 2 and columns[: len(contracts.SHARED_COLUMNS)] == list(contracts.SHARED_COLUMNS)
     assert json.loads((staged / "run.json").read_text())["status"] == "running"
-    assert runs.inspect(out).state == "incomplete"
-    assert not leftovers(out) and not (out / runs.LOCK).exists()
+    assert done_rule.inspect_run(out).state == "incomplete"
+    assert not leftovers(out) and not (out / run_layout.LOCK).exists()
 
     # The checkpoint of the first chunk was written before the progress line.
-    assert (out / training.CHECKPOINT_NAME).exists()
+    assert (out / run_layout.CHECKPOINT_NAME).exists()
 
     # A kill inside a write (the rename never happens) leaves the previous file whole.
     import repro.atomic
@@ -195,7 +195,7 @@ def test_kill_leaves_whole_files_and_resume_finishes_the_same_run(tiny_ppo_confi
     # allow_code_change it goes on and run.json records both codes and where they changed.
     wrote = training.code_identity()
     monkeypatch.setattr(training, "source_hash", lambda: "sha256:" + "cd" * 32)
-    with pytest.raises(runs.RunError, match="was written by commit .*; this is commit .*sha256:cdcd"):
+    with pytest.raises(run_layout.RunError, match="was written by commit .*; this is commit .*sha256:cdcd"):
         training.run(tiny_ppo_config, 0, out, progress=None)
 
     resumed = []
@@ -204,7 +204,7 @@ def test_kill_leaves_whole_files_and_resume_finishes_the_same_run(tiny_ppo_confi
     training.run(tiny_ppo_config, 0, out, progress=resumed.append, allow_code_change=True)
     assert agent.train_chunk._cache_size() == compiled_before  # a restored state compiles nothing new
     assert "resumed after chunk 1" in resumed[0]
-    assert not (out / training.CHECKPOINT_NAME).exists()
+    assert not (out / run_layout.CHECKPOINT_NAME).exists()
     record = json.loads((out / "run.json").read_text())
     assert record["code_history"] == [{"chunk": 0, **wrote}, {"chunk": 1, **training.code_identity()}]
     assert record["code"]["source"] == "sha256:" + "cd" * 32

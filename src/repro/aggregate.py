@@ -1,6 +1,6 @@
 """Runs -> per-figure CSV: mean and standard deviation over seeds, in long format.
 
-The inputs are run folders (`repro.runs`: `results/<scale>/runs/<experiment>/seed<k>/`, or
+The inputs are run folders (`repro.done_rule`: `results/<scale>/runs/<experiment>/seed<k>/`, or
 their metrics.csv); only **complete** runs are read, and anything else is an error naming
 the folder and the reason, as are a run given twice and runs of several scales. A figure's
 CSV, `results/<scale>/figN.csv`, has one row per (experiment, env_steps, metric) with the
@@ -12,9 +12,9 @@ columns `COLUMNS`:
 - `n_seeds`: the seeds with a value at that point, so a metric an agent does not log (PPO
   has no `critic_accuracy`) has no rows rather than empty ones;
 - `diverged`: the seeds (space-separated) that had diverged by that point: from the first
-  evaluation with a non-finite value in any column (`repro.runs.divergence`) the seed is
+  evaluation with a non-finite value in any column (`repro.metrics_io.divergence`) the seed is
   named in every metric's rows, and its non-finite values carry its last finite ones
-  (docs/statistics.md, "Diverged seeds": `repro.runs.carry_forward`). Each such seed is
+  (docs/statistics.md, "Diverged seeds": `repro.metrics_io.carry_forward`). Each such seed is
   also named in the log.
 
     python -m repro.aggregate --figure fig6 --scale smoke --out results/smoke/fig6.csv \
@@ -29,7 +29,8 @@ import sys
 import numpy as np
 import pandas as pd
 
-from repro import contracts, runs
+from repro import contracts, done_rule, metrics_io, run_json, run_layout
+from repro.atomic import atomic_write_text
 from repro.experiments import ALL_FIGURES, experiments_for
 
 COLUMNS = list(contracts.FIGURE_COLUMNS)
@@ -43,25 +44,25 @@ def load_runs(paths, scale: str | None = None) -> tuple[pd.DataFrame, list[str]]
 
     `paths` are run folders or their metrics.csv. A folder that is not complete, a run
     given twice, or a run of another scale than `scale` (or than the first run) raises a
-    repro.runs.RunError naming the folder."""
+    repro.run_layout.RunError naming the folder."""
     frames, notes, seen, scales = [], [], {}, set()
     for path in paths:
-        folder = runs.folder_of(path)
-        status = runs.inspect(folder)
+        folder = contracts.folder_of(path)
+        status = done_rule.inspect_run(folder)
         if not status.done:
-            raise runs.RunError(f"not a complete run: {status.describe()}")
-        found, _ = runs.record_identity(status.record)
+            raise run_layout.RunError(f"not a complete run: {status.describe()}")
+        found, _ = run_json.record_identity(status.record)
         key = (found.experiment, found.seed)
         if key in seen:
-            raise runs.RunError(f"{found} is given twice ({seen[key]} and {folder}): "
+            raise run_layout.RunError(f"{found} is given twice ({seen[key]} and {folder}): "
                                 "each seed counts once")
         seen[key] = folder
         scales.add(found.scale)
         if scale is not None and found.scale != scale:
-            raise runs.RunError(f"{folder}: a run of scale {found.scale}, not {scale}")
+            raise run_layout.RunError(f"{folder}: a run of scale {found.scale}, not {scale}")
         if len(scales) > 1:
-            raise runs.RunError(f"runs of several scales ({', '.join(sorted(scales))}) in one figure")
-        metrics, carried = runs.carry_forward(status.metrics)
+            raise run_layout.RunError(f"runs of several scales ({', '.join(sorted(scales))}) in one figure")
+        metrics, carried = metrics_io.carry_forward(status.metrics)
         if status.diverged:
             notes.append(f"{found.experiment} seed {found.seed} {status.diverged.describe()}: "
                          "its later non-finite values carry its last finite ones")
@@ -132,10 +133,8 @@ def main(argv=None) -> int:
 
     try:
         table, notes = figure_table_and_notes(args.figure, args.runs, args.scale)
-    except runs.RunError as err:
+    except run_layout.RunError as err:
         parser.exit(2, f"{parser.prog}: error: {err}\n")
-    from repro.atomic import atomic_write_text
-
     atomic_write_text(args.out, table.to_csv(index=False))
     found = sorted(set(table["experiment"]))
     lacking = [e for e in experiments_for(args.figure) if e not in found]

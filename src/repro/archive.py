@@ -13,14 +13,14 @@ An archive is untrusted until every check has passed:
 2. **Staging**: the members are extracted with `tarfile`'s `filter="data"` into a staging
    folder under the results root (`<root>/.import-<random>/`), never into the tree.
 3. **Runs**: each staged run folder must be complete under the done rule
-   (`repro.runs.inspect`, with the identity its path names), every file run.json lists that
+   (`repro.done_rule.inspect_run`, with the identity its path names), every file run.json lists that
    the archive carries must have the listed SHA-256 (the policy included; a policy left out
    of the archive is allowed and reported), and no file beside them may be unlisted (but a
    rendered episode.gif).
 4. **Replacing**: an absent or incomplete destination is written; a complete one is kept
    when identical (same run.json), and replaced only with `--force`; an invalid one only
    with `--force`; a locked one never (its writer owns it). The destination is written
-   under its lock (`repro.runs.locked`): the new files staged first, the old run.json
+   under its lock (`repro.publishing.locked`): the new files staged first, the old run.json
    removed, every file of the old run (its policy, checkpoint, episode) removed, the new
    files copied, run.json last. A folder never holds a new run.json beside an old policy.
 5. **Report**: one line per run (imported, replaced, unchanged, refused and why), and what
@@ -29,6 +29,7 @@ An archive is untrusted until every check has passed:
 
 from __future__ import annotations
 
+import argparse
 import contextlib
 import json
 import os
@@ -38,19 +39,16 @@ import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path, PurePosixPath
 
-from repro import atomic, contracts, experiments, runs
+from repro import atomic, contracts, done_rule, experiments, publishing, run_json, run_layout
+from repro.calibration import CALIBRATION, valid_calibration
+from repro.contracts import EPISODE, POLICY, RUN_FILES
 
-POLICY = "policy.msgpack"
-EPISODE = "episode.gif"
-RUN_FILES = (contracts.METRICS, contracts.MANIFEST, POLICY, EPISODE)
-"""The files of a run folder an archive may carry."""
 UNLISTED = (EPISODE,)
 """Files of a run folder that its run.json does not list (rendered after publishing)."""
 CAMPAIGN_JSON = "campaign.json"
-CALIBRATION = "campaign_calibration.json"
 
 
-class ImportError_(runs.RunError):
+class ImportError_(run_layout.RunError):
     """An archive refused as a whole (the message names the member and the rule)."""
 
 
@@ -142,7 +140,7 @@ def check_members(tar: tarfile.TarFile) -> list[tarfile.TarInfo]:
 
 def staged_problem(folder: Path, identity: contracts.Identity) -> str | None:
     """Why a staged run folder may not be imported (None: it may)."""
-    status = runs.inspect(folder, identity)
+    status = done_rule.inspect_run(folder, identity)
     if not status.done:
         return f"not a complete run: {'; '.join(status.reasons) or status.state}"
     listed = status.record["files"]
@@ -151,8 +149,8 @@ def staged_problem(folder: Path, identity: contracts.Identity) -> str | None:
             return f"{name} is not listed in its run.json"
     for name, digest in listed.items():
         path = folder / name
-        if path.is_file() and runs.sha256_file(path) != digest:
-            return f"{name} is not the file its run.json lists ({runs.sha256_file(path)} != {digest})"
+        if path.is_file() and run_json.sha256_file(path) != digest:
+            return f"{name} is not the file its run.json lists ({run_json.sha256_file(path)} != {digest})"
     return None
 
 
@@ -169,8 +167,8 @@ def install(staged: Path, dst: Path, identity: contracts.Identity, force: bool) 
     """Write the verified run `staged` into `dst` under its lock (module doc, 4)."""
     new = _files(staged)
     try:
-        with runs.locked(dst):
-            status = runs.inspect(dst, identity)
+        with publishing.locked(dst):
+            status = done_rule.inspect_run(dst, identity)
             if status.done and (dst / contracts.MANIFEST).read_bytes() == new[contracts.MANIFEST]:
                 added = [n for n in new if not (dst / n).is_file()]
                 for name in added:  # the same run: only files it lacked (a policy left out before)
@@ -184,13 +182,13 @@ def install(staged: Path, dst: Path, identity: contracts.Identity, force: bool) 
             action = "replaced" if status.state in ("complete", "invalid") else "imported"
             detail = "" if POLICY in new else f"its {POLICY} was left out of the archive"
             return Outcome(str(dst), action, detail)
-    except runs.RunLocked as err:
+    except run_layout.RunLocked as err:
         return Outcome(str(dst), "refused", str(err))
 
 
 def _replace(dst: Path, new: dict[str, bytes]) -> None:
     """The files of `dst` become `new`, run.json last (holding the folder's lock)."""
-    staging = runs.staging_dir(dst)
+    staging = run_layout.staging_dir(dst)
     shutil.rmtree(staging, ignore_errors=True)
     for name, data in new.items():
         if name != contracts.MANIFEST:
@@ -199,7 +197,7 @@ def _replace(dst: Path, new: dict[str, bytes]) -> None:
     with contextlib.suppress(FileNotFoundError):
         os.unlink(dst / contracts.MANIFEST)  # from here the folder is not complete
     for path in dst.iterdir():  # the old run's files: policy, checkpoint, episode, ...
-        if path.is_file() and path.name not in (runs.LOCK,):
+        if path.is_file() and path.name not in (run_layout.LOCK,):
             path.unlink()
     for name, data in new.items():
         if name != contracts.MANIFEST:
@@ -250,9 +248,7 @@ def _import_staged(staging: Path, root: Path, force: bool, report: Report) -> No
             report.runs.append(install(seed_dir, dst, identity, force))
         calibration = scale_dir / CALIBRATION
         if calibration.is_file():
-            from repro import campaign
-
-            entries, dropped = campaign.valid_calibration(_json(calibration))
+            entries, dropped = valid_calibration(_json(calibration))
             if entries:
                 atomic.atomic_write_json(root / scale / CALIBRATION, entries)
                 report.notes.append(f"wrote {root / scale / CALIBRATION} ({len(entries)} entries)")
@@ -275,9 +271,6 @@ def _json(path: Path):
 def main(argv: list[str] | None = None) -> int:
     """`python -m repro import ARCHIVE [--root results] [--force]`: exit 0 when every run
     was imported (or already there), 1 when some were refused, 2 for a refused archive."""
-    import argparse
-    import sys
-
     parser = argparse.ArgumentParser(prog="python -m repro import", description=__doc__.split("\n\n")[0])
     parser.add_argument("archive", help="a .tar.gz of run folders (repro campaign's campaign.tar.gz)")
     parser.add_argument("--root", default=contracts.RESULTS, help="the results root (default results)")
@@ -286,7 +279,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         report = import_archive(args.archive, args.root, args.force)
-    except runs.RunError as err:
+    except run_layout.RunError as err:
         parser.exit(2, f"{parser.prog}: error: {err}\n")
     print(report.describe())
     return 1 if report.refused else 0

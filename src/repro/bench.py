@@ -14,17 +14,24 @@ from __future__ import annotations
 
 import argparse
 import csv
+import dataclasses
 import io
+import math
 import os
 import platform
 import sys
 import time
 
 import jax
-import jax.numpy as jnp
+import mujoco
+import numpy as np
+from matplotlib import image
 
-from repro import contracts, stacking
-from repro.atomic import atomic_write_text
+from repro import contracts, experiments, stacking
+from repro.agents import registry
+from repro.agents.registry import make_agent
+from repro.atomic import atomic_write_bytes, atomic_write_text
+from repro.training import git_commit
 
 ENV_FIELDS = list(contracts.BENCH_ENV_COLUMNS)
 
@@ -44,10 +51,6 @@ def peak_memory_mb() -> float | None:
 
 
 def versions() -> dict:
-    import mujoco
-
-    from repro.training import git_commit
-
     return {"jax": jax.__version__, "mujoco": mujoco.__version__, "platform": platform.platform(),
             "commit": git_commit()["commit"]}
 
@@ -175,12 +178,12 @@ def env_parser() -> argparse.ArgumentParser:
 def main_env(args) -> int:
     """`python -m repro bench-env`: the physics-only ceiling, a table and a CSV.
 
-    `args` is the CLI's namespace (its `bench_args` are parsed here) or a list of strings.
+    `args` is the CLI's namespace (its `forwarded` arguments are parsed here) or a list of strings.
     """
     if isinstance(args, list):
         args = env_parser().parse_args(args)
-    elif hasattr(args, "bench_args"):
-        args = env_parser().parse_args(args.bench_args)
+    elif hasattr(args, "forwarded"):
+        args = env_parser().parse_args(args.forwarded)
     gpu = jax.devices()[0].platform != "cpu"
     batches = args.batch or ([4096, 16384] if gpu else [256, 1024])
     decisions = args.decisions or (100 if gpu else 20)
@@ -229,11 +232,6 @@ def bench_train_row(agent_name: str, num_cubes: int, backend: str, unroll: int |
     few gradient steps), where the physics backend decides the rate. The row does not
     name the scale: keep one CSV per scale.
     """
-    import dataclasses
-
-    from repro import experiments
-    from repro.agents import registry
-
     exp = experiments.Experiment(name=f"bench_{agent_name}_{num_cubes}c", agent=agent_name,
                                  num_cubes=num_cubes, control="pd", pd_steps=5)
     cfg = registry.config_for(exp, experiments.SCALES[scale])
@@ -241,7 +239,6 @@ def bench_train_row(agent_name: str, num_cubes: int, backend: str, unroll: int |
         extra = {}
         if hasattr(cfg, "num_minibatches") and unroll % cfg.num_minibatches:
             # PPO minibatches are whole time steps (issue 24): as many as the unroll allows.
-            import math
             extra["num_minibatches"] = math.gcd(cfg.num_minibatches, unroll)
         cfg = dataclasses.replace(cfg, unroll_length=unroll, **extra)
     if num_envs is not None:
@@ -251,7 +248,6 @@ def bench_train_row(agent_name: str, num_cubes: int, backend: str, unroll: int |
         # benchmark times steady state, so gradient steps start at once.
         cfg = dataclasses.replace(cfg, min_replay_size=2)
     cfg = dataclasses.replace(cfg, env_steps=cfg.steps_per_iteration * iterations, num_evals=2)
-    from repro.agents.registry import make_agent
     env = stacking.make(num_cubes, "pd", 5, backend=backend)
     row = {
         "device": device_name(), "backend": backend, "agent": agent_name,
@@ -306,12 +302,10 @@ def main(args) -> int:
     """`python -m repro bench`: training SPS per agent, cube count and backend; a CSV."""
     if isinstance(args, list):
         args = train_parser().parse_args(args)
-    elif hasattr(args, "bench_args"):
-        args = train_parser().parse_args(args.bench_args)
+    elif hasattr(args, "forwarded"):
+        args = train_parser().parse_args(args.forwarded)
     agents = _choices(args.agents, "agent", contracts.AGENTS)
     backends = _choices(args.backends, "backend", contracts.BACKENDS)
-    from repro import experiments
-
     scale = _choices(args.scale, "scale", tuple(experiments.SCALES))
     if len(scale) != 1:
         raise SystemExit(f"--scale takes one scale; allowed: {tuple(experiments.SCALES)}")
@@ -343,10 +337,6 @@ if __name__ == "__main__":
 def render_scene(num_cubes: int, path: str, seed: int = 0, size=(480, 360)) -> None:
     """Render a reset scene of `num_cubes` cubes (Figure 2, left) to a PNG with MuJoCo's
     offscreen renderer (set MUJOCO_GL=egl on a GPU, osmesa on a CPU)."""
-    import mujoco
-    import numpy as np
-    from matplotlib import image
-
     env = stacking.make(num_cubes)
     state = env.reset(jax.random.PRNGKey(seed))
     data = mujoco.MjData(env.mj_model)
@@ -357,8 +347,6 @@ def render_scene(num_cubes: int, path: str, seed: int = 0, size=(480, 360)) -> N
         pixels = renderer.render()
     buf = io.BytesIO()
     image.imsave(buf, pixels, format="png")
-    from repro.atomic import atomic_write_bytes
-
     atomic_write_bytes(path, buf.getvalue())
 
 
@@ -367,8 +355,8 @@ def main_render(args) -> int:
     p = argparse.ArgumentParser(prog="python -m repro bench-render")
     p.add_argument("--cubes", type=_ints, default=[3, 8])
     p.add_argument("--out-dir", default=f"{contracts.RESULTS}/{contracts.BENCH}")
-    if hasattr(args, "bench_args"):
-        args = args.bench_args
+    if hasattr(args, "forwarded"):
+        args = args.forwarded
     opts = p.parse_args(args)
     for n in opts.cubes:
         path = os.path.join(opts.out_dir, f"render_{n}cubes.png")

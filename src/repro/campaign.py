@@ -4,8 +4,8 @@ short GPU call), and pack what finished for the trip back.
     python -m repro campaign --scale gpu --figures fig6,fig3 --budget-minutes 9 \\
         [--slots-per-gpu K] [--group-size G] [--render] [--archive PATH] [--max-archive-mb 16]
 
-1. The plan: the figures' runs (`repro.runs.planned_runs`, figure order, then the figure's
-   experiments, then seeds) whose folders are not complete (`repro.runs.inspect`). The
+1. The plan: the figures' runs (`repro.run_plan.planned_runs`, figure order, then the figure's
+   experiments, then seeds) whose folders are not complete (`repro.done_rule.inspect_run`). The
    missing seeds of one experiment form jobs of up to G seeds (default: all of them), each
    trained as one vmapped program (`repro train --seeds`).
 2. Jobs start in priority order on free GPU slots (`repro.gpu`: num_gpus x K; one on a CPU),
@@ -43,14 +43,12 @@ import time
 import zlib
 from pathlib import Path
 
-from repro import contracts, experiments, runs
+from repro import atomic, contracts, done_rule, experiments, gpu, run_plan
+from repro import config as run_config
+from repro.archive import install
+from repro.calibration import CALIBRATION, load_calibration
 
 MiB = 2**20
-CALIBRATION = "campaign_calibration.json"
-POLICY = "policy.msgpack"
-EPISODE = "episode.gif"
-"""A rendered episode of a finished run (`--render`), small enough for any archive."""
-RUN_FILES = ("metrics.csv", "run.json")
 RENDER_ESTIMATE_S = 90.0
 """Seconds reserved per render (a child process: imports, compile of one episode, frames)."""
 
@@ -88,14 +86,14 @@ def plan(figures: list[str], scale: str, root: str | os.PathLike, seeds: int | N
          group_size: int | None = None, experiment_names: list[str] | None = None) -> tuple[list[Job], list[str]]:
     """(jobs of the missing runs in priority order, notes on runs left out as invalid)."""
     if experiment_names:
-        planned = [(e, s) for e in experiment_names for s in runs.run_seeds(e, scale, seeds)]
+        planned = [(e, s) for e in experiment_names for s in run_plan.planned_seeds(e, scale, seeds)]
     else:
-        planned = runs.planned_runs(figures, scale, seeds)
+        planned = run_plan.planned_runs(figures, scale, seeds)
     missing: dict[str, list[int]] = {}
     notes = []
     for experiment, seed in planned:
-        status = runs.inspect(runs.run_dir(scale, experiment, seed, root),
-                              runs.Identity(scale, experiment, seed))
+        status = done_rule.inspect_run(contracts.run_dir(scale, experiment, seed, root),
+                              contracts.Identity(scale, experiment, seed))
         if status.state == "complete":
             continue
         if status.state == "invalid":
@@ -116,8 +114,6 @@ def plan(figures: list[str], scale: str, root: str | os.PathLike, seeds: int | N
 def _shape(experiment: str, scale: str) -> dict:
     """What a job's speed depends on: the agent's config minus budget and knobs that do
     not change the cost per step."""
-    from repro import config as run_config  # the agent table: imports JAX
-
     config = run_config.resolve(experiment, scale).to_dict()
     agent = config["agent"]
     keep = ("num_cubes", "control", "pd_steps", "architecture", "width", "depth", "num_envs",
@@ -127,8 +123,6 @@ def _shape(experiment: str, scale: str) -> dict:
 
 
 def _steps(experiment: str, scale: str) -> int:
-    from repro import config as run_config
-
     return run_config.resolve(experiment, scale).agent.env_steps
 
 
@@ -170,67 +164,9 @@ def estimate(job: Job, scale: str, calibration: list[dict]) -> float | None:
     # when g > g'.
     total_sps = best["sps_per_seed"] * best["seeds"]
     sps_per_seed = min(best["sps_per_seed"], total_sps / len(job.seeds))
-    from repro import config as run_config
-
     evals = run_config.resolve(job.experiment, scale).agent.num_evals
     return (best["compile_s"] + best["overhead_s"] + _steps(job.experiment, scale) / sps_per_seed
             + evals * best["eval_s_per_eval"] * max(1.0, len(job.seeds) / best["seeds"]))
-
-
-CALIBRATION_NUMBERS = {"compile_s": 0.0, "eval_s_per_eval": 0.0, "overhead_s": 0.0}
-"""Calibration entry fields that are finite seconds >= the value; `sps_per_seed` must be
-finite and > 0, `seeds` a whole number >= 1, `shape` a mapping."""
-
-
-def calibration_problem(entry) -> str | None:
-    """Why one calibration entry cannot be used (None: it can)."""
-    import math
-
-    if not isinstance(entry, dict):
-        return f"entry {entry!r} is not a mapping"
-    if not isinstance(entry.get("shape"), dict):
-        return f"shape {entry.get('shape')!r} is not a mapping"
-    seeds = entry.get("seeds")
-    if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
-        return f"seeds {seeds!r} is not a whole number >= 1"
-    for name, low in {**CALIBRATION_NUMBERS, "sps_per_seed": None}.items():
-        value = entry.get(name)
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-            return f"{name} {value!r} is not a finite number"
-        if (low is None and value <= 0) or (low is not None and value < low):
-            return f"{name} {value!r} is out of range ({'> 0' if low is None else f'>= {low:g}'})"
-    return None
-
-
-def valid_calibration(data) -> tuple[list[dict], list[str]]:
-    """(the usable entries of a calibration file's content, one reason per entry dropped)."""
-    if not isinstance(data, list):
-        return [], [f"the file holds {type(data).__name__}, not a list of entries"]
-    kept, dropped = [], []
-    for i, entry in enumerate(data):
-        problem = calibration_problem(entry)
-        if problem:
-            dropped.append(f"entry {i}: {problem}")
-        else:
-            kept.append(entry)
-    return kept, dropped
-
-
-def load_calibration(path: Path, warn=None) -> list[dict]:
-    """The usable entries of a calibration file; a malformed file or entry is ignored with a
-    warning naming the file and the field (`warn`, default stderr), never an error."""
-    warn = warn or (lambda line: print(line, file=sys.stderr))
-    try:
-        data = json.loads(path.read_text())
-    except FileNotFoundError:
-        return []
-    except (OSError, ValueError) as err:
-        warn(f"[campaign] {path}: ignored, unreadable ({type(err).__name__}: {err})")
-        return []
-    kept, dropped = valid_calibration(data)
-    for reason in dropped:
-        warn(f"[campaign] {path}: ignored {reason}")
-    return kept
 
 
 # ---------------------------------------------------------------- running jobs
@@ -263,30 +199,26 @@ def _stop(proc: subprocess.Popen, grace_s: float = 10.0) -> None:
 def adopt(job: Job, scale: str, staging: Path, root: Path) -> list[str]:
     """Bring a finished job's complete seed folders into the results tree; return problems.
 
-    Each destination is written under its lock (`repro.runs.locked`, the one `repro train`
+    Each destination is written under its lock (`repro.publishing.locked`, the one `repro train`
     takes), by `repro.archive.install`: a folder another process is writing is never
     touched, a complete one is kept, and the files of the new run replace the old ones
     (run.json last) without the folder ever being renamed or deleted."""
-    from repro import archive
-
     problems = []
     for seed in job.seeds:
         src = staging / job.experiment / contracts.seed_dir_name(seed)
-        identity = runs.Identity(scale, job.experiment, seed)
-        status = runs.inspect(src, identity)
+        identity = contracts.Identity(scale, job.experiment, seed)
+        status = done_rule.inspect_run(src, identity)
         if not status.done:
             problems.append(status.describe())
             continue
-        dst = Path(runs.run_dir(scale, job.experiment, seed, root))
-        outcome = archive.install(src, dst, identity, force=False)
+        dst = Path(contracts.run_dir(scale, job.experiment, seed, root))
+        outcome = install(src, dst, identity, force=False)
         if outcome.action == "refused":
             problems.append(f"{dst}: kept as it is ({outcome.detail})")
     return problems
 
 
 def slots(slots_per_gpu: int) -> list[str]:
-    from repro import gpu
-
     devices = gpu.visible_gpus()
     return [f"gpu{d}.{k}" for d, k in gpu.slot_order(devices, slots_per_gpu)] or ["cpu"]
 
@@ -411,21 +343,21 @@ def render_finished(jobs: list[Job], scale: str, root: Path, deadline: float, sa
     (`repro render` in a child process, killed at the deadline). Returns the GIFs written."""
     written = []
     for job in sorted((j for j in jobs if j.state == "done"), key=lambda j: j.priority):
-        folder = Path(runs.run_dir(scale, job.experiment, job.seeds[0], root))
+        folder = Path(contracts.run_dir(scale, job.experiment, job.seeds[0], root))
         left = deadline - time.monotonic()
         if left < RENDER_ESTIMATE_S:
             say(f"[campaign] no time left to render {folder}")
             break
         cmd = [sys.executable, "-m", "repro", "render", "--run", str(folder),
-               "--out", str(folder / EPISODE), "--width", "320", "--height", "240"]
+               "--out", str(folder / contracts.EPISODE), "--width", "320", "--height", "240"]
         try:
             done = subprocess.run(cmd, capture_output=True, text=True, timeout=left)
         except subprocess.TimeoutExpired:
             say(f"[campaign] render of {folder} ran past the deadline")
-            (folder / EPISODE).unlink(missing_ok=True)
+            (folder / contracts.EPISODE).unlink(missing_ok=True)
             break
         if done.returncode == 0:
-            written.append(str(folder / EPISODE))
+            written.append(str(folder / contracts.EPISODE))
         else:
             say(f"[campaign] render of {folder} failed: {done.stderr.strip().splitlines()[-1:]}")
     return written
@@ -442,14 +374,14 @@ def pack(jobs: list[Job], scale: str, root: Path, archive: Path, summary: dict,
     folders = []
     for job in sorted((j for j in jobs if j.state == "done"), key=lambda j: j.priority):
         for seed in job.seeds:
-            folder = Path(runs.run_dir(scale, job.experiment, seed, root))
-            if runs.inspect(folder).done:
+            folder = Path(contracts.run_dir(scale, job.experiment, seed, root))
+            if done_rule.inspect_run(folder).done:
                 folders.append(folder)
-    base_files = [f / name for f in folders for name in RUN_FILES]
-    base_files += [f / EPISODE for f in folders if (f / EPISODE).is_file()]
+    base_files = [f / name for f in folders for name in (contracts.METRICS, contracts.MANIFEST)]
+    base_files += [f / contracts.EPISODE for f in folders if (f / contracts.EPISODE).is_file()]
     if (root / scale / CALIBRATION).is_file():
         base_files.append(root / scale / CALIBRATION)
-    policies = [f / POLICY for f in folders if (f / POLICY).is_file()]
+    policies = [f / contracts.POLICY for f in folders if (f / contracts.POLICY).is_file()]
     # Compressed sizes, for choosing the policies; the final archive is checked again.
     budget = max_bytes - 64 * 1024  # tar headers, campaign.json, gzip framing
     used = sum(len(zlib.compress(p.read_bytes(), 6)) + 1024 for p in base_files)
@@ -470,8 +402,6 @@ def pack(jobs: list[Job], scale: str, root: Path, archive: Path, summary: dict,
     if len(data) > max_bytes:
         raise RuntimeError(f"the run files alone make {len(data) / MiB:.1f} MiB > "
                            f"{max_bytes / MiB:.0f} MiB")
-    from repro import atomic
-
     archive.parent.mkdir(parents=True, exist_ok=True)
     atomic.atomic_write_bytes(archive, data)
     return {"archive": str(archive), "bytes": len(data), "runs": len(folders),
@@ -508,7 +438,7 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
     p.add_argument("--seeds", type=int, help="seeds per experiment (default: the scale's)")
     p.add_argument("--group-size", type=int, help="seeds per vmapped job (default: all missing ones)")
     p.add_argument("--slots-per-gpu", type=int, default=1, help="jobs sharing one GPU")
-    p.add_argument("--root", default=runs.RESULTS, help="results tree (default results)")
+    p.add_argument("--root", default=contracts.RESULTS, help="results tree (default results)")
     p.add_argument("--archive", help="tar.gz to write (default <root>/<scale>/campaign.tar.gz)")
     p.add_argument("--max-archive-mb", type=float, default=16.0)
     p.add_argument("--render", action="store_true",
@@ -538,8 +468,8 @@ def main(argv: list[str]) -> int:
                         ("--max-archive-mb", args.max_archive_mb)):
         if not value > 0:
             parser.error(f"{flag} must be > 0, got {value}")
-    if args.seeds is not None and args.seeds > runs.MAX_SEEDS:
-        parser.error(f"--seeds must be <= {runs.MAX_SEEDS} (seeds per experiment), got {args.seeds}")
+    if args.seeds is not None and args.seeds > run_plan.MAX_SEEDS:
+        parser.error(f"--seeds must be <= {run_plan.MAX_SEEDS} (seeds per experiment), got {args.seeds}")
     root = Path(args.root)
     archive = Path(args.archive) if args.archive else root / args.scale / "campaign.tar.gz"
     calibration_path = root / args.scale / CALIBRATION
@@ -567,8 +497,6 @@ def main(argv: list[str]) -> int:
     rendered = render_finished(jobs, args.scale, root, t0 + budget_s, say) \
         if args.render and not stopped else []
     if calibration:
-        from repro import atomic
-
         atomic.atomic_write_json(calibration_path, calibration)
     summary = {"scale": args.scale, "figures": figures, "experiments": names, "stopped_by": stopped,
                "budget_minutes": args.budget_minutes, "slots_per_gpu": args.slots_per_gpu,

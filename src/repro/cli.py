@@ -12,7 +12,7 @@
 Bad arguments (unknown experiment or scale, a seed outside 0 <= seed < 2**32, an --out that
 is a file, cannot be written or names another run's folder) print an error naming the
 allowed values and exit with status 2, as argparse does for its own errors, before anything
-is compiled or created. So does a refused run folder (repro.runs): one that holds a complete
+is compiled or created. So does a refused run folder (repro.publishing): one that holds a complete
 run or a checkpoint of another config (`--force` overrides), or that another process is
 writing.
 """
@@ -20,10 +20,12 @@ writing.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
-from repro import contracts, experiments, runs
+from repro import (archive, atomic, contracts, done_rule, experiments, preflight, run_json, run_layout,
+                   run_request, status)
 
 EXIT_USAGE = 2
 SEED_RANGE = "an integer 0 <= seed < 2**32 (4294967296) is allowed"
@@ -39,9 +41,10 @@ def _seed(text: str) -> int:
         value = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"invalid seed {text!r}: {SEED_RANGE}") from None
-    if not 0 <= value < runs.SEED_LIMIT:
-        raise argparse.ArgumentTypeError(f"invalid seed {value}: {SEED_RANGE}")
-    return value
+    try:
+        return run_request.check_seed(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"invalid seed {value}: {SEED_RANGE}") from None
 
 
 # ---------------------------------------------------------------- train
@@ -65,14 +68,14 @@ def cmd_train(args, parser: argparse.ArgumentParser) -> int:
     if args.seeds is not None:
         return _train_seed_group(args, parser, config)
     out = Path(args.out) if args.out else default_out_dir(args.experiment, args.scale, args.seed)
-    problem = runs.out_dir_problem(out)
+    problem = run_layout.out_dir_problem(out)
     if problem:
         parser.error(f"--out {problem}")
     named = contracts.identity_of(out)
     wanted = contracts.Identity(args.scale, args.experiment, args.seed)
     if named is not None and named != wanted:
         parser.error(f"--out {out} is the run folder of {named}, not of {wanted} "
-                     f"({', '.join(runs.identity_mismatch(named, wanted))}); give the folder "
+                     f"({', '.join(run_json.identity_mismatch(named, wanted))}); give the folder "
                      f"{default_out_dir(args.experiment, args.scale, args.seed)} or one outside "
                      "the results/<scale>/runs/<experiment>/seed<k> layout")
     _refuse_overrides_in_layout(config, out, parser)
@@ -83,7 +86,7 @@ def cmd_train(args, parser: argparse.ArgumentParser) -> int:
         training.run(config, args.seed, out, progress=progress,
                      checkpoint_every=args.checkpoint_every, force=args.force,
                      allow_code_change=args.allow_code_change)
-    except runs.RunError as err:
+    except run_layout.RunError as err:
         parser.exit(EXIT_USAGE, f"{parser.prog}: error: {err}\n")
     if not args.quiet:
         print(f"wrote {out / 'metrics.csv'} and {out / 'run.json'}", file=sys.stderr)
@@ -102,8 +105,8 @@ def _run_config(args, parser):
 
 
 def _refuse_overrides_in_layout(config, folder: Path, parser) -> None:
-    """repro.runs.overrides_problem, as a usage error before anything is compiled."""
-    problem = runs.overrides_problem(folder, config.to_dict())
+    """repro.done_rule.overrides_problem, as a usage error before anything is compiled."""
+    problem = done_rule.overrides_problem(folder, config.to_dict())
     if problem:
         parser.error(problem)
 
@@ -116,20 +119,18 @@ def _train_seed_group(args, parser, config) -> int:
     if args.allow_code_change:
         parser.error("--allow-code-change resumes a checkpoint; a seed group keeps none "
                      "(use --seed K)")
-    from repro import multiseed
-
     try:
-        seeds = multiseed.parse_seeds(args.seeds)
+        seeds = run_request.parse_seeds(args.seeds)
     except ValueError as err:
         parser.error(str(err))
     out_root = Path(args.out_root) if args.out_root else Path(contracts.runs_root(args.scale))
-    _refuse_overrides_in_layout(config, multiseed.run_dir(out_root, args.experiment, seeds[0]), parser)
-    from repro import training
+    _refuse_overrides_in_layout(config, contracts.run_dir_in(out_root, args.experiment, seeds[0]), parser)
+    from repro import multiseed, training  # import JAX: only for commands that train
 
     progress = None if args.quiet else training.print_to_stderr
     try:
         multiseed.run_seeds(config, seeds, out_root, progress=progress, force=args.force)
-    except runs.RunError as err:
+    except run_layout.RunError as err:
         parser.exit(EXIT_USAGE, f"{parser.prog}: error: {err}\n")
     if not args.quiet:
         print(f"wrote {len(seeds)} run folders under {out_root / args.experiment}", file=sys.stderr)
@@ -196,12 +197,10 @@ def _bench_command(function: str):
 
 def _run_folder(args, parser) -> Path:
     """--run: a complete run folder whose policy is the one its run.json lists."""
-    from repro import policy  # imports no JAX until a policy is loaded
-
     run = Path(args.run)
     try:
-        policy.verify_run(run)
-    except policy.PolicyError as err:
+        preflight.verify_run(run)
+    except preflight.PolicyError as err:
         parser.error(f"--run {err}")
     return run
 
@@ -209,7 +208,7 @@ def _run_folder(args, parser) -> Path:
 def _json_out_problem(path: Path) -> str | None:
     """Why `eval --json` must not write `path`: a file inside a run folder (its manifest,
     metrics or policy, or any other) belongs to that run."""
-    folder = runs.enclosing_run(path)
+    folder = run_layout.enclosing_run(path)
     if folder is not None:
         return (f"--json {path} is inside the run folder {folder}; a run folder holds only "
                 "its own files: write the report elsewhere")
@@ -224,39 +223,35 @@ def cmd_eval(args, parser) -> int:
         if problem:
             parser.error(problem)
     run = _run_folder(args, parser)
-    from repro import policy
+    from repro import policy  # imports JAX: only once the request is checked
 
     try:
         report = policy.eval_report(run, args.episodes, args.seed)
-    except policy.PolicyError as err:
+    except preflight.PolicyError as err:
         parser.error(str(err))
     print(policy.format_eval(report))
     if args.json:
-        from repro import atomic
-
         atomic.atomic_write_json(args.json, report)
     return 0
 
 
 def cmd_render(args, parser) -> int:
-    import os
-
-    from repro import policy
-
     suffix = Path(args.out).suffix.lower()
-    if suffix not in policy.VIDEO_SUFFIXES:
-        parser.error(f"--out {args.out}: allowed suffixes {', '.join(policy.VIDEO_SUFFIXES)}")
+    if suffix not in preflight.VIDEO_SUFFIXES:
+        parser.error(f"--out {args.out}: allowed suffixes {', '.join(preflight.VIDEO_SUFFIXES)}")
     run = _run_folder(args, parser)
-    backend = policy.gl_backend()  # before anything imports mujoco, which reads MUJOCO_GL once
+    backend = preflight.gl_backend()  # before anything imports mujoco, which reads MUJOCO_GL once
     if backend is None:
-        tried = os.environ.get("MUJOCO_GL") or ", ".join(policy.GL_BACKENDS)
+        tried = os.environ.get("MUJOCO_GL") or ", ".join(preflight.GL_BACKENDS)
         print(f"error: no MuJoCo GL backend renders on this machine (tried MUJOCO_GL={tried}); "
               "on Debian install libegl1 and libegl-mesa0 (egl) or libosmesa6 (osmesa)", file=sys.stderr)
         return 1
     os.environ["MUJOCO_GL"] = backend
+    from repro import policy  # imports JAX and MuJoCo: only once MUJOCO_GL is set
+
     try:
         kept = policy.load(run)
-    except policy.PolicyError as err:
+    except preflight.PolicyError as err:
         parser.error(str(err))
     info = policy.render(kept, args.out, policy.episode_key(kept, args.seed),
                          size=(args.width, args.height))
@@ -269,19 +264,15 @@ def cmd_render(args, parser) -> int:
 def cmd_campaign(args, parser) -> int:
     from repro import campaign
 
-    return campaign.main(list(args.bench_args))
+    return campaign.main(list(args.forwarded))
 
 
 def cmd_import(args, parser) -> int:
-    from repro import archive
-
-    return archive.main(list(args.bench_args))
+    return archive.main(list(args.forwarded))
 
 
 def cmd_status(args, parser) -> int:
-    from repro import status
-
-    return status.main(list(args.bench_args))
+    return status.main(list(args.forwarded))
 
 
 # ---------------------------------------------------------------- parser
@@ -290,7 +281,7 @@ def cmd_status(args, parser) -> int:
 def _policy_parser(sub, name: str, text: str, seed_text: str) -> argparse.ArgumentParser:
     """A command that reads a finished run's kept policy: --run, --seed."""
     p = sub.add_parser(name, help=text)
-    p.add_argument("--run", required=True, help="run folder holding policy.msgpack")
+    p.add_argument("--run", required=True, help=f"run folder holding {contracts.POLICY}")
     p.add_argument("--seed", type=_seed, help=seed_text)
     return p
 
@@ -341,17 +332,17 @@ def build_parser() -> argparse.ArgumentParser:
 
     campaign = sub.add_parser("campaign", add_help=False,
                               help="train a figure's missing runs inside a time budget (repro.campaign)")
-    campaign.add_argument("bench_args", nargs=argparse.REMAINDER)  # the campaign parses them
+    campaign.add_argument("forwarded", nargs=argparse.REMAINDER)  # the campaign parses them
     campaign.set_defaults(handler=cmd_campaign, subparser=campaign)
 
     importer = sub.add_parser("import", add_help=False,
                               help="bring run folders back from an archive, checked (repro.archive)")
-    importer.add_argument("bench_args", nargs=argparse.REMAINDER)
+    importer.add_argument("forwarded", nargs=argparse.REMAINDER)
     importer.set_defaults(handler=cmd_import, subparser=importer)
 
     state = sub.add_parser("status", add_help=False,
                            help="which runs each figure has, per scale (repro.status; --check/--write README.md)")
-    state.add_argument("bench_args", nargs=argparse.REMAINDER)
+    state.add_argument("forwarded", nargs=argparse.REMAINDER)
     state.set_defaults(handler=cmd_status, subparser=state)
 
     # The benchmarks own their arguments: everything after the command goes to repro.bench.
@@ -361,7 +352,7 @@ def build_parser() -> argparse.ArgumentParser:
         ("bench-render", "main_render", "images of the 3- and 8-cube scenes (Figure 2, left)"),
     ):
         bench = sub.add_parser(name, help=text, add_help=False)
-        bench.add_argument("bench_args", nargs=argparse.REMAINDER)
+        bench.add_argument("forwarded", nargs=argparse.REMAINDER)
         bench.set_defaults(handler=_bench_command(function), subparser=bench)
     return parser
 
@@ -369,12 +360,13 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     # argparse's REMAINDER does not take leading options (`bench-env --cubes 3`), so the
-    # benchmark commands receive whatever the main parser does not know.
+    # commands that parse their own arguments (campaign, import, status, the benchmarks)
+    # receive whatever the main parser does not know, as `forwarded`.
     args, extra = parser.parse_known_args(argv)
-    if extra and not hasattr(args, "bench_args"):
+    if extra and not hasattr(args, "forwarded"):
         parser.error(f"unrecognized arguments: {' '.join(extra)}")
-    if hasattr(args, "bench_args"):
-        args.bench_args = extra + list(args.bench_args)
+    if hasattr(args, "forwarded"):
+        args.forwarded = extra + list(args.forwarded)
     return args.handler(args, args.subparser)
 
 

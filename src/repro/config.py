@@ -8,7 +8,7 @@ records under "config"; `RunConfig.from_dict` reads it back (the one JSON round 
 
 A run trained with overrides is not the registry's experiment: its config says so
 (`overrides`), `repro train` refuses to write it into the results layout
-(`results/<scale>/runs/...`), and the done rule (`repro.runs.inspect`) calls such a folder
+(`results/<scale>/runs/...`), and the done rule (`repro.done_rule.inspect_run`) calls such a folder
 there invalid, so no figure or verdict ever reads it as the experiment's result.
 """
 
@@ -22,6 +22,7 @@ from typing import Iterable, Mapping
 from repro import contracts, experiments
 from repro.agents import registry
 from repro.agents.task_config import TaskConfig, coerce
+from repro.stacking.goals import GOALS
 
 
 @dataclass(frozen=True)
@@ -186,8 +187,6 @@ RANGES: dict[str, Range] = {
 
 
 def _goals() -> tuple[str, ...]:
-    from repro.stacking.goals import GOALS
-
     return tuple(GOALS)
 
 

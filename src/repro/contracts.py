@@ -3,7 +3,8 @@ table live, which columns each CSV holds, which values a setting may take, and w
 counts as done.
 
 Every module that writes or reads one of these imports it from here (the CLI, the
-Snakefile and its rules, repro.runs, aggregate, plots, report, bench, paper_checks), so a
+Snakefile and its rules, the run-folder modules, aggregate, plots, report, bench,
+paper_checks), so a
 change here is a change everywhere, and a test that compares two of them compares one
 thing with itself only where that is true.
 
@@ -18,10 +19,11 @@ thing with itself only where that is true.
 - **Allowed values**: `AGENTS`, `CONTROLS`, `ARCHITECTURES`, `AUTO_RESETS`, `BACKENDS`,
   `RUN_STATES`, `CLAIM_OUTCOMES`; `check_choice` refuses anything else naming the allowed
   values.
-- **The done rule**: `is_done(folder)`; repro.runs holds the machinery (`inspect`).
+- **The done rule** is applied by `repro.done_rule` (`is_done`, `inspect_run`), which
+  imports this module.
 
-This module imports neither JAX nor pandas nor any other part of repro at import time:
-the Snakefile imports it at every start, and the modules above import it at their top.
+This module imports neither JAX nor pandas nor any other part of repro: the Snakefile
+imports it at every start, and the modules above import it at their top.
 """
 
 from __future__ import annotations
@@ -31,23 +33,33 @@ import os
 import re
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterable
+from typing import Iterable, Literal, get_args
 
 # ---------------------------------------------------------------- allowed values
 
-AGENTS = ("ppo", "crl")
-"""Agents a run trains: "ppo" (the reward-based reference) or "crl" (CRL and StableCRL)."""
-CONTROLS = ("raw", "pd")
+# Each set of names is written once, as the Literal that config fields are annotated with
+# (`--set` reads a field's values from it); the tuple of its values is derived.
+
+AgentName = Literal["ppo", "crl"]
+AGENTS = get_args(AgentName)
+"""Agents a run trains: "ppo" (the reward-based reference) or "crl" (CRL and StableCRL);
+`repro.agents.registry.AGENTS` holds their implementations."""
+Control = Literal["raw", "pd"]
+CONTROLS = get_args(Control)
 """Action spaces: raw forces, or waypoints tracked by the PD controller (PD-n)."""
-ARCHITECTURES = ("mlp", "residual")
+Architecture = Literal["mlp", "residual"]
+ARCHITECTURES = get_args(Architecture)
 """Towers: the BuilderBench MLP, or residual blocks (Wang et al. 2025)."""
-AUTO_RESETS = ("first_state", "fresh")
+AutoResetMode = Literal["first_state", "fresh"]
+AUTO_RESETS = get_args(AutoResetMode)
 """How a finished training environment restarts: its own first state (the authors'), or a
 fresh start and goal."""
-BACKENDS = ("mjx", "host")
-"""Physics backends: MJX on the accelerator, or native MuJoCo on the host (Figure 2)."""
+Backend = Literal["mjx", "host"]
+BACKENDS = get_args(Backend)
+"""Physics backends: MJX on the accelerator, or native MuJoCo on the host (Figure 2);
+`repro.stacking.registry.ENV_CLASSES` holds their implementations."""
 RUN_STATES = ("complete", "incomplete", "invalid", "absent")
-"""States of a run folder under the done rule (repro.runs.inspect); only complete counts."""
+"""States of a run folder under the done rule (repro.done_rule.inspect_run); only complete counts."""
 CLAIM_OUTCOMES = ("SUPPORTED", "CONTRADICTED", "NOT SHOWN", "NOT TESTABLE")
 """Verdicts of a claim of the paper (paper_checks; docs/statistics.md)."""
 
@@ -69,6 +81,12 @@ RUNS = "runs"
 SEED_PREFIX = "seed"
 METRICS = "metrics.csv"
 MANIFEST = "run.json"
+POLICY = "policy.msgpack"
+"""A complete run's kept policy (repro.policy), listed in its run.json."""
+EPISODE = "episode.gif"
+"""A rendered episode of a finished run (`repro campaign --render`)."""
+RUN_FILES = (METRICS, MANIFEST, POLICY, EPISODE)
+"""The files a published run folder may hold (what an archive may carry of it)."""
 RUN_DIR_TEMPLATE = "{root}/{scale}/" + RUNS + "/{experiment}/" + SEED_PREFIX + "{seed}"
 """The layout of a run folder; `run_dir` fills it, `run_dir_pattern` leaves the wildcards."""
 SEED_PATTERN = r"0|[1-9][0-9]*"
@@ -140,6 +158,12 @@ def run_dir(scale: str, experiment: str, seed, root: str | os.PathLike = RESULTS
     seed_dir_name(seed)
     return RUN_DIR_TEMPLATE.format(root=os.fspath(root), scale=_component("scale", scale),
                                    experiment=_component("experiment", experiment), seed=seed)
+
+
+def run_dir_in(out_root: str | os.PathLike, experiment: str, seed) -> Path:
+    """The run folder of (experiment, seed) inside a folder of run folders, e.g. a seed
+    group's `--out-root`: out_root/<experiment>/seed<k> (`runs_root` for the layout's)."""
+    return Path(out_root) / _component("experiment", experiment) / seed_dir_name(seed)
 
 
 def run_dir_pattern(root: str | os.PathLike = RESULTS) -> str:
@@ -258,25 +282,3 @@ CLAIMS_COLUMNS = (
     "alpha", "control", "control_verdict", "scale", "source", "section", "statement", "reason",
 )
 """claims.csv (paper_checks): one row per claim of the paper; `verdict` is a CLAIM_OUTCOMES."""
-
-
-# ---------------------------------------------------------------- the done rule
-
-
-def run_state(folder: str | os.PathLike, expect: Identity | None = None) -> str:
-    """The state (one of RUN_STATES) of a run folder under the done rule."""
-    from repro import runs  # runs imports this module: imported here to keep it one-way
-
-    return runs.inspect(folder, expect).state
-
-
-def is_done(folder: str | os.PathLike, expect: Identity | None = None) -> bool:
-    """Whether a run folder holds a complete run, the only kind any stage reads as a result.
-
-    The rule: run.json says `status: complete`; its experiment, seed and scale are the
-    ones the folder's path names (or `expect`, for a folder outside the layout); its
-    metrics.csv is the file run.json lists (same SHA-256); and metrics.csv is a well-formed
-    table that reached the scale's budget with every planned evaluation. repro.runs.inspect
-    applies it and says why a folder fails it.
-    """
-    return run_state(folder, expect) == "complete"

@@ -21,14 +21,14 @@ import datetime
 import os
 from pathlib import Path
 
-from repro import contracts, experiments, generated, runs
+from repro import contracts, done_rule, experiments, generated, run_plan
 
 BLOCK = generated.Block("cpu-summary")
 SCALE = "cpu"
 
 
-def _complete(scale: str, root) -> dict[tuple[str, int], runs.RunStatus]:
-    statuses = runs.survey(experiments.figures_for(scale), scale, root=root)
+def _complete(scale: str, root) -> dict[tuple[str, int], done_rule.RunStatus]:
+    statuses = run_plan.survey(experiments.figures_for(scale), scale, root=root)
     return {key: status for key, status in statuses.items() if status.state == "complete"}
 
 

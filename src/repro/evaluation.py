@@ -82,3 +82,10 @@ def evaluate(
         "success": jnp.mean(carry.success),
         "easy_success": jnp.mean(carry.easy_success),
     }
+
+
+def run_keys(key: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """(init key, evaluation root) of a run's key `PRNGKey(seed)`: evaluation i (0 before
+    training, i after chunk i) uses fold_in(root, i), so a resumed run, a seed of a vmapped
+    group and a kept policy's re-evaluation draw the episodes the run drew."""
+    return jax.random.fold_in(key, 0), jax.random.fold_in(key, 1)

@@ -15,16 +15,9 @@ collected in `CHOICES` so that `python -m repro list` and the README can show th
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Literal
-
-from repro.contracts import AGENTS, ARCHITECTURES, AUTO_RESETS, CONTROLS  # noqa: F401 (re-exported)
-
-REFERENCE_ENV_STEPS = 200_000_000
-"""The authors' num_timesteps (every training script's Args), from which their hard-reset
-interval is derived."""
-HARD_RESETS_PER_RUN = 50
-"""The authors' num_reset_steps: every script hard-resets all training environments every
-num_training_step // num_reset_steps iterations (after that iteration's gradient steps)."""
+from repro.agents.task_config import REFERENCE_ENV_STEPS
+from repro import contracts
+from repro.contracts import AgentName, Architecture, AutoResetMode, Control
 
 REFERENCE_EARLY_TERMINATION = {
     "ppo.py": True,
@@ -47,36 +40,22 @@ CPU_CUBES = 2
 success (issue 25's table), more than the whole scale's hour allows for nine arms."""
 
 
-def reference_hard_reset_decisions(num_envs: int, unroll_length: int) -> int:
-    """Decisions per environment between two hard resets in the authors' schedule at their
-    budget: (REFERENCE_ENV_STEPS // (num_envs * unroll_length)) // HARD_RESETS_PER_RUN
-    iterations of `unroll_length` decisions (CRL 1024 x 64: 61 x 64 = 3904; PPO 2048 x 160:
-    12 x 160 = 1920)."""
-    iterations = REFERENCE_ENV_STEPS // (num_envs * unroll_length) // HARD_RESETS_PER_RUN
-    return iterations * unroll_length
-
-
-def hard_reset_interval(decisions: int, unroll_length: int) -> int:
-    """Iterations between hard resets that keep about `decisions` per environment (>= 1)."""
-    return max(1, round(decisions / unroll_length))
-
-
 @dataclass(frozen=True)
 class Experiment:
     """One trained setting of the paper."""
 
     name: str
-    agent: Literal["ppo", "crl"]
+    agent: AgentName
     """"ppo" (reward-based reference) or "crl" (CRL and StableCRL are one agent)."""
     num_cubes: int
     """Number of cubes N in 1..9; the goal is an N-cube tower."""
-    control: Literal["raw", "pd"] = "pd"
+    control: Control = "pd"
     """"raw" forces (long horizon) or "pd" waypoints tracked by the PD controller."""
     pd_steps: int = 5
     """n of PD-n: raw control steps per decision (ignored for raw control)."""
     goal: str = "tower"
     """Goal shape (`repro.stacking.goals.GOALS`): the paper's N-cube tower."""
-    architecture: Literal["mlp", "residual"] = "mlp"
+    architecture: Architecture = "mlp"
     """"mlp" (BuilderBench tower) or "residual" (Wang et al. 2025)."""
     depth: int | None = None
     """Hidden layers of every tower; None means the agent's default (PPO 4, CRL 4)."""
@@ -90,12 +69,12 @@ class Experiment:
     """Residual towers: the actor's blocks add branch / sqrt(blocks) (CRL only)."""
     scale_critic_branches: bool = False
     """Residual towers: both encoders' blocks add branch / sqrt(blocks) (CRL only)."""
-    auto_reset: Literal["first_state", "fresh"] = "first_state"
+    auto_reset: AutoResetMode = "first_state"
     """How a finished training environment restarts: its own first state (the authors') or
     a fresh draw (the ext_reset figure)."""
     early_termination: bool | None = None
     """End episodes when a cube leaves the workspace box; None means the default of the
-    authors' script for this setting (`reference_script`, REFERENCE_EARLY_TERMINATION)."""
+    authors' script for this setting (`terminates_early`, REFERENCE_EARLY_TERMINATION)."""
     paper_seeds: int = 3
     """Seeds at paper scale (3, or 10 for StableCRL-Scaled as in Figure 8)."""
     label: str = ""
@@ -104,24 +83,28 @@ class Experiment:
     """Reason for any choice the paper leaves unstated."""
 
     def __post_init__(self):
-        if self.agent not in AGENTS:
-            raise ValueError(f"{self.name}: unknown agent {self.agent!r}; allowed: {AGENTS}")
-        if self.control not in CONTROLS:
-            raise ValueError(f"{self.name}: unknown control {self.control!r}; allowed: {CONTROLS}")
-        if self.architecture not in ARCHITECTURES:
-            raise ValueError(
-                f"{self.name}: unknown architecture {self.architecture!r}; allowed: {ARCHITECTURES}"
-            )
+        for what, allowed in (("agent", contracts.AGENTS), ("control", contracts.CONTROLS),
+                              ("architecture", contracts.ARCHITECTURES),
+                              ("auto_reset", contracts.AUTO_RESETS)):
+            if getattr(self, what) not in allowed:
+                raise ValueError(f"{self.name}: unknown {what} {getattr(self, what)!r}; "
+                                 f"allowed: {allowed}")
         if not 1 <= self.num_cubes <= 9:
             raise ValueError(f"{self.name}: num_cubes must be in 1..9, got {self.num_cubes}")
         if self.repetition_factor < 1:
             raise ValueError(f"{self.name}: repetition_factor must be >= 1")
         if self.agent == "ppo" and self.repetition_factor != 1:
             raise ValueError(f"{self.name}: repetition_factor is a CRL setting")
-        if self.auto_reset not in AUTO_RESETS:
-            raise ValueError(f"{self.name}: unknown auto_reset {self.auto_reset!r}; allowed: {AUTO_RESETS}")
         if self.agent == "ppo" and (self.scale_actor_branches or self.scale_critic_branches):
             raise ValueError(f"{self.name}: residual branch scaling is a CRL setting")
+
+    @property
+    def terminates_early(self) -> bool:
+        """Whether episodes end when a cube leaves the workspace box: the experiment's own
+        `early_termination`, else the default of the authors' script for this setting."""
+        if self.early_termination is not None:
+            return self.early_termination
+        return REFERENCE_EARLY_TERMINATION[reference_script(self)]
 
     @property
     def task(self) -> str:
@@ -299,14 +282,6 @@ def reference_script(exp: "Experiment") -> str:
     return "crl.py" if exp.control == "raw" else "crl_pd.py"
 
 
-def early_termination_of(exp: "Experiment") -> bool:
-    """Whether episodes end when a cube leaves the workspace box: the experiment's own
-    setting, else the default of the authors' script for it."""
-    if exp.early_termination is not None:
-        return exp.early_termination
-    return REFERENCE_EARLY_TERMINATION[reference_script(exp)]
-
-
 def _entries() -> list[Experiment]:
     out: list[Experiment] = []
     add = lambda **kw: out.append(Experiment(**kw))  # noqa: E731
@@ -420,7 +395,6 @@ ext_reset is not in the paper (fresh against first-state auto-resets); cpu_contr
 agents learning one cube) and cpu_trends (Figures 1, 3 and 6's arms at CPU_CUBES cubes) are
 the cpu scale's."""
 
-TRAINED_FIGURES = tuple(FIGURES)
 ALL_FIGURES = ("fig1", "fig2", "fig3", "fig4", "fig5", "fig6", "fig7", "fig8", "ext_reset",
                "cpu_controls", "cpu_trends")
 DEFAULT_FIGURES = ("fig1", "fig2", "fig3", "fig4", "fig5", "fig6", "fig7", "fig8", "ext_reset")
@@ -440,23 +414,6 @@ CHOICES: dict[str, str] = {
                                       "50 per run whatever the budget",
 }
 """Choices the paper and the authors' code leave open, with what this package does."""
-
-SETTLED: dict[str, str] = {
-    "fig5 baseline": "the 4 x 1024 LayerNorm-swish MLP of crl_pd.py (Actor, SA_encoder, G_encoder)",
-    "fig5 16 x 256": "16 residual blocks of width 256 (crl-block-pd.py Args: num_blocks 16, "
-                     "hidden_dim 256), actor branches / sqrt(16), encoders unscaled",
-    "fig6 entropy cost": "0.1, the default of both scripts that take a repetition factor "
-                         "(crl_pd.py, stable_crl.py Args.entropy_cost)",
-    "early termination": "on for PPO with raw actions (ppo.py), off for raw CRL (the "
-                         "authors' crl.py, 9b18a4d), PD-n (ppo_pd.py, crl_pd.py), StableCRL "
-                         "(stable_crl.py) and Figure 5 (crl-block-pd.py)",
-    "auto-reset": "a finished environment restarts from its own first state "
-                  "(utils/wrapper.py AutoResetWrapper); all are hard-reset every "
-                  "num_training_step // 50 iterations (num_reset_steps 50)",
-    "evaluations per run": "50 after training chunks (num_eval_steps 50); we add one before "
-                           "training",
-}
-"""Facts the paper leaves unstated that the authors' code settles (script and field)."""
 
 
 def get_experiment(name: str) -> Experiment:

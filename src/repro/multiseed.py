@@ -5,7 +5,7 @@ ordinary run folder per seed.
 over the seeds' keys and keeps the host loop of `repro.training.run`: an evaluation before
 training and after every chunk, one metrics.csv row per evaluation, run.json and, once
 complete, policy.msgpack, written into `out_root/<experiment>/seed<k>` for each seed exactly
-as a single-seed run writes them. The keys are the single-seed run's (`training.run_keys`),
+as a single-seed run writes them. The keys are the single-seed run's (`repro.evaluation.run_keys`),
 so seed k's files equal those of `repro train --seed k` up to float rounding of batched
 kernels, timing columns aside. `sps` of a seed is its own decisions per second of wall time
 (the program's total is that times the number of seeds; run.json names the group).
@@ -17,7 +17,7 @@ enough to learn") then stays a branch instead of becoming a select that runs bot
 every seed.
 
 No checkpoints: a seed group is sized to finish in one job (a run longer than one job uses
-`repro train --seed K`, which resumes). Each folder follows `repro.runs`: locked while the
+`repro train --seed K`, which resumes). Each folder follows `repro.publishing`: locked while the
 group trains, its rows staged after every evaluation, published (metrics.csv, run.json,
 policy.msgpack) only once the whole group is done.
 """
@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import contextlib
 import datetime
-import re
 import time
 from pathlib import Path
 from typing import Callable
@@ -34,45 +33,9 @@ from typing import Callable
 import jax
 import jax.numpy as jnp
 
-from repro import contracts, runs, training
+from repro import contracts, done_rule, metrics_io, publishing, run_json, run_layout, run_request, training
 from repro.config import as_run_config
-
-
-MAX_GROUP = 1024
-"""The most seeds one vmapped group may train (each is a copy of the whole training state on
-one device; the paper's largest figure has 10)."""
-
-
-def parse_seeds(text: str) -> list[int]:
-    """"0-2" -> [0, 1, 2]; "0,3,5" -> [0, 3, 5]; ranges and lists mix ("0-1,4").
-
-    Every bound is checked (0 <= seed < 2**32) and the group's size counted (at most
-    MAX_GROUP seeds) before any range is expanded: `0-4294967296` is refused at once."""
-    bounds: list[tuple[int, int]] = []
-    for part in str(text).split(","):
-        part = part.strip()
-        m = re.fullmatch(r"(\d{1,20})(?:-(\d{1,20}))?", part)
-        if not m:
-            raise ValueError(f"invalid seeds {text!r}: use a range 0-2, a list 0,3,5 or both (0-1,4)")
-        lo, hi = int(m.group(1)), int(m.group(2) or m.group(1))
-        if hi < lo:
-            raise ValueError(f"invalid seed range {part!r}: the end is below the start")
-        if hi >= runs.SEED_LIMIT:
-            raise ValueError(f"invalid seeds {text!r}: seeds must be below 2**32 (4294967296)")
-        bounds.append((lo, hi))
-    size = sum(hi - lo + 1 for lo, hi in bounds)
-    if size > MAX_GROUP:
-        raise ValueError(f"invalid seeds {text!r}: {size:,} seeds, more than the {MAX_GROUP} one "
-                         "vmapped group may train; split them into several --seeds groups")
-    seeds = [s for lo, hi in bounds for s in range(lo, hi + 1)]
-    if len(set(seeds)) != len(seeds):
-        raise ValueError(f"invalid seeds {text!r}: a seed appears twice")
-    return seeds
-
-
-def run_dir(out_root, experiment: str, seed: int) -> Path:
-    """The folder of one seed: out_root/<experiment>/seed<k> (out_root = results/<scale>/runs)."""
-    return Path(out_root) / experiment / contracts.seed_dir_name(seed)
+from repro.evaluation import run_keys
 
 
 # ---------------------------------------------------------------- vmapping
@@ -132,25 +95,23 @@ def run_seeds(
     force: bool = False,
 ) -> dict[int, list[dict]]:
     """Train `seeds` of a resolved config as one vmapped program; publish one run folder
-    per seed under `out_root/<experiment>/seed<k>` by the rules of `repro.runs` (every
+    per seed under `out_root/<experiment>/seed<k>` by the rules of `repro.publishing` (every
     folder locked for the whole run, refused when it holds a complete run unless `force`,
     rows staged after each evaluation, the finished files published together). Returns
-    seed -> metrics.csv rows; raises repro.runs.RunError before anything is compiled."""
-    seeds = [runs.check_seed(s) for s in seeds]
-    if not seeds or len(set(seeds)) != len(seeds):
-        raise ValueError(f"seeds must be distinct, at least one, got {seeds}")
+    seed -> metrics.csv rows; raises repro.run_layout.RunError before anything is compiled."""
+    seeds = run_request.check_seeds(seeds)
     resolved = as_run_config(config).to_dict()
     name, scale = resolved["experiment"]["name"], resolved["scale"]["name"]
-    dirs = {s: run_dir(out_root, name, s) for s in seeds}
+    dirs = {s: contracts.run_dir_in(out_root, name, s) for s in seeds}
     for d in dirs.values():
-        problem = runs.out_dir_problem(d) or runs.overrides_problem(d, resolved)
+        problem = run_layout.out_dir_problem(d) or done_rule.overrides_problem(d, resolved)
         if problem:
-            raise runs.RunError(problem)
+            raise run_layout.RunError(problem)
     with contextlib.ExitStack() as stack:
-        stack.enter_context(runs.disk_full_is_an_error(Path(out_root) / name))
+        stack.enter_context(run_layout.disk_full_is_an_error(Path(out_root) / name))
         for s in seeds:
-            stack.enter_context(runs.locked(dirs[s]))
-            runs.claim(dirs[s], runs.Identity(scale, name, s), runs.fingerprint(resolved, s),
+            stack.enter_context(publishing.locked(dirs[s]))
+            publishing.claim(dirs[s], contracts.Identity(scale, name, s), run_json.fingerprint(resolved, s),
                        force=force)
         return _train_group(resolved, seeds, dirs, progress or (lambda line: None))
 
@@ -162,7 +123,7 @@ def _train_group(resolved: dict, seeds: list[int], dirs: dict, say) -> dict[int,
     agent, _ = training.make_agent(resolved)
     name = resolved["experiment"]["name"]
     keys = jnp.stack([jax.random.PRNGKey(s) for s in seeds])
-    init_keys, eval_roots = jax.vmap(training.run_keys)(keys)
+    init_keys, eval_roots = jax.vmap(run_keys)(keys)
     num_evals = agent.num_chunks + 1
 
     init, train_chunk, evaluate, axes = vmapped(agent, init_keys)
@@ -172,8 +133,8 @@ def _train_group(resolved: dict, seeds: list[int], dirs: dict, say) -> dict[int,
     if agent.num_chunks:
         train_chunk.lower(state).compile()
     compile_s = time.perf_counter() - t
-    columns = list(runs.SHARED_COLUMNS) + [
-        n for n in chunk_metric_names if n not in runs.SHARED_COLUMNS]
+    columns = list(contracts.SHARED_COLUMNS) + [
+        n for n in chunk_metric_names if n not in contracts.SHARED_COLUMNS]
     provenance = {"git": training.git_commit(), "code": training.code_identity(),
                   "versions": training.package_versions(),
                   "device": training.device_info(), "state_bytes": training.state_bytes(agent)}
@@ -201,14 +162,14 @@ def _train_group(resolved: dict, seeds: list[int], dirs: dict, say) -> dict[int,
 
     def stage() -> None:
         for s in seeds:
-            runs.stage(dirs[s], {runs.METRICS: runs.metrics_csv(rows[s], columns)}, record(s))
+            publishing.stage(dirs[s], {contracts.METRICS: metrics_io.metrics_csv(rows[s], columns)}, record(s))
 
     def publish() -> None:
         for i, s in enumerate(seeds):
-            files = {runs.METRICS: runs.metrics_csv(rows[s], columns)}
+            files = {contracts.METRICS: metrics_io.metrics_csv(rows[s], columns)}
             files.update(training.kept_files(resolved, s, seed_slice(state, axes, i),
                                              agent.num_chunks, rows[s][-1]["env_steps"]))
-            runs.publish(dirs[s], files, record(s))
+            publishing.publish(dirs[s], files, record(s))
 
     def report() -> None:
         first = rows[seeds[0]][-1]

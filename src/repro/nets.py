@@ -17,13 +17,14 @@ MLP depth d has d; ResidualTower depth d has 1 + d (the stem plus d / 4 blocks o
 
 from __future__ import annotations
 
-from typing import Callable, Literal, Sequence
+from typing import Callable, Sequence
 
 import flax.linen as nn
 import jax
 import jax.numpy as jnp
 
-ARCHITECTURES = ("mlp", "residual")
+from repro.contracts import ARCHITECTURES, Architecture
+
 
 Initializer = Callable[..., jax.Array]
 
@@ -97,7 +98,7 @@ class ResidualTower(nn.Module):
 
 
 def tower(
-    architecture: Literal["mlp", "residual"],
+    architecture: Architecture,
     width: int,
     depth: int,
     out_dim: int | None = None,
@@ -136,5 +137,4 @@ def count_parameters(params) -> int:
 
 __all__: Sequence[str] = (
     "MLP", "ResidualTower", "tower", "count_dense_layers", "count_parameters", "lecun_uniform",
-    "ARCHITECTURES",
 )

@@ -33,6 +33,7 @@ import pandas as pd  # noqa: E402
 import seaborn as sns  # noqa: E402
 
 from repro import contracts  # noqa: E402
+from repro.atomic import atomic_write_json  # noqa: E402
 from repro.experiments import CPU_CUBES, EXPERIMENTS, FIGURES, SCALES  # noqa: E402
 
 METRIC_LABELS = {
@@ -365,8 +366,6 @@ def _save(fig, record, out: str, curves: str | None, png: str | None = None):
                                             "Description": f"scale {scale}" if scale else "benchmark"})
     plt.close(fig)
     if curves:
-        from repro.atomic import atomic_write_json
-
         atomic_write_json(curves, record)
 
 

@@ -8,38 +8,44 @@ No optimiser state, critic-only tower or replay buffer: the file is the policy, 
 checkpoint (float32, so a 4 x 256 PPO policy is about 1 MB, a 4 x 1024 CRL actor with its
 goal encoder about 26 MB).
 
-- `save(path, config, seed, state, chunks)` writes it atomically (the driver calls it when a
-  run completes);
+- `policy_bytes(config, seed, state, chunks, env_steps)` is the file's content (the training
+  driver publishes it with a complete run);
 - `load(path)` rebuilds a `KeptPolicy` (env, act, params) from the file alone;
 - `evaluate(kept, key, episodes)` runs `repro.evaluation.evaluate` with it;
   `final_evaluation_key(kept)` is the key of the run's last metrics.csv row, so evaluating
   with it and the config's episode count reproduces that row;
 - `render(kept, path, key)` records one episode with MuJoCo's offscreen renderer to a GIF
   (pillow) or an MP4 (imageio with ffmpeg, where installed). The GL backend is MuJoCo's
-  MUJOCO_GL; `gl_backend()` finds one that works on this machine (egl, osmesa, glfw).
+  MUJOCO_GL, read once when mujoco is first imported: `repro.preflight.gl_backend()` finds
+  one that works on this machine, and the command line sets it before importing this module.
 """
 
 from __future__ import annotations
 
+import csv
+import io
 import json
 import os
-import subprocess
-import sys
 from pathlib import Path
 from typing import Any, Callable, NamedTuple
 
+import flax.serialization
+import jax
+import jax.numpy as jnp
+import mujoco
 import numpy as np
+from PIL import Image
 
-POLICY_NAME = "policy.msgpack"
-"""File name of a run folder's kept policy."""
+from repro import evaluation
+from repro.agents import registry
+from repro.atomic import atomic_write_bytes
+from repro.config import RunConfig
+from repro.contracts import METRICS, POLICY
+from repro.preflight import VIDEO_SUFFIXES, PolicyError
+from repro.stacking import env as stacking_env
+from repro.stacking import scene as stacking_scene
+
 FORMAT = 1
-GL_BACKENDS = ("egl", "osmesa", "glfw")
-"""MuJoCo offscreen backends, in the order `gl_backend` tries them."""
-VIDEO_SUFFIXES = (".gif", ".mp4")
-
-
-class PolicyError(ValueError):
-    """A policy file that cannot be used (missing, malformed, or not matching its config)."""
 
 
 class KeptPolicy(NamedTuple):
@@ -58,8 +64,6 @@ class KeptPolicy(NamedTuple):
 
 
 def _agent_module(config: dict):
-    from repro.agents import registry
-
     name = config["experiment"]["agent"]
     if name not in registry.AGENTS:
         raise PolicyError(f"unknown agent {name!r}; allowed: {', '.join(registry.AGENTS)}")
@@ -68,16 +72,11 @@ def _agent_module(config: dict):
 
 def _host_tree(tree):
     """A pytree of dicts (flax structs become dicts) with numpy leaves."""
-    import flax.serialization
-    import jax
-
     return jax.tree.map(np.asarray, flax.serialization.to_state_dict(jax.device_get(tree)))
 
 
 def policy_bytes(config: dict, seed: int, state, chunks: int, env_steps: int) -> bytes:
     """The msgpack bytes of a run's policy (see the module doc)."""
-    import flax.serialization
-
     params = _agent_module(config).policy_params(state)
     return flax.serialization.msgpack_serialize({
         "format": FORMAT,
@@ -89,23 +88,8 @@ def policy_bytes(config: dict, seed: int, state, chunks: int, env_steps: int) ->
     })
 
 
-def save(path: str | os.PathLike, config: dict, seed: int, state, chunks: int,
-         env_steps: int) -> int:
-    """Write the policy of `state` to `path` atomically; return its size in bytes.
-
-    config: the resolved config as run.json records it (experiment, scale, agent dicts).
-    """
-    from repro import atomic
-
-    data = policy_bytes(config, seed, state, chunks, env_steps)
-    atomic.atomic_write_bytes(path, data)
-    return len(data)
-
-
 def _template(module, agent_cfg, env):
     """policy_params of an initial state, as shapes only (nothing is computed)."""
-    import jax
-
     agent = module.make_agent(agent_cfg) if env is None else module.make_agent(agent_cfg, env)
     shapes = jax.eval_shape(agent.init, jax.random.PRNGKey(0))
     return module.policy_params(shapes)
@@ -117,14 +101,9 @@ def load(path: str | os.PathLike, env=None) -> KeptPolicy:
     Raises PolicyError naming the problem when the file is missing or malformed, or its
     parameters do not have the shapes its config builds.
     """
-    import flax.serialization
-    import jax
-
-    from repro.config import RunConfig
-
     path = Path(path)
     if path.is_dir():
-        path = path / POLICY_NAME
+        path = path / POLICY
     try:
         raw = flax.serialization.msgpack_restore(path.read_bytes())
     except FileNotFoundError:
@@ -167,42 +146,12 @@ def load(path: str | os.PathLike, env=None) -> KeptPolicy:
                       agent_config=agent_cfg, env=env, act=act, params=params)
 
 
-def verify_run(run_dir: str | os.PathLike) -> Path:
-    """The kept policy of a complete run folder whose run.json lists it with this very
-    hash (`repro eval` and `repro render` read nothing else); a PolicyError naming the
-    folder's state, or the two hashes, otherwise. A policy left beside another run's
-    files (an archive extracted over an older run) is refused, not evaluated."""
-    from repro import runs
-
-    run_dir = Path(run_dir)
-    status = runs.inspect(run_dir)
-    if not status.done:
-        raise PolicyError(f"{status.describe()}: only a complete run's policy is evaluated")
-    path = run_dir / POLICY_NAME
-    listed = status.record["files"].get(POLICY_NAME)
-    if listed is None:
-        raise PolicyError(f"{run_dir}/{runs.MANIFEST} lists no {POLICY_NAME} (files: "
-                          f"{', '.join(status.record['files'])})")
-    if not path.is_file():
-        raise PolicyError(f"{path}: missing; run.json lists it (the policy was left out of an "
-                          "archive: import it, or retrain)")
-    found = runs.sha256_file(path)
-    if found != listed:
-        raise PolicyError(f"{path} is not the policy run.json lists ({found} != {listed}): "
-                          "it belongs to another run; import the run's own, or retrain")
-    return path
-
-
 # ---------------------------------------------------------------- evaluation
 
 
 def final_evaluation_key(kept: KeptPolicy):
     """The key of the run's last evaluation (metrics.csv's last row)."""
-    import jax
-
-    from repro import training
-
-    _, eval_root = training.run_keys(jax.random.PRNGKey(kept.seed))
+    _, eval_root = evaluation.run_keys(jax.random.PRNGKey(kept.seed))
     return jax.random.fold_in(eval_root, kept.chunks)
 
 
@@ -210,16 +159,12 @@ def fresh_key(seed: int):
     """A key for episodes no training evaluation used: the run's keys are fold_in(key, 0)
     (init) and fold_in(key, 1) (evaluations), so fold_in(PRNGKey(seed), 2) is disjoint from
     both for every seed."""
-    import jax
-
     return jax.random.fold_in(jax.random.PRNGKey(seed), 2)
 
 
 def episode_key(kept: KeptPolicy, seed: int | None = None):
     """The reset key of one episode: without a seed, the first episode of the run's last
     evaluation (`repro.evaluation.evaluate` splits its key into one per episode)."""
-    import jax
-
     if seed is None:
         return jax.random.split(final_evaluation_key(kept), kept.agent_config.eval_episodes)[0]
     return fresh_key(seed)
@@ -230,10 +175,6 @@ _EVALUATORS: dict = {}
 
 def evaluate(kept: KeptPolicy, key, episodes: int | None = None) -> dict:
     """reward, success, easy_success of `episodes` episodes (default: the run's count)."""
-    import jax
-
-    from repro import evaluation
-
     episodes = int(episodes or kept.agent_config.eval_episodes)
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
@@ -257,42 +198,9 @@ def binomial_se(p: float, n: int) -> float:
 # ---------------------------------------------------------------- rendering
 
 
-def gl_backend(candidates=GL_BACKENDS, timeout: float = 60.0) -> str | None:
-    """A MuJoCo GL backend that renders on this machine, or None.
-
-    MUJOCO_GL, when set, is the only candidate. Each is tried in a child process (a failed
-    GL initialisation can abort the process that tried it).
-    """
-    if os.environ.get("MUJOCO_GL"):
-        candidates = (os.environ["MUJOCO_GL"],)
-    probe = (
-        "import mujoco\n"
-        "m = mujoco.MjModel.from_xml_string('<mujoco><worldbody><geom size=\".1\"/></worldbody></mujoco>')\n"
-        "d = mujoco.MjData(m)\n"
-        "with mujoco.Renderer(m, 8, 8) as r:\n"
-        "    r.update_scene(d)\n"
-        "    assert r.render().shape == (8, 8, 3)\n"
-    )
-    for name in candidates:
-        env = {**os.environ, "MUJOCO_GL": name}
-        if name in ("egl", "osmesa"):
-            env.setdefault("PYOPENGL_PLATFORM", name)
-        try:
-            done = subprocess.run([sys.executable, "-c", probe], env=env, capture_output=True,
-                                  timeout=timeout)
-        except subprocess.TimeoutExpired:
-            continue
-        if done.returncode == 0:
-            return name
-    return None
-
-
 def episode_frames(kept: KeptPolicy, key) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(qpos (T + 1, nq), goal (3 N,), success (T + 1,)) of one deterministic episode,
     one frame per decision, up to and including the step that ended it."""
-    import jax
-    import jax.numpy as jnp
-
     env, act, params = kept.env, kept.act, kept.params
 
     @jax.jit
@@ -321,13 +229,8 @@ def render(kept: KeptPolicy, path: str | os.PathLike, key, size=(480, 360),
     translucent green cubes. Returns {frames, fps, success, path}.
 
     MuJoCo picks its GL backend from MUJOCO_GL when it is first imported: set it (or call
-    `gl_backend()` and set it) before anything imports mujoco.
+    `repro.preflight.gl_backend()` and set it) before anything imports mujoco.
     """
-    import mujoco
-
-    from repro.atomic import atomic_write_bytes
-    from repro.stacking import scene as stacking_scene
-
     path = Path(path)
     if path.suffix.lower() not in VIDEO_SUFFIXES:
         raise ValueError(f"unsupported video file {path.name!r}; allowed suffixes: {', '.join(VIDEO_SUFFIXES)}")
@@ -351,7 +254,7 @@ def render(kept: KeptPolicy, path: str | os.PathLike, key, size=(480, 360),
                                     np.array([0.1, 0.8, 0.2, 0.35], np.float32))
                 scene.ngeom += 1
             frames.append(renderer.render().copy())
-    seconds_per_frame = kept.env.raw_steps_per_decision * model.opt.timestep * _substeps()
+    seconds_per_frame = kept.env.raw_steps_per_decision * model.opt.timestep * stacking_env.SUBSTEPS
     fps = 1.0 / seconds_per_frame
     data_bytes = _encode(frames, path.suffix.lower(), fps)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -360,19 +263,9 @@ def render(kept: KeptPolicy, path: str | os.PathLike, key, size=(480, 360),
             "success": bool(np.max(success) > 0)}
 
 
-def _substeps() -> int:
-    from repro.stacking import env as stacking_env
-
-    return stacking_env.SUBSTEPS
-
-
 def _encode(frames: list[np.ndarray], suffix: str, fps: float) -> bytes:
-    import io
-
     buf = io.BytesIO()
     if suffix == ".gif":
-        from PIL import Image
-
         images = [Image.fromarray(f) for f in frames]
         # GIF delays are in hundredths of a second; pillow takes milliseconds.
         images[0].save(buf, format="GIF", save_all=True, append_images=images[1:],
@@ -396,10 +289,8 @@ def describe(kept: KeptPolicy) -> str:
 
 def last_row(run_dir: Path) -> dict | None:
     """The last metrics.csv row of a run folder as floats (None where it has none)."""
-    import csv
-
     try:
-        with open(run_dir / "metrics.csv", newline="") as f:
+        with open(run_dir / METRICS, newline="") as f:
             rows = list(csv.DictReader(f))
     except FileNotFoundError:
         return None

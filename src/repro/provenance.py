@@ -1,7 +1,7 @@
 """The provenance table of the report: one row per run the figures need, whatever its state.
 
 `provenance` turns the run.json of every run into one table (experiment, seed, commit,
-device, wall time, versions): `status` is the run folder's state under repro.runs' done
+device, wall time, versions): `status` is the run folder's state under repro.done_rule's done
 rule (`done`, `incomplete`, `invalid` or `missing`), `problem` says why a run is not done,
 and `diverged` names where a seed's metrics went non-finite, so the report says what it
 was built from and what it was not.
@@ -16,7 +16,8 @@ import argparse
 
 import pandas as pd
 
-from repro import contracts, runs
+from repro import contracts, done_rule, run_plan
+from repro.atomic import atomic_write_text
 from repro.experiments import ALL_FIGURES
 
 PROVENANCE_COLUMNS = list(contracts.PROVENANCE_COLUMNS)
@@ -36,9 +37,9 @@ def _first(record: dict, *keys, default=""):
 
 
 def provenance_row(scale: str, experiment: str, seed: int, root: str = contracts.RESULTS) -> dict:
-    """One row of the provenance table from a run folder (repro.runs.inspect)."""
-    folder = runs.run_dir(scale, experiment, seed, root)
-    status = runs.inspect(folder, runs.Identity(scale, experiment, seed))
+    """One row of the provenance table from a run folder (repro.done_rule.inspect_run)."""
+    folder = contracts.run_dir(scale, experiment, seed, root)
+    status = done_rule.inspect_run(folder, contracts.Identity(scale, experiment, seed))
     row = dict.fromkeys(PROVENANCE_COLUMNS, "")
     row.update(experiment=experiment, seed=seed, path=folder,
                status=PROVENANCE_STATUS[status.state], problem="; ".join(status.reasons),
@@ -68,7 +69,7 @@ def provenance_row(scale: str, experiment: str, seed: int, root: str = contracts
 def provenance(figures, scale: str, seeds: int | None = None,
                root: str = contracts.RESULTS) -> pd.DataFrame:
     """Provenance of every run the figures need, whatever its state."""
-    rows = [provenance_row(scale, e, s, root) for e, s in runs.planned_runs(figures, scale, seeds)]
+    rows = [provenance_row(scale, e, s, root) for e, s in run_plan.planned_runs(figures, scale, seeds)]
     return pd.DataFrame(rows, columns=PROVENANCE_COLUMNS)
 
 
@@ -83,8 +84,6 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
 
     table = provenance(args.figures, args.scale, args.seeds, args.root)
-    from repro.atomic import atomic_write_text
-
     atomic_write_text(args.out, table.to_csv(index=False))
     counts = table["status"].value_counts()
     print(f"{args.out}: " + ", ".join(f"{int(counts.get(v, 0))} {v}" for v in PROVENANCE_STATUS.values()))

@@ -3,7 +3,7 @@
 For every scale with run folders under `results/<scale>/runs/`, one row per figure: its
 experiments, seeds per experiment, the runs planned (experiments x seeds), and how many of
 them are complete, incomplete, invalid or absent under the done rule
-(`repro.contracts.is_done`, applied by `repro.runs.inspect`), and how many complete ones
+(`repro.done_rule.is_done`, applied by `repro.done_rule.inspect_run`), and how many complete ones
 diverged (a non-finite metric, carried forward in figures and claims). "all figures"
 counts each run once; "not planned" counts run folders no figure plans (a sanity run, an
 extra seed). The table is what the README shows between `<!-- status:begin -->` and
@@ -20,7 +20,7 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
-from repro import contracts, experiments, generated, runs
+from repro import contracts, done_rule, experiments, generated, run_plan
 
 BLOCK = generated.Block("status")
 ALL = "all figures"
@@ -65,7 +65,7 @@ def _seeds(counts: list[int]) -> str:
     return str(lo) if lo == hi else f"{lo}-{hi}"
 
 
-def _row(scale: str, figure: str, statuses: dict[tuple[str, int], runs.RunStatus],
+def _row(scale: str, figure: str, statuses: dict[tuple[str, int], done_rule.RunStatus],
          planned: bool = True) -> Row:
     states = [s.state for s in statuses.values()]
     per_experiment: dict[str, int] = {}
@@ -89,9 +89,9 @@ def rows(root: str | os.PathLike = contracts.RESULTS) -> list[Row]:
         if not found:
             continue
         figures = list(experiments.FIGURES)
-        statuses = runs.survey(figures, scale, root=root)
+        statuses = run_plan.survey(figures, scale, root=root)
         for figure in figures:
-            keys = runs.planned_runs([figure], scale)
+            keys = run_plan.planned_runs([figure], scale)
             out.append(_row(scale, figure, {k: statuses[k] for k in keys}))
         out.append(_row(scale, ALL, statuses))
         extra = {}
@@ -99,7 +99,7 @@ def rows(root: str | os.PathLike = contracts.RESULTS) -> list[Row]:
             identity = contracts.Identity(scale, folder.parent.name, contracts.seed_of_dir(folder.name))
             key = (identity.experiment, identity.seed)
             if key not in statuses:
-                status = runs.inspect(folder, identity)
+                status = done_rule.inspect_run(folder, identity)
                 if status.state != "absent":
                     extra[key] = status
         if extra:

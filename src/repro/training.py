@@ -2,7 +2,7 @@
 
 `run(config, seed, out_dir)` builds the agent of a run config (`repro.config.RunConfig`,
 from `repro.config.resolve`), evaluates it before training and after every chunk, and
-writes the run folder under the rules of `repro.runs`:
+writes the run folder under the rules of `repro.publishing`:
 
 - `metrics.csv`: one row per evaluation; columns `env_steps` (agent decisions, the paper's
   2e8 unit), `raw_steps` (0.02 s control steps), `reward`, `success`, `easy_success`
@@ -16,7 +16,7 @@ writes the run folder under the rules of `repro.runs`:
 The folder is locked for the whole run (a second writer is refused), a folder holding a
 complete run or a checkpoint of another config is refused unless `force`, the rows so far
 are staged after every evaluation (`folder/.staging/`), and the finished files are
-published together, run.json last (`repro.runs.publish`).
+published together, run.json last (`repro.publishing.publish`).
 
 A run is resumable: every `checkpoint_every` evaluations the training state, the rows so
 far and the elapsed time go to `out_dir/checkpoint.ckpt` through `repro.checkpoint`; a
@@ -31,24 +31,28 @@ from __future__ import annotations
 import dataclasses
 import datetime
 import functools
+import hashlib
 import math
 import os
 import platform
 import subprocess
 import sys
 import time
+from importlib import metadata
 from pathlib import Path
 from typing import Callable
 
 import jax
 import numpy as np
 
-from repro import checkpoint, runs
+from repro import checkpoint, done_rule, policy, publishing, run_json, run_layout, run_request
 from repro.agents import registry
+from repro.agents.base import Agent
 from repro.config import RunConfig, as_run_config
-from repro.agents.base import Agent  # noqa: F401  (re-exported: docs/interfaces.md names it here)
-# The run-folder contract lives in repro.runs; these names stay importable from here.
-from repro.runs import CHECKPOINT_NAME, SHARED_COLUMNS, TIMING_COLUMNS, metrics_csv  # noqa: F401
+from repro.contracts import METRICS, POLICY, SHARED_COLUMNS, TIMING_COLUMNS, Identity
+from repro.evaluation import run_keys
+from repro.metrics_io import metrics_csv, read_metrics
+from repro.run_layout import CHECKPOINT_NAME
 
 VERSIONED_PACKAGES = ("repro", "jax", "jaxlib", "flax", "optax", "mujoco", "mujoco-mjx", "numpy")
 
@@ -105,8 +109,6 @@ def git_commit() -> dict:
 def source_hash() -> str:
     """SHA-256 of the package's source: every .py file under the installed `repro` package,
     by relative path and content, so an uncommitted change counts."""
-    import hashlib
-
     package = Path(__file__).resolve().parent
     digest = hashlib.sha256()
     for path in sorted(package.rglob("*.py")):
@@ -130,8 +132,6 @@ def describe_code(code: dict | None) -> str:
 
 
 def package_versions() -> dict:
-    from importlib import metadata
-
     versions = {"python": platform.python_version()}
     for name in VERSIONED_PACKAGES:
         try:
@@ -162,14 +162,9 @@ def _format_eta(seconds: float) -> str:
     return f"{hours}:{rest // 60:02d}:{rest % 60:02d}" if hours else f"{rest // 60}:{rest % 60:02d}"
 
 
-def run_keys(key: jax.Array) -> tuple[jax.Array, jax.Array]:
-    """(init key, evaluation root) of a run's key; evaluation i uses fold_in(root, i)."""
-    return jax.random.fold_in(key, 0), jax.random.fold_in(key, 1)
-
-
 def make_train(agent: Agent) -> Callable[[jax.Array], tuple[object, dict]]:
-    """The whole run as one pure function `train(key) -> (final state, history)`
-    (STYLE.md: make_train(cfg) -> train(key)): jit it, or vmap it over seeds' keys.
+    """The whole run as one pure function `train(key) -> (final state, history)`, as
+    purejaxrl writes it (`make_train(config) -> train(key)`): jit it, or vmap it over seeds' keys.
 
     history["evaluations"][name] has one entry per evaluation (num_chunks + 1, the first
     before training), history["chunks"][name] one per chunk. The keys are derived as in
@@ -215,7 +210,7 @@ def state_bytes(agent: Agent) -> dict:
 
 def run_record(resolved: dict, seed: int, evaluations: int, num_evals: int, provenance: dict,
                columns: list[str], **timing) -> dict:
-    """The run.json of a run (before `repro.runs.publish` adds its status and files): the
+    """The run.json of a run (before `repro.publishing.publish` adds its status and files): the
     config, identity, evaluations so far, provenance (git, versions, device, state sizes),
     the timing fields (compile_s, wall_s, train_s, eval_s, started, resumed_from_chunk,
     compilation_cache, and seed_group for a seed group) and the metrics.csv columns."""
@@ -252,9 +247,7 @@ def metrics_row(agent: Agent, chunks_done: int, result: dict, chunk_metric_names
 
 def kept_files(config: dict, seed: int, state, chunks: int, env_steps: int) -> dict[str, bytes]:
     """Files published with a finished run beside metrics.csv: its kept policy."""
-    from repro import policy  # here, not at the top: repro.policy imports this module
-
-    return {policy.POLICY_NAME: policy.policy_bytes(config, seed, state, chunks, env_steps)}
+    return {POLICY: policy.policy_bytes(config, seed, state, chunks, env_steps)}
 
 
 def _checkpoint_meta(path: Path) -> dict | None:
@@ -282,7 +275,7 @@ def check_checkpoint(path: Path, wanted: dict, config_hash: str, force: bool,
     differs = _config_differences(meta, wanted, config_hash)
     if differs:
         if not force:
-            raise runs.RunError(f"{path} is the checkpoint of another config ({', '.join(differs)}); "
+            raise run_layout.RunError(f"{path} is the checkpoint of another config ({', '.join(differs)}); "
                                 "pass --force to discard it and start over")
         path.unlink()
         return None
@@ -300,7 +293,7 @@ def check_checkpoint(path: Path, wanted: dict, config_hash: str, force: bool,
         path.unlink()  # --force: start over under this code
         return None
     if not allow_code_change:
-        raise runs.RunError(
+        raise run_layout.RunError(
             f"{path} was written by {describe_code(written)}; this is {describe_code(now)}. "
             "Resuming would mix the rows of two programs in one run: pass --allow-code-change "
             "to resume anyway (run.json then records every code and the chunk where it changed), "
@@ -310,7 +303,7 @@ def check_checkpoint(path: Path, wanted: dict, config_hash: str, force: bool,
 
 def _config_differences(meta: dict, wanted: dict, config_hash: str) -> list[str]:
     if "fingerprint" in meta:
-        return runs.config_diff(meta["fingerprint"], wanted)
+        return run_json.config_diff(meta["fingerprint"], wanted)
     # written before checkpoints recorded their config: only the hash is known
     return [] if meta.get("config_hash") == config_hash else [
         f"config hash {meta.get('config_hash')} != {config_hash} (the fields are not recorded)"]
@@ -333,29 +326,29 @@ def run(
     progress:         called with one line per evaluation (None: silent).
     checkpoint_every: evaluations between checkpoints; 0 turns checkpoints and resume off.
     force:            retrain over a complete run, an invalid folder, or a checkpoint or
-                      staged run of another config (otherwise a repro.runs.RunError).
+                      staged run of another config (otherwise a repro.run_layout.RunError).
     allow_code_change: resume a checkpoint written by other code (commit or package
                       source); run.json's `code_history` then names every code and the
                       chunk where it took over. Without it such a resume is a RunError.
-    Returns the rows of metrics.csv as dicts. Raises repro.runs.RunError (RunLocked when
+    Returns the rows of metrics.csv as dicts. Raises repro.run_layout.RunError (RunLocked when
     another process writes the folder) before anything is compiled, and
-    repro.runs.DiskFull when the disk fills up (the run stays resumable).
+    repro.run_layout.DiskFull when the disk fills up (the run stays resumable).
     """
-    seed = runs.check_seed(seed)
+    seed = run_request.check_seed(seed)
     out_dir = Path(out_dir)
     resolved = as_run_config(config).to_dict()
-    problem = runs.out_dir_problem(out_dir) or runs.overrides_problem(out_dir, resolved)
+    problem = run_layout.out_dir_problem(out_dir) or done_rule.overrides_problem(out_dir, resolved)
     if problem:
-        raise runs.RunError(problem)
+        raise run_layout.RunError(problem)
     say = progress or (lambda line: None)
-    identity = runs.Identity(resolved["scale"]["name"], resolved["experiment"]["name"], seed)
-    wanted = runs.fingerprint(resolved, seed)
-    with runs.disk_full_is_an_error(out_dir), runs.locked(out_dir):
-        runs.claim(out_dir, identity, wanted, force=force)
-        if runs.finish_publish(out_dir):  # a kill interrupted the publish of a finished run
+    identity = Identity(resolved["scale"]["name"], resolved["experiment"]["name"], seed)
+    wanted = run_json.fingerprint(resolved, seed)
+    with run_layout.disk_full_is_an_error(out_dir), publishing.locked(out_dir):
+        publishing.claim(out_dir, identity, wanted, force=force)
+        if publishing.finish_publish(out_dir):  # a kill interrupted the publish of a finished run
             say(f"[{identity.experiment} seed {seed}] published the finished run staged in "
-                f"{runs.staging_dir(out_dir)}")
-            return [dict(r) for r in runs.read_metrics(out_dir / runs.METRICS).rows]
+                f"{run_layout.staging_dir(out_dir)}")
+            return [dict(r) for r in read_metrics(out_dir / METRICS).rows]
         return _train(resolved, seed, out_dir, say, checkpoint_every, force, wanted,
                       allow_code_change)
 
@@ -441,9 +434,9 @@ def _train(resolved: dict, seed: int, out_dir: Path, say, checkpoint_every: int,
         )
 
     def finish() -> list[dict]:
-        files = {runs.METRICS: metrics_csv(rows, columns)}
+        files = {METRICS: metrics_csv(rows, columns)}
         files.update(kept_files(resolved, seed, state, agent.num_chunks, rows[-1]["env_steps"]))
-        runs.publish(out_dir, files, record())  # removes the checkpoint
+        publishing.publish(out_dir, files, record())  # removes the checkpoint
         return rows
 
     if not rows:
@@ -451,7 +444,7 @@ def _train(resolved: dict, seed: int, out_dir: Path, say, checkpoint_every: int,
         if not agent.num_chunks:
             report(rows[-1])
             return finish()
-        runs.stage(out_dir, {runs.METRICS: metrics_csv(rows, columns)}, record())
+        publishing.stage(out_dir, {METRICS: metrics_csv(rows, columns)}, record())
         report(rows[-1])
 
     for chunk in range(done_chunks, agent.num_chunks):
@@ -464,7 +457,7 @@ def _train(resolved: dict, seed: int, out_dir: Path, say, checkpoint_every: int,
         if chunk + 1 == agent.num_chunks:
             report(rows[-1])
             break
-        runs.stage(out_dir, {runs.METRICS: metrics_csv(rows, columns)}, record())
+        publishing.stage(out_dir, {METRICS: metrics_csv(rows, columns)}, record())
         # ---- checkpoint (before the progress line: a kill while reporting loses nothing)
         if ckpt is not None and (chunk + 1) % checkpoint_every == 0:
             ckpt.save(ckpt_path, state, {

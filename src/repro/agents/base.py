@@ -6,7 +6,7 @@ from typing import Any, Callable, NamedTuple
 
 import jax
 
-from repro import evaluation
+from repro import evaluation, stacking
 
 TrainState = Any
 
@@ -33,8 +33,6 @@ def task_env(cfg, env=None):
     num_cubes, control, pd_steps, goal, episode_steps, early_termination, backend."""
     if env is not None:
         return env
-    from repro import stacking  # here, not at the top: importing an agent need not load MJX
-
     return stacking.env_for_task(cfg.num_cubes, cfg.control, cfg.pd_steps, cfg.episode_steps,
                                  early_termination=cfg.early_termination,
                                  goal=cfg.goal, backend=cfg.backend)
@@ -43,9 +41,7 @@ def task_env(cfg, env=None):
 def training_envs(cfg, env) -> tuple[Callable, Callable]:
     """(reset, step) of the rollout environments, vmapped over `cfg.num_envs` keys / states:
     `env` wrapped in repro.stacking.AutoReset with cfg's `auto_reset` mode."""
-    from repro.stacking import AutoReset
-
-    train_env = AutoReset(env, mode=cfg.auto_reset)
+    train_env = stacking.AutoReset(env, mode=cfg.auto_reset)
     return jax.vmap(train_env.reset), jax.vmap(train_env.step)
 
 

@@ -7,7 +7,8 @@ base)` is the one place where an experiment and a scale touch these fields: ever
 `config_for` starts from it, then applies the scale's own reductions
 (`Scale.agent_overrides[agent]`, so a budget lives with its scale, not inside the agents).
 
-This module imports no JAX: the experiment registry and the Snakefile read configs too.
+This module imports no JAX and nothing of the package but `repro.contracts`: the experiment
+registry (which takes the authors' budget from here) and the Snakefile read configs too.
 """
 
 from __future__ import annotations
@@ -19,7 +20,29 @@ import typing
 from dataclasses import dataclass
 from typing import Literal
 
-from repro import contracts, experiments
+from repro import contracts
+from repro.contracts import Architecture, AutoResetMode, Backend, Control
+
+REFERENCE_ENV_STEPS = 200_000_000
+"""The authors' num_timesteps (every training script's Args), from which their hard-reset
+interval is derived."""
+HARD_RESETS_PER_RUN = 50
+"""The authors' num_reset_steps: every script hard-resets all training environments every
+num_training_step // num_reset_steps iterations (after that iteration's gradient steps)."""
+
+
+def reference_hard_reset_decisions(num_envs: int, unroll_length: int) -> int:
+    """Decisions per environment between two hard resets in the authors' schedule at their
+    budget: (REFERENCE_ENV_STEPS // (num_envs * unroll_length)) // HARD_RESETS_PER_RUN
+    iterations of `unroll_length` decisions (CRL 1024 x 64: 61 x 64 = 3904; PPO 2048 x 160:
+    12 x 160 = 1920)."""
+    iterations = REFERENCE_ENV_STEPS // (num_envs * unroll_length) // HARD_RESETS_PER_RUN
+    return iterations * unroll_length
+
+
+def hard_reset_iterations(decisions: int, unroll_length: int) -> int:
+    """Iterations between hard resets that keep about `decisions` per environment (>= 1)."""
+    return max(1, round(decisions / unroll_length))
 
 
 @dataclass(frozen=True)
@@ -31,13 +54,13 @@ class TaskConfig:
     """Registry name of the experiment this config was resolved for (empty when built by hand)."""
     num_cubes: int = 1
     """Cubes N of the stacking task; the goal is an N-cube tower."""
-    control: Literal["raw", "pd"] = "pd"
+    control: Control = "pd"
     """"raw" forces or "pd" waypoints (PD-n, paper Section 4)."""
     pd_steps: int = 5
     """n of PD-n: raw control steps per decision."""
     goal: str = "tower"
     """Goal shape (`repro.stacking.goals.GOALS`): the paper's N-cube tower."""
-    backend: Literal["mjx", "host"] = "mjx"
+    backend: Backend = "mjx"
     """Where the physics runs: "mjx" (every registry run, CPU and GPU: one engine for all
     results) or "host" (native MuJoCo on the CPU threads; several times faster on a CPU
     from 3 cubes, results/bench/, so `--set backend=host` is the fast way to try a variant
@@ -46,13 +69,13 @@ class TaskConfig:
     """Raw control steps per episode; None means the task's 100 + 50 N."""
     early_termination: bool = False
     """End an episode when a cube leaves the workspace box, as a terminal step (no bootstrap).
-    Decided per experiment from the authors' script for it (`experiments.early_termination_of`)."""
-    auto_reset: Literal["first_state", "fresh"] = "first_state"
+    Decided per experiment from the authors' script for it (`Experiment.terminates_early`)."""
+    auto_reset: AutoResetMode = "first_state"
     """How a finished rollout environment restarts: from its own first state (same cubes,
     same goal; the authors' AutoResetWrapper) or from a fresh draw (the ext_reset figure)."""
     hard_reset_interval: int = 0
     """Iterations between hard resets of every rollout environment (fresh starts and goals);
-    0 never. `config_for` sets the authors' interval (`experiments.hard_reset_interval`)."""
+    0 never. `config_for` sets the authors' interval (`hard_reset_iterations`)."""
 
     # --- budget (from the scale) ---
     env_steps: int = 200_000_000
@@ -69,7 +92,7 @@ class TaskConfig:
     """Decisions per environment per iteration; an iteration is num_envs x unroll_length steps."""
 
     # --- towers (nets.py) ---
-    architecture: Literal["mlp", "residual"] = "mlp"
+    architecture: Architecture = "mlp"
     """Tower of every network of the agent."""
     depth: int = 4
     """Hidden layers of each tower."""
@@ -154,14 +177,14 @@ def task_fields(experiment, scale, base: TaskConfig) -> dict:
         width=width,
         depth=depth,
         auto_reset=experiment.auto_reset,
-        early_termination=experiments.early_termination_of(experiment),
+        early_termination=experiment.terminates_early,
     )
     if experiment.entropy_cost is not None:
         kw["entropy_cost"] = experiment.entropy_cost
     kw.update(scale.agent_overrides.get(experiment.agent, {}))
     unroll = kw.get("unroll_length", base.unroll_length)
-    kw["hard_reset_interval"] = experiments.hard_reset_interval(
-        experiments.reference_hard_reset_decisions(base.num_envs, base.unroll_length), unroll)
+    kw["hard_reset_interval"] = hard_reset_iterations(
+        reference_hard_reset_decisions(base.num_envs, base.unroll_length), unroll)
     return kw
 
 

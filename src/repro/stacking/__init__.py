@@ -1,6 +1,6 @@
 """GPU-native block stacking on MJX (paper Section 3)."""
 
-from repro.stacking.env import AUTO_RESET_MODES, CONTROLS, AutoReset, State, StackingEnv, episode_raw_steps
+from repro.stacking.env import AutoReset, State, StackingEnv, episode_raw_steps
 from repro.stacking.goals import GOALS
 from repro.stacking.protocol import Env
 from repro.stacking.registry import BACKENDS, env_for_task, make
@@ -14,7 +14,7 @@ from repro.stacking.matching import (
 from repro.stacking.scene import SolverOptions, build_mjcf, build_model
 
 __all__ = [
-    "AUTO_RESET_MODES", "AutoReset", "BACKENDS", "CONTROLS", "EASY_SUCCESS_THRESHOLD", "Env", "GOALS", "SUCCESS_THRESHOLD", "SolverOptions",
+    "AutoReset", "BACKENDS", "EASY_SUCCESS_THRESHOLD", "Env", "GOALS", "SUCCESS_THRESHOLD", "SolverOptions",
     "StackingEnv", "State", "build_mjcf", "build_model", "dense_reward", "env_for_task", "episode_raw_steps",
     "make", "matched_distances", "success_metrics",
 ]

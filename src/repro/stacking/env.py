@@ -18,10 +18,9 @@ import jax.numpy as jnp
 from flax import struct
 from mujoco import mjx
 
+from repro.contracts import AUTO_RESETS, CONTROLS
 from repro.stacking import control, goals, matching, scene
 
-CONTROLS = ("raw", "pd")
-AUTO_RESET_MODES = ("first_state", "fresh")
 SUBSTEPS = round(scene.CONTROL_DT / scene.SIM_DT)  # physics steps per raw control step
 
 
@@ -261,8 +260,8 @@ class AutoReset:
     """
 
     def __init__(self, env: StackingEnv, mode: str = "first_state"):
-        if mode not in AUTO_RESET_MODES:
-            raise ValueError(f"unknown auto-reset mode {mode!r}; allowed: {AUTO_RESET_MODES}")
+        if mode not in AUTO_RESETS:
+            raise ValueError(f"unknown auto-reset mode {mode!r}; allowed: {AUTO_RESETS}")
         self.env = env
         self.mode = mode
 

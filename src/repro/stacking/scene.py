@@ -11,6 +11,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import mujoco
+
 HALF_SIZE = 0.02  # m; 4 cm cubes
 DENSITY = 1240.0  # kg / m^3
 CUBE_MASS = DENSITY * (2 * HALF_SIZE) ** 3  # about 0.0794 kg
@@ -111,6 +113,4 @@ def build_mjcf(num_cubes: int, solver: SolverOptions = SolverOptions()) -> str:
 
 def build_model(num_cubes: int, solver: SolverOptions = SolverOptions()):
     """A compiled `mujoco.MjModel` of the scene."""
-    import mujoco
-
     return mujoco.MjModel.from_xml_string(build_mjcf(num_cubes, solver))

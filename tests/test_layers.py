@@ -1,0 +1,181 @@
+"""The package is layered: no module of src/repro imports, directly or through others, a
+module that imports it back (at module level or inside a function: both are arrows), and
+function-local imports do not stand in for a layering. The only ones left keep a command
+from importing what it does not need (listed in ALLOWED_LOCAL with the reason)."""
+
+from __future__ import annotations
+
+import ast
+import subprocess
+import sys
+from pathlib import Path
+
+SRC = Path(__file__).resolve().parents[1] / "src"
+
+ALLOWED_LOCAL = {
+    # The command line checks a request before anything heavy is imported: the train, eval,
+    # render, campaign and bench commands import JAX (and render MuJoCo, after setting
+    # MUJOCO_GL) only once their arguments are known to be good.
+    ("repro.cli", "repro.training"), ("repro.cli", "repro.config"), ("repro.cli", "repro.multiseed"),
+    ("repro.cli", "repro.policy"), ("repro.cli", "repro.campaign"), ("repro.cli", "repro.bench"),
+    # Asks whether JAX already initialised its backends, without importing JAX itself (the
+    # module runs before JAX is imported, to set XLA_FLAGS).
+    ("repro._xla_flags", "jax._src"),
+    # An optional dependency (an .mp4 needs imageio with ffmpeg; a .gif only pillow).
+    ("repro.policy", "imageio.v3"),
+}
+"""(module, imported) pairs allowed inside a function."""
+
+LIGHT = ("repro.cli", "repro.contracts", "repro.done_rule", "repro.publishing", "repro.run_plan",
+         "repro.run_request", "repro.preflight", "repro.archive", "repro.calibration",
+         "repro.experiments", "repro.agents.task_config", "repro.status")
+"""Modules the Snakefile, the fast commands and the GPU slot wrapper import: no JAX, MuJoCo,
+flax or pandas behind them."""
+
+
+def modules(src: Path = SRC) -> dict[str, Path]:
+    out = {}
+    for path in sorted(src.rglob("*.py")):
+        parts = path.relative_to(src).with_suffix("").parts
+        if parts[-1] == "__init__":
+            parts = parts[:-1]
+        out[".".join(parts)] = path
+    return out
+
+
+def _targets(name: str, is_package: bool, node, known: dict) -> list[str]:
+    """The known modules an import statement of module `name` loads (its own name first
+    resolved for relative imports; `from pkg import mod` is the module pkg.mod)."""
+    if isinstance(node, ast.Import):
+        found = [a.name for a in node.names]
+    else:
+        base = node.module or ""
+        if node.level:
+            parts = name.split(".") if is_package else name.split(".")[:-1]
+            parts = parts[:len(parts) - (node.level - 1)]
+            base = ".".join(parts + ([node.module] if node.module else []))
+        found = [f"{base}.{a.name}" if f"{base}.{a.name}" in known else base for a in node.names]
+    out = []
+    for target in found:
+        while target and target not in known:
+            target = target.rpartition(".")[0]
+        if target and target != name:
+            out.append(target)
+    return out
+
+
+def import_graph(src: Path = SRC) -> tuple[dict[str, set[str]], list[tuple[str, str, int]]]:
+    """(module -> the package modules it imports anywhere in it, and every import inside a
+    function or class body as (module, imported name, line))."""
+    known = modules(src)
+    graph: dict[str, set[str]] = {name: set() for name in known}
+    local = []
+    for name, path in known.items():
+        tree = ast.parse(path.read_text(), str(path))
+        top = set()
+        for stmt in tree.body:  # module level, including under if / try
+            if not isinstance(stmt, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+                top.update(id(n) for n in ast.walk(stmt))
+        for node in ast.walk(tree):
+            if not isinstance(node, (ast.Import, ast.ImportFrom)):
+                continue
+            graph[name].update(_targets(name, path.name == "__init__.py", node, known))
+            if id(node) not in top:
+                for alias in node.names:
+                    what = alias.name if isinstance(node, ast.Import) else (node.module or "")
+                    targets = _targets(name, path.name == "__init__.py", node, known)
+                    local.append((name, targets[0] if targets else what, node.lineno))
+    return graph, local
+
+
+def cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The import circles: one path per strongly connected component of two or more
+    modules (or a module importing itself), as a -> b -> ... -> a."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    found = []
+
+    def connect(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on_stack.add(v)
+        for w in sorted(graph[v]):
+            if w not in index:
+                connect(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = []
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                component.append(w)
+                if w == v:
+                    break
+            if len(component) > 1 or v in graph[v]:
+                found.append(_path(graph, set(component)))
+
+    for v in sorted(graph):
+        if v not in index:
+            connect(v)
+    return found
+
+
+def _path(graph: dict[str, set[str]], component: set[str]) -> list[str]:
+    """A circle through the component, from its first module back to it (breadth first)."""
+    start = min(component)
+    previous = {start: None}
+    queue = [start]
+    while queue:
+        v = queue.pop(0)
+        for w in sorted(graph[v] & component):
+            if w == start:
+                path = [v]
+                while previous[path[-1]] is not None:
+                    path.append(previous[path[-1]])
+                return [start] + path[::-1][1:] + [start] if len(path) > 1 or v != start else [start, start]
+            if w not in previous:
+                previous[w] = v
+                queue.append(w)
+    return sorted(component)  # pragma: no cover - a component always has a circle
+
+
+def test_no_import_circle():
+    graph, _ = import_graph()
+    assert len(graph) > 40 and "repro.done_rule" in graph["repro.publishing"]  # it sees the package
+    found = cycles(graph)
+    assert not found, "import circles:\n" + "\n".join(" -> ".join(c) for c in found)
+
+
+def test_function_local_imports_are_the_listed_ones():
+    _, local = import_graph()
+    unlisted = sorted({(m, t) for m, t, _ in local} - ALLOWED_LOCAL)
+    where = [f"{m} imports {t} inside a function (line {line})" for m, t, line in local
+             if (m, t) in unlisted]
+    assert not where, "\n".join(where)
+
+
+def test_the_cycle_finder_finds_a_circle(tmp_path):
+    """The test above can fail: a circle through a function-local import is found."""
+    package = tmp_path / "pkg"
+    package.mkdir()
+    (package / "__init__.py").write_text("")
+    (package / "a.py").write_text("from pkg import b\n")
+    (package / "b.py").write_text("def f():\n    from pkg.c import g\n")
+    (package / "c.py").write_text("import pkg.a as a\n\ndef g():\n    pass\n")
+    (package / "d.py").write_text("from . import a\n")
+    graph, local = import_graph(tmp_path)
+    assert cycles(graph) == [["pkg.a", "pkg.b", "pkg.c", "pkg.a"]]
+    assert local == [("pkg.b", "pkg.c", 2)]
+
+
+def test_the_light_modules_import_no_jax():
+    code = ("import sys\n" + "".join(f"import {m}\n" for m in LIGHT)
+            + "print(sorted({m.split('.')[0] for m in sys.modules} & {'jax', 'jaxlib', 'mujoco', "
+              "'flax', 'pandas', 'optax'}))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=120, check=True).stdout
+    assert out.strip() == "[]", out
