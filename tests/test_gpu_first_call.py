@@ -1,6 +1,6 @@
 """The CPU rehearsal of the first GPU call (issue 21): `benchmarks/gpu_first_call.sh` run
 exactly as a GPU call runs it, with only its size knobs changed (SCALE=smoke, CUBES=1,
-SEEDS=2, REPEATS=1, longer time limits for a CPU that compiles slowly). A path, flag or output
+SEEDS=2, REPEATS=1, the one-cube controls, longer time limits for a CPU that compiles slowly). A path, flag or output
 mistake in the script (a run folder whose path names the wrong scale, a throughput mode
 that fails, an archive without the runs) fails here instead of on a rare GPU lease.
 """
@@ -16,13 +16,13 @@ from helpers import REPO
 
 from repro import done_rule
 
-CONTROLS = ("ppo_3c_pd5", "stablecrl_3c_pd5")
+CONTROLS = ("ppo_1c_pd5", "stablecrl_1c_pd5")  # the GPU call's: 3 cubes
 
 
 def test_first_call_trains_controls_and_measures_throughput(tmp_path):
     out = tmp_path / "out"
     env = {**os.environ, "OUT": str(out), "SCALE": "smoke", "CUBES": "1", "REPEATS": "1",
-           "SEEDS": "2", "CONTROL_S": "2400", "THROUGHPUT_S": "3000", "WORKER_S": "900"}
+           "SEEDS": "2", "CONTROLS": " ".join(CONTROLS), "CONTROL_S": "2400", "THROUGHPUT_S": "3000", "WORKER_S": "900"}
     done = subprocess.run(["bash", "benchmarks/gpu_first_call.sh"], cwd=REPO, env=env,
                           capture_output=True, text=True, timeout=3600)
     assert done.returncode == 0, (done.stdout + done.stderr)[-4000:]

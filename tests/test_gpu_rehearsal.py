@@ -40,18 +40,18 @@ def _import(archive, root) -> None:
 def test_fig2_call_writes_every_row(tmp_path):
     out = tmp_path / "out"
     env = {**os.environ, "OUT": str(out), "SCALE": "smoke", "BATCH": "64", "DECISIONS": "10",
-           "TIME_FACTOR": "12"}
+           "ENV_CUBES": "1,2", "PPO_CUBES": "1", "CRL_CUBES": "2", "TIME_FACTOR": "12"}
     done = subprocess.run(["bash", "benchmarks/fig2_throughput.sh"], cwd=REPO, env=env,
                           capture_output=True, text=True, timeout=3600)
     assert done.returncode == 0, (done.stdout + done.stderr)[-4000:]
     with open(out / "env_sps_gpu.csv", newline="") as f:
         physics = list(csv.DictReader(f))
-    assert {int(r["num_cubes"]) for r in physics} == {3, 4, 8}
+    assert {int(r["num_cubes"]) for r in physics} == {1, 2}
     with open(out / "sps_gpu.csv", newline="") as f:
         training = list(csv.DictReader(f))
     got = {(r["agent"], int(r["num_cubes"]), r["backend"]) for r in training
            if float(r["decisions_per_s"] or 0) > 0}
-    assert got == {("ppo", 3, "mjx"), ("ppo", 3, "host"), ("crl", 8, "mjx"), ("crl", 8, "host")}
+    assert got == {("ppo", 1, "mjx"), ("ppo", 1, "host"), ("crl", 2, "mjx"), ("crl", 2, "host")}
     for r in physics + training:
         assert r["device"].startswith("cpu") and len(r["commit"]) == 40
 
