@@ -12,8 +12,8 @@ from pathlib import Path
 
 import pytest
 
-from repro import (calibration, cli, contracts, done_rule, experiments, metrics_io, multiseed, publishing,
-                   run_json, run_layout, run_plan)
+from repro import (calibration, cli, contracts, done_rule, experiments, metrics_io, publishing,
+                   run_json, run_layout, run_plan, training)
 from repro.contracts import Identity
 
 SCALE = "smoke"
@@ -26,11 +26,11 @@ def no_training(monkeypatch):
     would train is recorded instead."""
     trained = []
 
-    def group(resolved, seeds, dirs, say):
-        trained.append(sorted(map(str, dirs.values())))
-        return {s: [] for s in seeds}
+    def group(request, *args):
+        trained.append(sorted(map(str, request.folders.values())))
+        return {s: [] for s in request.seeds}
 
-    monkeypatch.setattr(multiseed, "_train_group", group)
+    monkeypatch.setattr(training, "_train", group)
     return trained
 
 

@@ -16,7 +16,7 @@ ALLOWED_LOCAL = {
     # The command line checks a request before anything heavy is imported: the train, eval,
     # render, campaign and bench commands import JAX (and render MuJoCo, after setting
     # MUJOCO_GL) only once their arguments are known to be good.
-    ("repro.cli", "repro.training"), ("repro.cli", "repro.config"), ("repro.cli", "repro.multiseed"),
+    ("repro.cli", "repro.training"), ("repro.cli", "repro.config"),
     ("repro.cli", "repro.policy"), ("repro.cli", "repro.campaign"), ("repro.cli", "repro.bench"),
     # Asks whether JAX already initialised its backends, without importing JAX itself (the
     # module runs before JAX is imported, to set XLA_FLAGS).

@@ -47,7 +47,7 @@ def group_and_single(request, tmp_path_factory):
     """(agent, group root, single-seed folder of seed COMPARED)."""
     name = AGENTS[request.param]
     root = tmp_path_factory.mktemp(f"group_{request.param}")
-    multiseed.run_seeds(run_config.resolve(name, "smoke"), SEEDS, root, progress=None)
+    training.run_group(run_config.resolve(name, "smoke"), SEEDS, root, progress=None)
     return request.param, root / name, smoke_runs.single_run(request.param, COMPARED)
 
 

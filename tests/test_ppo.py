@@ -11,7 +11,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from repro import evaluation, experiments
+from repro import experiments
 from repro import config as run_config
 from repro.agents.ppo import losses
 from repro.agents.ppo import networks as ppo_networks
@@ -369,27 +369,33 @@ def test_first_state_auto_reset_and_hard_reset_schedule():
     assert not np.isclose(start_f, end_f).any()
 
 
-def test_whole_run_vmaps_over_seeds(point_agent):
-    """training.make_train(agent): the whole run as one function; vmapped over two seeds it
-    equals the host loop of init / train_chunk / evaluate, seed by seed."""
-    from repro import training
+def test_a_seed_group_program_equals_its_seeds_own_programs(point_agent):
+    """The device part of a run (repro.multiseed.Program): the vmapped program of a seed group
+    evaluates and trains each seed as that seed's own program does, chunk by chunk."""
+    from repro import multiseed
 
     _, agent = point_agent
-    keys = jax.random.split(jax.random.PRNGKey(5), 2)
-    final, history = jax.jit(jax.vmap(training.make_train(agent)))(keys)
-    assert history["evaluations"]["reward"].shape == (2, agent.num_chunks + 1)
-    assert history["chunks"]["policy_loss"].shape == (2, agent.num_chunks)
-    for i in range(2):
-        init_key, eval_root = evaluation.run_keys(keys[i])
-        state = agent.init(init_key)
-        rewards = [agent.evaluate(state, jax.random.fold_in(eval_root, 0))["reward"]]
+    seeds = [5, 6]
+    group = multiseed.group_program(agent, seeds)
+    state = group.init()
+    rewards = [[float(group.pick(jax.device_get(group.evaluate(state, 0)), i)["reward"])
+                for i in range(2)]]
+    for chunk in range(1, agent.num_chunks + 1):
+        state, metrics = group.train_chunk(state)
+        assert np.shape(metrics["policy_loss"]) == (2,)
+        rewards.append([float(group.pick(jax.device_get(group.evaluate(state, chunk)), i)["reward"])
+                        for i in range(2)])
+    for i, seed in enumerate(seeds):
+        own = multiseed.one_seed_program(agent, seed)
+        mine = own.init()
+        alone = [float(own.evaluate(mine, 0)["reward"])]
         for chunk in range(1, agent.num_chunks + 1):
-            state, _ = agent.train_chunk(state)
-            rewards.append(agent.evaluate(state, jax.random.fold_in(eval_root, chunk))["reward"])
-        np.testing.assert_allclose(history["evaluations"]["reward"][i], rewards, rtol=1e-4, atol=1e-4)
-        for a, b in zip(jax.tree.leaves(state.params), jax.tree.leaves(final.params)):
-            np.testing.assert_allclose(np.asarray(a), np.asarray(b)[i], rtol=1e-4, atol=1e-5)
-    a0, a1 = (jax.tree.leaves(final.params)[0][i] for i in range(2))
+            mine, _ = own.train_chunk(mine)
+            alone.append(float(own.evaluate(mine, chunk)["reward"]))
+        np.testing.assert_allclose([r[i] for r in rewards], alone, rtol=1e-4, atol=1e-4)
+        for a, b in zip(jax.tree.leaves(mine.params), jax.tree.leaves(group.seed_state(state, i).params)):
+            np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-4, atol=1e-5)
+    a0, a1 = (jax.tree.leaves(group.seed_state(state, i).params)[0] for i in range(2))
     assert not np.allclose(a0, a1)
 
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+from pathlib import Path
 
 import pytest
 
@@ -86,7 +87,7 @@ def test_set_refuses_bad_items_naming_the_problem(item, message):
 
 def test_train_with_set_needs_a_folder_outside_the_results_layout(monkeypatch, tmp_path, capsys):
     calls = []
-    monkeypatch.setattr(training, "run", lambda *a, **k: calls.append((a, k)))
+    monkeypatch.setattr(training, "train", lambda *a, **k: calls.append((a, k)))
     monkeypatch.chdir(tmp_path)
     base = ["train", "--experiment", "crl_4c_pd5", "--seed", "0", "--scale", "smoke",
             "--set", "entropy_cost=0.05", "--quiet"]
@@ -101,9 +102,10 @@ def test_train_with_set_needs_a_folder_outside_the_results_layout(monkeypatch, t
     assert exit_.value.code == 2 and "cannot read 'x'" in capsys.readouterr().err
 
     assert cli.main(base + ["--out", "variant"]) == 0
-    (config, seed, out), _ = calls[0]
+    (request, _), _ = calls[0]
+    config = run_config.RunConfig.from_dict(request.config)
     assert config.overrides == (("entropy_cost", 0.05),) and config.agent.entropy_cost == 0.05
-    assert str(out) == "variant" and seed == 0
+    assert request.folders == {0: Path("variant")}
 
 
 def test_a_run_with_overrides_in_the_layout_is_invalid(tmp_path):
@@ -139,14 +141,12 @@ def test_the_backend_is_a_recorded_agent_field_and_reaches_the_env():
 
 
 def test_the_drivers_refuse_overrides_in_the_layout_before_creating_anything(tmp_path):
-    from repro import multiseed
-
     cfg = run_config.resolve("crl_1c_pd5", "smoke", ["entropy_cost=0.05"])
     inside = tmp_path / contracts.run_dir("smoke", "crl_1c_pd5", 0, root="results")
     with pytest.raises(run_layout.RunError, match="not the registry's crl_1c_pd5"):
         training.run(cfg, 0, inside, progress=None)
     with pytest.raises(run_layout.RunError, match="not the registry's crl_1c_pd5"):
-        multiseed.run_seeds(cfg, [0, 1], inside.parent.parent, progress=None)
+        training.run_group(cfg, [0, 1], inside.parent.parent, progress=None)
     assert not (tmp_path / "results").exists()
     assert done_rule.overrides_problem(tmp_path / "variant", cfg.to_dict()) is None
     assert done_rule.overrides_problem(inside, run_config.resolve("crl_1c_pd5", "smoke").to_dict()) is None

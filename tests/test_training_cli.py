@@ -94,13 +94,13 @@ def test_module_entry_point_list_and_error(tmp_path):
 
 def test_train_command_resolves_and_uses_the_path_contract(monkeypatch, tmp_path):
     calls = []
-    monkeypatch.setattr(training, "run", lambda *a, **k: calls.append((a, k)))
+    monkeypatch.setattr(training, "train", lambda *a, **k: calls.append((a, k)))
     monkeypatch.chdir(tmp_path)
     assert cli.main(["train", "--experiment", "ppo_5c_raw", "--seed", "3", "--scale", "gpu",
                      "--quiet"]) == 0
-    (config, seed, out), kwargs = calls[0]
-    assert config == run_config.resolve("ppo_5c_raw", "gpu") and seed == 3
-    assert Path(out) == Path("results/gpu/runs/ppo_5c_raw/seed3")
+    (request, _), kwargs = calls[0]
+    assert request.config == run_config.resolve("ppo_5c_raw", "gpu").to_dict()
+    assert request.folders == {3: Path("results/gpu/runs/ppo_5c_raw/seed3")} and not request.batched
     assert kwargs["checkpoint_every"] == 1 and kwargs["force"] is False
 
 

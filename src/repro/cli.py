@@ -24,8 +24,8 @@ import os
 import sys
 from pathlib import Path
 
-from repro import (archive, atomic, contracts, done_rule, experiments, preflight, run_json, run_layout,
-                   run_request, status)
+from repro import (archive, atomic, contracts, experiments, preflight, run_layout, run_request,
+                   status)
 
 EXIT_USAGE = 2
 SEED_RANGE = "an integer 0 <= seed < 2**32 (4294967296) is allowed"
@@ -64,32 +64,28 @@ def cmd_train(args, parser: argparse.ArgumentParser) -> int:
     if args.out_root is not None and args.seeds is None:
         parser.error("--out-root is the folder of a seed group's <experiment>/seed<k> folders: "
                      "give it with --seeds A-B; with --seed K use --out (one run folder)")
+    if args.seeds is not None and args.out:
+        parser.error("--out names one run folder; with --seeds use --out-root "
+                     "(folders <out-root>/<experiment>/seed<k>)")
+    if args.seeds is not None and args.allow_code_change:
+        parser.error("--allow-code-change resumes a checkpoint; a seed group keeps none "
+                     "(use --seed K)")
     config = _run_config(args, parser)
-    if args.seeds is not None:
-        return _train_seed_group(args, parser, config)
-    out = Path(args.out) if args.out else default_out_dir(args.experiment, args.scale, args.seed)
-    problem = run_layout.out_dir_problem(out)
-    if problem:
-        parser.error(f"--out {problem}")
-    named = contracts.identity_of(out)
-    wanted = contracts.Identity(args.scale, args.experiment, args.seed)
-    if named is not None and named != wanted:
-        parser.error(f"--out {out} is the run folder of {named}, not of {wanted} "
-                     f"({', '.join(run_json.identity_mismatch(named, wanted))}); give the folder "
-                     f"{default_out_dir(args.experiment, args.scale, args.seed)} or one outside "
-                     "the results/<scale>/runs/<experiment>/seed<k> layout")
-    _refuse_overrides_in_layout(config, out, parser)
+    request = _run_request(args, parser, config)
     from repro import training  # imports JAX: only for commands that train
 
     progress = None if args.quiet else training.print_to_stderr
     try:
-        training.run(config, args.seed, out, progress=progress,
-                     checkpoint_every=args.checkpoint_every, force=args.force,
-                     allow_code_change=args.allow_code_change)
+        training.train(request, progress, checkpoint_every=0 if request.batched else args.checkpoint_every,
+                       force=args.force, allow_code_change=args.allow_code_change)
     except run_layout.RunError as err:
         parser.exit(EXIT_USAGE, f"{parser.prog}: error: {err}\n")
     if not args.quiet:
-        print(f"wrote {out / 'metrics.csv'} and {out / 'run.json'}", file=sys.stderr)
+        if request.batched:
+            print(f"wrote {len(request.seeds)} run folders under {request.where}", file=sys.stderr)
+        else:
+            out = request.folders[args.seed]
+            print(f"wrote {out / contracts.METRICS} and {out / contracts.MANIFEST}", file=sys.stderr)
     return 0
 
 
@@ -104,37 +100,21 @@ def _run_config(args, parser):
         parser.error(f"--set: {err}")
 
 
-def _refuse_overrides_in_layout(config, folder: Path, parser) -> None:
-    """repro.done_rule.overrides_problem, as a usage error before anything is compiled."""
-    problem = done_rule.overrides_problem(folder, config.to_dict())
-    if problem:
-        parser.error(problem)
-
-
-def _train_seed_group(args, parser, config) -> int:
-    """`train --seeds A-B [--out-root DIR]`: the seeds as one vmapped program (repro.multiseed)."""
-    if args.out:
-        parser.error("--out names one run folder; with --seeds use --out-root "
-                     "(folders <out-root>/<experiment>/seed<k>)")
-    if args.allow_code_change:
-        parser.error("--allow-code-change resumes a checkpoint; a seed group keeps none "
-                     "(use --seed K)")
+def _run_request(args, parser, config) -> run_request.RunRequest:
+    """The checked request of `train`'s arguments (repro.run_request): one seed into --out
+    (default: its folder of the results layout), or a seed group (`--seeds A-B`, one
+    vmapped program) into --out-root; usage errors before anything is compiled or created."""
     try:
+        if args.seeds is None:
+            out = Path(args.out) if args.out else default_out_dir(args.experiment, args.scale, args.seed)
+            return run_request.one_seed(config.to_dict(), args.seed, out)
         seeds = run_request.parse_seeds(args.seeds)
+        out_root = Path(args.out_root) if args.out_root else Path(contracts.runs_root(args.scale))
+        return run_request.seed_group(config.to_dict(), seeds, out_root)
+    except run_request.RequestError as err:
+        parser.error(f"{err.option} {err}" if err.option else str(err))
     except ValueError as err:
         parser.error(str(err))
-    out_root = Path(args.out_root) if args.out_root else Path(contracts.runs_root(args.scale))
-    _refuse_overrides_in_layout(config, contracts.run_dir_in(out_root, args.experiment, seeds[0]), parser)
-    from repro import multiseed, training  # import JAX: only for commands that train
-
-    progress = None if args.quiet else training.print_to_stderr
-    try:
-        multiseed.run_seeds(config, seeds, out_root, progress=progress, force=args.force)
-    except run_layout.RunError as err:
-        parser.exit(EXIT_USAGE, f"{parser.prog}: error: {err}\n")
-    if not args.quiet:
-        print(f"wrote {len(seeds)} run folders under {out_root / args.experiment}", file=sys.stderr)
-    return 0
 
 
 # ---------------------------------------------------------------- list

@@ -1,41 +1,67 @@
-"""Several seeds of one experiment as one vmapped program: one compile, one device, and one
-ordinary run folder per seed.
+"""The device part of a run: the agent's pure functions for one seed, or vmapped over the
+seeds of a group, as one `Program` that the host loop (`repro.training.train`) drives the
+same way whatever the number of seeds.
 
-`run_seeds(config, seeds, out_root)` vmaps the agent's `init`, `train_chunk` and `evaluate`
-over the seeds' keys and keeps the host loop of `repro.training.run`: an evaluation before
-training and after every chunk, one metrics.csv row per evaluation, run.json and, once
-complete, policy.msgpack, written into `out_root/<experiment>/seed<k>` for each seed exactly
-as a single-seed run writes them. The keys are the single-seed run's (`repro.evaluation.run_keys`),
-so seed k's files equal those of `repro train --seed k` up to float rounding of batched
-kernels, timing columns aside. `sps` of a seed is its own decisions per second of wall time
-(the program's total is that times the number of seeds; run.json names the group).
+A seed's keys are `repro.evaluation.run_keys(PRNGKey(seed))` in both, so seed k of a group
+evaluates the episodes `repro train --seed k` does, and its files equal that run's up to
+float rounding of batched kernels, timing columns aside. `sps` of a seed is its own
+decisions per second of wall time (the program's total is that times the number of seeds).
 
 Scalar integer counters of the state that no seed's randomness can reach (iteration and
 gradient-step counts, the replay buffer's size and write index) are kept unbatched when the
 agent's functions allow it: a `lax.cond` on such a counter (CRL's "is the buffer full
 enough to learn") then stays a branch instead of becoming a select that runs both sides for
 every seed.
-
-No checkpoints: a seed group is sized to finish in one job (a run longer than one job uses
-`repro train --seed K`, which resumes). Each folder follows `repro.publishing`: locked while the
-group trains, its rows staged after every evaluation, published (metrics.csv, run.json,
-policy.msgpack) only once the whole group is done.
 """
 
 from __future__ import annotations
 
-import contextlib
-import datetime
-import time
-from pathlib import Path
-from typing import Callable
+from typing import Callable, NamedTuple
 
 import jax
 import jax.numpy as jnp
 
-from repro import contracts, done_rule, metrics_io, publishing, run_json, run_layout, run_request, training
-from repro.config import as_run_config
+from repro.agents.base import Agent
 from repro.evaluation import run_keys
+
+
+class Program(NamedTuple):
+    """What the host loop runs on the device for the seeds of one run."""
+
+    init: Callable[[], object]
+    """() -> the training state of every seed."""
+    train_chunk: Callable[[object], tuple[object, dict]]
+    """state -> (state, chunk metrics): one chunk of every seed (jitted, the state donated)."""
+    evaluate: Callable[[object, int], dict]
+    """(state, evaluation index) -> reward, success, easy_success of every seed."""
+    seed_state: Callable[[object, int], object]
+    """(state, i) -> the i-th seed's state (its kept policy is taken from it)."""
+    pick: Callable[[dict, int], dict]
+    """(metrics of every seed, i) -> the i-th seed's."""
+
+
+def one_seed_program(agent: Agent, seed: int) -> Program:
+    """The agent's own jitted functions for one seed (no vmap: `repro train --seed`)."""
+    init_key, eval_root = run_keys(jax.random.PRNGKey(seed))
+    train_chunk = agent.train_chunk if hasattr(agent.train_chunk, "lower") else jax.jit(agent.train_chunk)
+    evaluate = agent.evaluate if hasattr(agent.evaluate, "lower") else jax.jit(agent.evaluate)
+    return Program(init=lambda: agent.init(init_key), train_chunk=train_chunk,
+                   evaluate=lambda state, index: evaluate(state, jax.random.fold_in(eval_root, index)),
+                   seed_state=lambda state, i: state, pick=lambda tree, i: tree)
+
+
+def group_program(agent: Agent, seeds: list[int]) -> Program:
+    """`init`, `train_chunk` and `evaluate` vmapped over the seeds' keys (`vmapped`)."""
+    keys = jnp.stack([jax.random.PRNGKey(s) for s in seeds])
+    init_keys, eval_roots = jax.vmap(run_keys)(keys)
+    init, train_chunk, evaluate, axes = vmapped(agent, init_keys)
+
+    def evaluate_all(state, index: int):
+        return evaluate(state, jax.vmap(lambda root: jax.random.fold_in(root, index))(eval_roots))
+
+    return Program(init=lambda: init(init_keys), train_chunk=train_chunk, evaluate=evaluate_all,
+                   seed_state=lambda state, i: seed_slice(state, axes, i),
+                   pick=lambda tree, i: {name: value[i] for name, value in tree.items()})
 
 
 # ---------------------------------------------------------------- vmapping
@@ -84,109 +110,3 @@ def seed_slice(state, axes, index: int):
     return jax.tree.map(lambda a, x: x if a is None else x[index], axes, state, is_leaf=_is_none)
 
 
-# ---------------------------------------------------------------- the group run
-
-
-def run_seeds(
-    config,
-    seeds: list[int],
-    out_root: str | Path,
-    progress: Callable[[str], None] | None = training.print_to_stderr,
-    force: bool = False,
-) -> dict[int, list[dict]]:
-    """Train `seeds` of a resolved config as one vmapped program; publish one run folder
-    per seed under `out_root/<experiment>/seed<k>` by the rules of `repro.publishing` (every
-    folder locked for the whole run, refused when it holds a complete run unless `force`,
-    rows staged after each evaluation, the finished files published together). Returns
-    seed -> metrics.csv rows; raises repro.run_layout.RunError before anything is compiled."""
-    seeds = run_request.check_seeds(seeds)
-    resolved = as_run_config(config).to_dict()
-    name, scale = resolved["experiment"]["name"], resolved["scale"]["name"]
-    dirs = {s: contracts.run_dir_in(out_root, name, s) for s in seeds}
-    for d in dirs.values():
-        problem = run_layout.out_dir_problem(d) or done_rule.overrides_problem(d, resolved)
-        if problem:
-            raise run_layout.RunError(problem)
-    with contextlib.ExitStack() as stack:
-        stack.enter_context(run_layout.disk_full_is_an_error(Path(out_root) / name))
-        for s in seeds:
-            stack.enter_context(publishing.locked(dirs[s]))
-            publishing.claim(dirs[s], contracts.Identity(scale, name, s), run_json.fingerprint(resolved, s),
-                       force=force)
-        return _train_group(resolved, seeds, dirs, progress or (lambda line: None))
-
-
-def _train_group(resolved: dict, seeds: list[int], dirs: dict, say) -> dict[int, list[dict]]:
-    wall_start = time.perf_counter()
-    started = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
-    cache_dir = training.configure_compilation_cache()
-    agent, _ = training.make_agent(resolved)
-    name = resolved["experiment"]["name"]
-    keys = jnp.stack([jax.random.PRNGKey(s) for s in seeds])
-    init_keys, eval_roots = jax.vmap(run_keys)(keys)
-    num_evals = agent.num_chunks + 1
-
-    init, train_chunk, evaluate, axes = vmapped(agent, init_keys)
-    t = time.perf_counter()
-    state = init(init_keys)
-    chunk_metric_names = list(jax.eval_shape(train_chunk, state)[1])
-    if agent.num_chunks:
-        train_chunk.lower(state).compile()
-    compile_s = time.perf_counter() - t
-    columns = list(contracts.SHARED_COLUMNS) + [
-        n for n in chunk_metric_names if n not in contracts.SHARED_COLUMNS]
-    provenance = {"git": training.git_commit(), "code": training.code_identity(),
-                  "versions": training.package_versions(),
-                  "device": training.device_info(), "state_bytes": training.state_bytes(agent)}
-    rows: dict[int, list[dict]] = {s: [] for s in seeds}
-    chunk_times: list[float] = []
-    eval_times: list[float] = []
-    label = f"{name} seeds {','.join(map(str, seeds))}"
-
-    def record(seed: int) -> dict:
-        return training.run_record(
-            resolved, seed, len(rows[seed]), num_evals, provenance, columns, compile_s=compile_s,
-            wall_s=time.perf_counter() - wall_start, train_s=sum(chunk_times),
-            eval_s=sum(eval_times), started=started, resumed_from_chunk=None,
-            compilation_cache=cache_dir, seed_group=seeds)
-
-    def evaluate_rows(chunks_done: int, chunk_metrics: dict | None, sps: float | None) -> None:
-        t = time.perf_counter()
-        eval_keys = jax.vmap(lambda root: jax.random.fold_in(root, chunks_done))(eval_roots)
-        result = jax.device_get(evaluate(state, eval_keys))
-        eval_times.append(time.perf_counter() - t)
-        for i, s in enumerate(seeds):
-            mine = None if chunk_metrics is None else {m: chunk_metrics[m][i] for m in chunk_metric_names}
-            rows[s].append(training.metrics_row(agent, chunks_done, {k: v[i] for k, v in result.items()},
-                                                chunk_metric_names, mine, sps))
-
-    def stage() -> None:
-        for s in seeds:
-            publishing.stage(dirs[s], {contracts.METRICS: metrics_io.metrics_csv(rows[s], columns)}, record(s))
-
-    def publish() -> None:
-        for i, s in enumerate(seeds):
-            files = {contracts.METRICS: metrics_io.metrics_csv(rows[s], columns)}
-            files.update(training.kept_files(resolved, s, seed_slice(state, axes, i),
-                                             agent.num_chunks, rows[s][-1]["env_steps"]))
-            publishing.publish(dirs[s], files, record(s))
-
-    def report() -> None:
-        first = rows[seeds[0]][-1]
-        success = " ".join(f"{rows[s][-1]['success']:.3f}" for s in seeds)
-        sps = "-" if first["sps"] is None else f"{first['sps'] * len(seeds):,.0f}"
-        say(f"[{label}] eval {len(rows[seeds[0]])}/{num_evals} steps {first['env_steps']:,} "
-            f"success {success} sps (all seeds) {sps}")
-
-    evaluate_rows(0, None, None)
-    report()
-    for chunk in range(agent.num_chunks):
-        stage()
-        t = time.perf_counter()
-        state, chunk_metrics = train_chunk(state)
-        chunk_metrics = jax.device_get(chunk_metrics)
-        chunk_times.append(time.perf_counter() - t)
-        evaluate_rows(chunk + 1, chunk_metrics, agent.steps_per_chunk / chunk_times[-1])
-        report()
-    publish()
-    return rows

@@ -1,8 +1,11 @@
-"""The host driver of a training run, shared by every agent (docs/interfaces.md, "Driver").
+"""The host driver of every training run, shared by every agent (docs/interfaces.md, "Driver").
 
-`run(config, seed, out_dir)` builds the agent of a run config (`repro.config.RunConfig`,
+One host loop (`train`) trains a checked request (`repro.run_request`): one seed
+(`run(config, seed, out_dir)`, the agent's own program) or a seed group as one vmapped
+program (`run_group(config, seeds, out_root)`; the device part of both is a
+`repro.multiseed.Program`). It builds the agent of a run config (`repro.config.RunConfig`,
 from `repro.config.resolve`), evaluates it before training and after every chunk, and
-writes the run folder under the rules of `repro.publishing`:
+writes one run folder per seed under the rules of `repro.publishing`:
 
 - `metrics.csv`: one row per evaluation; columns `env_steps` (agent decisions, the paper's
   2e8 unit), `raw_steps` (0.02 s control steps), `reward`, `success`, `easy_success`
@@ -18,7 +21,8 @@ complete run or a checkpoint of another config is refused unless `force`, the ro
 are staged after every evaluation (`folder/.staging/`), and the finished files are
 published together, run.json last (`repro.publishing.publish`).
 
-A run is resumable: every `checkpoint_every` evaluations the training state, the rows so
+A one-seed run is resumable (a seed group keeps no checkpoint: it is sized to finish in one
+job): every `checkpoint_every` evaluations the training state, the rows so
 far and the elapsed time go to `out_dir/checkpoint.ckpt` through `repro.checkpoint`; a
 restarted run with the same config and seed continues from there, and because every
 evaluation key is derived from (seed, evaluation index) the finished files are the same as
@@ -28,6 +32,7 @@ published (run folders are committed; checkpoints are large).
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import datetime
 import functools
@@ -45,12 +50,11 @@ from typing import Callable
 import jax
 import numpy as np
 
-from repro import checkpoint, done_rule, policy, publishing, run_json, run_layout, run_request
+from repro import checkpoint, multiseed, policy, publishing, run_json, run_layout, run_request
 from repro.agents import registry
 from repro.agents.base import Agent
 from repro.config import RunConfig, as_run_config
-from repro.contracts import METRICS, POLICY, SHARED_COLUMNS, TIMING_COLUMNS, Identity
-from repro.evaluation import run_keys
+from repro.contracts import METRICS, POLICY, SHARED_COLUMNS, TIMING_COLUMNS
 from repro.metrics_io import metrics_csv, read_metrics
 from repro.run_layout import CHECKPOINT_NAME
 
@@ -160,37 +164,6 @@ def _format_eta(seconds: float) -> str:
     seconds = int(round(seconds))
     hours, rest = divmod(seconds, 3600)
     return f"{hours}:{rest // 60:02d}:{rest % 60:02d}" if hours else f"{rest // 60}:{rest % 60:02d}"
-
-
-def make_train(agent: Agent) -> Callable[[jax.Array], tuple[object, dict]]:
-    """The whole run as one pure function `train(key) -> (final state, history)`, as
-    purejaxrl writes it (`make_train(config) -> train(key)`): jit it, or vmap it over seeds' keys.
-
-    history["evaluations"][name] has one entry per evaluation (num_chunks + 1, the first
-    before training), history["chunks"][name] one per chunk. The keys are derived as in
-    `run`, so `train(jax.random.PRNGKey(seed))` evaluates the episodes `run(..., seed)` does.
-    No files, no progress and no checkpoints: that is what `run` adds on the host.
-    """
-    def train(key: jax.Array):
-        init_key, eval_root = run_keys(key)
-        state = agent.init(init_key)
-        first = agent.evaluate(state, jax.random.fold_in(eval_root, 0))
-
-        def chunk_then_evaluate(state, index):
-            state, chunk_metrics = agent.train_chunk(state)
-            result = agent.evaluate(state, jax.random.fold_in(eval_root, index))
-            return state, (result, chunk_metrics)
-
-        state, (results, chunks) = jax.lax.scan(
-            chunk_then_evaluate, state, jax.numpy.arange(1, agent.num_chunks + 1)
-        )
-        evaluations = {
-            name: jax.numpy.concatenate([jax.numpy.asarray(first[name])[None], results[name]])
-            for name in first
-        }
-        return state, {"evaluations": evaluations, "chunks": chunks}
-
-    return train
 
 
 def state_bytes(agent: Agent) -> dict:
@@ -318,7 +291,7 @@ def run(
     force: bool = False,
     allow_code_change: bool = False,
 ) -> list[dict]:
-    """Train one seed of a resolved config; publish out_dir/{metrics.csv, run.json}.
+    """Train one seed of a resolved config; publish out_dir/{metrics.csv, run.json, policy.msgpack}.
 
     config:           a `repro.config.RunConfig` (`repro.config.resolve(name, scale)`), or
                       its dict form as a run.json's `config` records it.
@@ -330,55 +303,99 @@ def run(
     allow_code_change: resume a checkpoint written by other code (commit or package
                       source); run.json's `code_history` then names every code and the
                       chunk where it took over. Without it such a resume is a RunError.
-    Returns the rows of metrics.csv as dicts. Raises repro.run_layout.RunError (RunLocked when
-    another process writes the folder) before anything is compiled, and
-    repro.run_layout.DiskFull when the disk fills up (the run stays resumable).
+    Returns the rows of metrics.csv as dicts. Raises ValueError for a bad seed and
+    repro.run_layout.RunError (RunLocked when another process writes the folder) before
+    anything is compiled, and repro.run_layout.DiskFull when the disk fills up (the run
+    stays resumable).
     """
-    seed = run_request.check_seed(seed)
-    out_dir = Path(out_dir)
-    resolved = as_run_config(config).to_dict()
-    problem = run_layout.out_dir_problem(out_dir) or done_rule.overrides_problem(out_dir, resolved)
-    if problem:
-        raise run_layout.RunError(problem)
+    request = run_request.one_seed(as_run_config(config).to_dict(), seed, out_dir)
+    return train(request, progress, checkpoint_every=checkpoint_every, force=force,
+                 allow_code_change=allow_code_change)[request.seeds[0]]
+
+
+def run_group(
+    config: RunConfig | dict,
+    seeds: list[int],
+    out_root: str | os.PathLike,
+    progress: Callable[[str], None] | None = print_to_stderr,
+    force: bool = False,
+) -> dict[int, list[dict]]:
+    """Train `seeds` of a resolved config as one vmapped program (`repro.multiseed`); one
+    ordinary run folder per seed, `out_root/<experiment>/seed<k>`, each published as `run`
+    publishes one. No checkpoints: a seed group is sized to finish in one job (a longer run
+    uses `run`, which resumes). Returns seed -> metrics.csv rows."""
+    request = run_request.seed_group(as_run_config(config).to_dict(), seeds, out_root)
+    return train(request, progress, force=force)
+
+
+def train(request: run_request.RunRequest, progress: Callable[[str], None] | None = print_to_stderr,
+          checkpoint_every: int = 0, force: bool = False,
+          allow_code_change: bool = False) -> dict[int, list[dict]]:
+    """Train a checked request (`repro.run_request`): one seed, or a seed group as one
+    vmapped program. Every run folder is locked for the whole run and claimed (refused when
+    it holds a complete run, an invalid folder or another config's files, unless `force`);
+    a publish a kill interrupted is finished instead of training again. Returns seed ->
+    metrics.csv rows."""
+    if checkpoint_every and len(request.seeds) > 1:
+        raise ValueError("a seed group keeps no checkpoints (checkpoint_every must be 0)")
     say = progress or (lambda line: None)
-    identity = Identity(resolved["scale"]["name"], resolved["experiment"]["name"], seed)
-    wanted = run_json.fingerprint(resolved, seed)
-    with run_layout.disk_full_is_an_error(out_dir), publishing.locked(out_dir):
-        publishing.claim(out_dir, identity, wanted, force=force)
-        if publishing.finish_publish(out_dir):  # a kill interrupted the publish of a finished run
-            say(f"[{identity.experiment} seed {seed}] published the finished run staged in "
-                f"{run_layout.staging_dir(out_dir)}")
-            return [dict(r) for r in read_metrics(out_dir / METRICS).rows]
-        return _train(resolved, seed, out_dir, say, checkpoint_every, force, wanted,
-                      allow_code_change)
+    with contextlib.ExitStack() as stack:
+        stack.enter_context(run_layout.disk_full_is_an_error(request.where))
+        for seed, folder in request.folders.items():
+            stack.enter_context(publishing.locked(folder))
+            publishing.claim(folder, request.identity(seed), run_json.fingerprint(request.config, seed),
+                             force=force)
+        if all([publishing.finish_publish(folder) for folder in request.folders.values()]):
+            for seed, folder in request.folders.items():  # a kill interrupted the publish
+                say(f"[{request.experiment} seed {seed}] published the finished run staged in "
+                    f"{run_layout.staging_dir(folder)}")
+            return {seed: [dict(r) for r in read_metrics(folder / METRICS).rows]
+                    for seed, folder in request.folders.items()}
+        return _train(request, say, checkpoint_every, force, allow_code_change)
 
 
-def _train(resolved: dict, seed: int, out_dir: Path, say, checkpoint_every: int, force: bool,
-           wanted: dict, allow_code_change: bool = False) -> list[dict]:
-    """The training loop of `run`, holding the folder's lock."""
+def _resume(request, checkpoint_every: int, force: bool, allow_code_change: bool):
+    """(checkpoint module or None, its path, config hash, code history) of a one-seed run
+    whose checkpoints are on, refusing a checkpoint of another config or code before
+    anything is built."""
+    if not checkpoint_every:
+        return None, None, None, None
+    seed = request.seeds[0]
+    path = request.folders[seed] / CHECKPOINT_NAME
+    config_hash = checkpoint.config_hash({"config": request.config, "seed": seed})
+    history = check_checkpoint(path, run_json.fingerprint(request.config, seed), config_hash,
+                               force, allow_code_change)
+    return checkpoint, path, config_hash, history
+
+
+def _train(request, say, checkpoint_every: int, force: bool,
+           allow_code_change: bool = False) -> dict[int, list[dict]]:
+    """The host loop of every run, one seed or a group, holding the folders' locks: evaluate
+    before training and after every chunk, stage the rows after every evaluation but the
+    last (and checkpoint a one-seed run), publish every seed's files at the end."""
+    resolved, seeds, folders = request.config, request.seeds, request.folders
     wall_start = time.perf_counter()
     started = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
     cache_dir = configure_compilation_cache()
-    label = f"{resolved['experiment']['name']} seed {seed}"
+    name = resolved["experiment"]["name"]
+    label = f"{name} seeds {','.join(map(str, seeds))}" if request.batched else f"{name} seed {seeds[0]}"
 
     # ---- resume (refusing a checkpoint of another config before anything is built)
-    ckpt = checkpoint if checkpoint_every else None
-    ckpt_path = out_dir / CHECKPOINT_NAME
-    ckpt_hash = ckpt.config_hash({"config": resolved, "seed": seed}) if ckpt is not None else None
-    code_history = None
-    if ckpt is not None:
-        code_history = check_checkpoint(ckpt_path, wanted, ckpt_hash, force, allow_code_change)
+    ckpt, ckpt_path, ckpt_hash, code_history = _resume(request, checkpoint_every, force,
+                                                       allow_code_change)
     agent, _ = make_agent(resolved)
-    init_key, eval_root = run_keys(jax.random.PRNGKey(seed))
+    program = (multiseed.group_program(agent, seeds) if request.batched
+               else multiseed.one_seed_program(agent, seeds[0]))
     num_evals = agent.num_chunks + 1
-    state = agent.init(init_key)
-    rows: list[dict] = []
+    t = time.perf_counter()
+    state = program.init()
+    rows: dict[int, list[dict]] = {s: [] for s in seeds}
     done_chunks, wall_before, resumed_from = 0, 0.0, None
     if ckpt is not None and ckpt_path.exists():
         loaded = ckpt.load(ckpt_path, state, config_hash=ckpt_hash)
         if loaded is not None:
             state, meta = loaded
-            rows, done_chunks = list(meta["rows"]), int(meta["chunks"])
+            rows[seeds[0]], done_chunks = list(meta["rows"]), int(meta["chunks"])
             wall_before, resumed_from = float(meta["wall_s"]), done_chunks
             say(f"[{label}] resumed after chunk {done_chunks} of {agent.num_chunks}")
             if code_history and code_history[-1]["chunk"] == done_chunks and len(code_history) > 1:
@@ -387,12 +404,9 @@ def _train(resolved: dict, seed: int, out_dir: Path, say, checkpoint_every: int,
                     "run.json records both (--allow-code-change)")
 
     # ---- compile (timed apart, so SPS excludes it)
-    train_chunk = agent.train_chunk if hasattr(agent.train_chunk, "lower") else jax.jit(agent.train_chunk)
-    evaluate = agent.evaluate if hasattr(agent.evaluate, "lower") else jax.jit(agent.evaluate)
-    t = time.perf_counter()
-    chunk_metric_names = list(jax.eval_shape(train_chunk, state)[1])
+    chunk_metric_names = list(jax.eval_shape(program.train_chunk, state)[1])
     if done_chunks < agent.num_chunks:
-        train_chunk.lower(state).compile()
+        program.train_chunk.lower(state).compile()
     compile_s = time.perf_counter() - t
     columns = list(SHARED_COLUMNS) + [n for n in chunk_metric_names if n not in SHARED_COLUMNS]
 
@@ -406,65 +420,72 @@ def _train(resolved: dict, seed: int, out_dir: Path, say, checkpoint_every: int,
     chunk_times: list[float] = []
     eval_times: list[float] = []
 
-    def record() -> dict:
-        return run_record(resolved, seed, len(rows), num_evals, provenance, columns,
+    def record(seed: int) -> dict:
+        group = {"seed_group": seeds} if request.batched else {}
+        return run_record(resolved, seed, len(rows[seed]), num_evals, provenance, columns,
                           compile_s=compile_s, wall_s=wall_before + time.perf_counter() - wall_start,
                           train_s=sum(chunk_times), eval_s=sum(eval_times), started=started,
-                          resumed_from_chunk=resumed_from, compilation_cache=cache_dir)
+                          resumed_from_chunk=resumed_from, compilation_cache=cache_dir, **group)
 
-    def evaluate_row(chunks_done: int, chunk_metrics: dict | None, sps: float | None) -> dict:
+    def evaluate_rows(state, chunks_done: int, chunk_metrics: dict | None, sps: float | None) -> None:
         t = time.perf_counter()
-        result = jax.device_get(evaluate(state, jax.random.fold_in(eval_root, chunks_done)))
+        result = jax.device_get(program.evaluate(state, chunks_done))
         eval_times.append(time.perf_counter() - t)
-        return metrics_row(agent, chunks_done, result, chunk_metric_names, chunk_metrics, sps)
+        for i, s in enumerate(seeds):
+            mine = None if chunk_metrics is None else program.pick(chunk_metrics, i)
+            rows[s].append(metrics_row(agent, chunks_done, program.pick(result, i),
+                                       chunk_metric_names, mine, sps))
 
-    def report(row: dict) -> None:
-        remaining = agent.num_chunks - (len(rows) - 1)
+    def report() -> None:
+        row = rows[seeds[0]][-1]
+        evals = f"[{label}] eval {len(rows[seeds[0]])}/{num_evals} steps {row['env_steps']:,}"
+        if request.batched:
+            success = " ".join(f"{rows[s][-1]['success']:.3f}" for s in seeds)
+            sps = "-" if row["sps"] is None else f"{row['sps'] * len(seeds):,.0f}"
+            say(f"{evals} success {success} sps (all seeds) {sps}")
+            return
+        remaining = agent.num_chunks - (len(rows[seeds[0]]) - 1)
         per_chunk = (np.mean(chunk_times) if chunk_times else math.nan) + (
             np.mean(eval_times[1:]) if len(eval_times) > 1 else 0.0
         )
         sps = "-" if row["sps"] is None else f"{row['sps']:,.0f}"
         bad = [c for c, v in row.items() if c not in TIMING_COLUMNS and isinstance(v, float)
                and not math.isfinite(v)]
-        say(
-            f"[{label}] eval {len(rows)}/{num_evals} steps {row['env_steps']:,} "
-            f"reward {row['reward']:.2f} success {row['success']:.3f} "
+        say(f"{evals} reward {row['reward']:.2f} success {row['success']:.3f} "
             f"easy {row['easy_success']:.3f} sps {sps} eta {_format_eta(remaining * per_chunk)}"
-            + (f" DIVERGED (non-finite {', '.join(bad)})" if bad else "")
-        )
+            + (f" DIVERGED (non-finite {', '.join(bad)})" if bad else ""))
 
-    def finish() -> list[dict]:
-        files = {METRICS: metrics_csv(rows, columns)}
-        files.update(kept_files(resolved, seed, state, agent.num_chunks, rows[-1]["env_steps"]))
-        publishing.publish(out_dir, files, record())  # removes the checkpoint
-        return rows
+    def stage() -> None:
+        for s in seeds:
+            publishing.stage(folders[s], {METRICS: metrics_csv(rows[s], columns)}, record(s))
 
-    if not rows:
-        rows.append(evaluate_row(0, None, None))
-        if not agent.num_chunks:
-            report(rows[-1])
-            return finish()
-        publishing.stage(out_dir, {METRICS: metrics_csv(rows, columns)}, record())
-        report(rows[-1])
-
+    if not rows[seeds[0]]:
+        evaluate_rows(state, 0, None, None)
+        if agent.num_chunks:
+            stage()
+        report()
     for chunk in range(done_chunks, agent.num_chunks):
         # ---- train one chunk (the state is donated: only the returned one is used)
         t = time.perf_counter()
-        state, chunk_metrics = train_chunk(state)
+        state, chunk_metrics = program.train_chunk(state)
         chunk_metrics = jax.device_get(chunk_metrics)
         chunk_times.append(time.perf_counter() - t)
-        rows.append(evaluate_row(chunk + 1, chunk_metrics, agent.steps_per_chunk / chunk_times[-1]))
-        if chunk + 1 == agent.num_chunks:
-            report(rows[-1])
-            break
-        publishing.stage(out_dir, {METRICS: metrics_csv(rows, columns)}, record())
-        # ---- checkpoint (before the progress line: a kill while reporting loses nothing)
-        if ckpt is not None and (chunk + 1) % checkpoint_every == 0:
-            ckpt.save(ckpt_path, state, {
-                "config_hash": ckpt_hash, "fingerprint": wanted, "seed": seed,
-                "code": code, "code_history": code_history,
-                "chunks": chunk + 1, "rows": rows,
-                "wall_s": wall_before + time.perf_counter() - wall_start,
-            })
-        report(rows[-1])
-    return finish()
+        evaluate_rows(state, chunk + 1, chunk_metrics, agent.steps_per_chunk / chunk_times[-1])
+        if chunk + 1 < agent.num_chunks:
+            stage()
+            # ---- checkpoint (before the progress line: a kill while reporting loses nothing)
+            if ckpt is not None and (chunk + 1) % checkpoint_every == 0:
+                seed = seeds[0]
+                ckpt.save(ckpt_path, state, {
+                    "config_hash": ckpt_hash, "fingerprint": run_json.fingerprint(resolved, seed),
+                    "seed": seed, "code": code, "code_history": code_history,
+                    "chunks": chunk + 1, "rows": rows[seed],
+                    "wall_s": wall_before + time.perf_counter() - wall_start,
+                })
+        report()
+    for i, s in enumerate(seeds):
+        files = {METRICS: metrics_csv(rows[s], columns)}
+        files.update(kept_files(resolved, s, program.seed_state(state, i), agent.num_chunks,
+                                rows[s][-1]["env_steps"]))
+        publishing.publish(folders[s], files, record(s))  # removes the checkpoint
+    return rows
