@@ -15,7 +15,8 @@ import tarfile
 
 import pytest
 
-from repro import calibration, campaign, done_rule
+from repro import campaign, done_rule
+from repro.calibration import CALIBRATION
 
 SCALE = "smoke"
 
@@ -94,10 +95,10 @@ def test_campaign_trains_packs_and_calibrates(tmp_path):
     names, summary = _archive(tmp_path)
     prefix = "smoke/runs/ppo_1c_pd5/seed0/"  # relative to the results root
     assert {prefix + f for f in ("metrics.csv", "run.json", "policy.msgpack")} <= set(names)
-    assert f"{SCALE}/{calibration.CALIBRATION}" in names  # the next call starts calibrated
+    assert f"{SCALE}/{CALIBRATION}" in names  # the next call starts calibrated
     assert (tmp_path / "out.tar.gz").stat().st_size < 16 * 2**20
     assert summary["jobs"][0]["state"] == "done" and summary["policies_left_out"] == []
-    calibration = json.loads((tmp_path / "results" / SCALE / calibration.CALIBRATION).read_text())
+    calibration = json.loads((tmp_path / "results" / SCALE / CALIBRATION).read_text())
     assert calibration[0]["sps_per_seed"] > 0
     # Nothing is missing now: a second campaign plans no job and packs nothing new.
     again = _campaign(tmp_path, "--budget-minutes", "1", "--dry-run")
@@ -112,5 +113,5 @@ def test_campaign_trains_packs_and_calibrates(tmp_path):
     assert done_rule.inspect_run(imported).done
     for name in ("metrics.csv", "run.json", "policy.msgpack"):
         assert (imported / name).read_bytes() == (folder / name).read_bytes()
-    assert json.loads((clone / SCALE / calibration.CALIBRATION).read_text()) == calibration
+    assert json.loads((clone / SCALE / CALIBRATION).read_text()) == calibration
     assert [o.action for o in archive.import_archive(tmp_path / "out.tar.gz", clone).runs] == ["unchanged"]
