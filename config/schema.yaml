@@ -16,7 +16,7 @@ properties:
     description: Seeds per experiment; null means the scale's own count.
     type: ["integer", "null"]
     minimum: 1
-    maximum: 1000  # repro.runs.MAX_SEEDS (tests/test_pipeline.py keeps them equal)
+    maximum: 1000  # repro.run_plan.MAX_SEEDS (tests/test_pipeline.py keeps them equal)
   figures:
     description: Figures built by the default target; null means the scale's own.
     type: ["array", "null"]
