@@ -87,6 +87,7 @@ def test_a_run_killed_at_the_deadline_leaves_nothing(tmp_path):
     assert [j["state"] for j in summary["jobs"]] == ["killed"]
 
 
+@pytest.mark.slow
 def test_campaign_trains_packs_and_calibrates(tmp_path):
     done = _campaign(tmp_path, "--budget-minutes", "12")
     assert done.returncode == 0, done.stderr[-3000:]

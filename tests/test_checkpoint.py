@@ -315,6 +315,7 @@ def _without_timing(header, rows):
     return [header[i] for i in keep], [[row[i] for i in keep] for row in rows]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("experiment", RESUME_EXPERIMENTS)
 def test_killed_run_resumes_to_the_same_metrics(tmp_path, experiment):
     assert contracts.TIMING_COLUMNS == ("sps",)  # the only column excluded below; widen knowingly

@@ -197,6 +197,7 @@ def _run_children(groups, env):
     return results
 
 
+@pytest.mark.slow
 def test_env_steps_on_cpu_for_every_cube_count():
     every = {(n, c, 64) for n in range(1, 10) for c in ("raw", "pd")}
     assert every <= {c[:3] for group in CASES for c in group}

@@ -49,6 +49,7 @@ def test_docs_cpu_summary_is_generated_from_the_committed_runs():
     assert out.returncode == 0, out.stderr
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not COMMITTED.is_dir(), reason="no committed cpu-scale runs")
 def test_committed_cpu_runs_rebuild_the_figures_and_claims_without_training(tmp_path):
     done = _complete_runs()

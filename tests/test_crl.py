@@ -308,6 +308,7 @@ def test_train_chunk_metrics_buffer_and_counters(point_agent):
     assert set(ev) == {"reward", "success", "easy_success"}
 
 
+@pytest.mark.slow
 def test_seeds_vmap_and_determinism(point_agent):
     keys = jax.random.split(jax.random.key(7), 2)
     batched = jax.vmap(point_agent.init)(keys)
@@ -365,6 +366,7 @@ LEARN_CFG = CRLConfig(
 )
 
 
+@pytest.mark.slow
 def test_crl_learns_one_cube_pd5():
     """CRL on 1 cube with PD-5 (20-decision episodes) after 16k decisions: its deterministic
     policy ends much closer to the goals than the untrained one (the assert asks for +15

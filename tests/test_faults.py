@@ -52,6 +52,9 @@ from helpers import REPO, copy_workflow, run_cli
 from repro import aggregate, checkpoint, contracts, done_rule, experiments, metrics_io, plots, provenance, publishing, run_json, run_layout, run_request, training
 from repro import config as run_config
 
+# Every test here compiles or trains for minutes on 2 cores: outside `pytest -m "not slow"`.
+pytestmark = pytest.mark.slow
+
 EXPERIMENT = "ppo_1c_pd5"  # the smallest experiment of the registry: one cube, PD-5
 SCALE = "smoke"
 BUDGET = experiments.SCALES[SCALE].env_steps

@@ -36,6 +36,9 @@ import pytest
 
 from repro import stacking
 
+# Every test here compiles or trains for minutes on 2 cores: outside `pytest -m "not slow"`.
+pytestmark = pytest.mark.slow
+
 FIXTURE = Path(__file__).parent / "data" / "golden_reference.npz"
 SETTINGS = ("3-raw", "3-pd5", "8-raw", "8-pd5")
 PD_STEPS = 5

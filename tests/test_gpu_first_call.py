@@ -12,9 +12,14 @@ import os
 import subprocess
 import tarfile
 
+import pytest
+
 from helpers import REPO
 
 from repro import done_rule
+
+# Every test here compiles or trains for minutes on 2 cores: outside `pytest -m "not slow"`.
+pytestmark = pytest.mark.slow
 
 CONTROLS = ("ppo_1c_pd5", "stablecrl_1c_pd5")  # the GPU call's: 3 cubes
 

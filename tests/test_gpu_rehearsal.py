@@ -15,9 +15,14 @@ import subprocess
 import sys
 import tarfile
 
+import pytest
+
 from helpers import REPO, copy_workflow, snakemake
 
 from repro import done_rule
+
+# Every test here compiles or trains for minutes on 2 cores: outside `pytest -m "not slow"`.
+pytestmark = pytest.mark.slow
 
 
 def _repository_copy(dest):

@@ -2,6 +2,7 @@
 
 import jax
 import numpy as np
+import pytest
 
 from repro import stacking
 
@@ -23,6 +24,7 @@ def _rollout(env, keys, actions):
     return np.stack(out)
 
 
+@pytest.mark.slow
 def test_host_backend_agrees_with_mjx():
     keys = jax.random.split(jax.random.PRNGKey(0), 8)
     actions = jax.random.uniform(jax.random.PRNGKey(1), (10, 8, 5), minval=-1, maxval=1)
@@ -34,7 +36,5 @@ def test_host_backend_agrees_with_mjx():
 
 
 def test_unknown_backend():
-    import pytest
-
     with pytest.raises(ValueError, match="allowed: \\('mjx', 'host'\\)"):
         stacking.make(2, backend="warp")

@@ -537,6 +537,7 @@ def _snapshot(root: Path) -> dict:
 
 
 # FAULT: `snakemake <run>/metrics.csv --forcerun train` with a job that then fails; `--unlock` + `--rerun-incomplete` after the controller was killed while a job finished on its own (both deleted the complete run) | the train job's only output is a stamp outside the run folder (logs/<scale>/train/<experiment>/seed<k>.trained): the job fails (`repro train` refuses a complete run) or is never planned, and the run stays byte-identical
+@pytest.mark.slow
 def test_snakemake_never_deletes_a_complete_run(tmp_path):
     import helpers
 

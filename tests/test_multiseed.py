@@ -17,6 +17,9 @@ import smoke_runs
 from repro import contracts, experiments, multiseed, policy, run_request, training
 from repro import config as run_config
 
+# Every test here compiles or trains for minutes on 2 cores: outside `pytest -m "not slow"`.
+pytestmark = pytest.mark.slow
+
 AGENTS = smoke_runs.NAMES
 SEEDS = [0, 1]
 FIRST_CHUNK_REL = 1e-3

@@ -50,17 +50,26 @@ def workdir(tmp_path_factory) -> Path:
 # ---------------------------------------------------------------- the DAG
 
 
+AGGREGATE_JOB = re.compile(r"rule aggregate:\n\s+input: (.*?)\n.*?wildcards: scale=\w+, figure=(\w+)", re.S)
+STAMP = re.compile(r"logs/(\w+)/train/(\w+)/seed(\d+)\.trained")
+
+
 @pytest.mark.parametrize("scale", list(SCALES))
-@pytest.mark.parametrize("figure", ALL_FIGURES)
-def test_dry_run_plans_the_registry_grid(workdir, figure, scale):
-    result = snakemake(workdir, "-n", figure_target(figure, scale), "--config", f"scale={scale}")
+def test_dry_run_plans_the_registry_grid(workdir, scale):
+    """Every figure at once (one DAG per scale, as `snakemake` without a target builds it):
+    the train jobs are the union of the figures' grids, each run once, and each figure's
+    aggregate job waits for exactly its own experiments x seeds."""
+    targets = [figure_target(figure, scale) for figure in ALL_FIGURES]
+    result = snakemake(workdir, "-n", *targets, "--config", f"scale={scale}")
     assert result.returncode == 0, result.stderr + result.stdout
-    grid = sorted((scale, e, s) for e in experiments_for(figure) for s in seeds_for(e, scale))
-    assert planned_train_jobs(result.stdout) == grid
-    if figure == "fig2":
-        assert "rule fig2:" in result.stdout
-    else:
-        assert "rule aggregate:" in result.stdout and "rule plot:" in result.stdout
+    grids = {f: sorted((scale, e, s) for e in experiments_for(f) for s in seeds_for(e, scale))
+             for f in ALL_FIGURES}
+    assert planned_train_jobs(result.stdout) == sorted({run for g in grids.values() for run in g})
+    waits = {figure: sorted((sc, e, int(k)) for sc, e, k in STAMP.findall(inputs))
+             for inputs, figure in AGGREGATE_JOB.findall(result.stdout)}
+    assert waits == {f: g for f, g in grids.items() if f != "fig2"}
+    assert "rule fig2:" in result.stdout
+    assert result.stdout.count("rule plot:") == len(ALL_FIGURES) - 1
 
 
 def test_short_figure_name_follows_the_config_scale(tmp_path):
@@ -153,6 +162,7 @@ def test_committed_runs_are_done_whatever_their_dates(tmp_path):
     assert "rule aggregate:" in result.stdout and "rule plot:" in result.stdout
 
 
+@pytest.mark.slow
 def test_train_false_builds_figure_and_report_from_the_runs_present(tmp_path):
     work = copy_workflow(tmp_path / "w")
     present = [("crl_4c_pd5", 0), ("crl_4c_pd5", 1), ("crl_4c_pd5_r12", 0), ("ppo_4c_pd5", 0)]
@@ -185,6 +195,7 @@ def test_train_false_builds_figure_and_report_from_the_runs_present(tmp_path):
     assert "repetition factor" in html  # the figure caption states its claim
 
 
+@pytest.mark.slow
 def test_fig2_fails_clearly_until_the_benchmark_exists(tmp_path):
     work = copy_workflow(tmp_path / "w")
     result = snakemake(work, "--cores", "1", "figures/fig2.pdf")
@@ -218,6 +229,7 @@ def _training_available() -> bool:
     return all(importlib.util.find_spec(m) is not None for m in needed)
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not _training_available(), reason="needs `python -m repro train` for PPO and CRL")
 def test_smoke_fig6_end_to_end(tmp_path):
     """Six real smoke training jobs (6 experiments x 1 seed), then CSV, PDF, claims, report.

@@ -20,6 +20,9 @@ import pytest
 import smoke_runs
 from repro import cli, contracts, experiments, policy, preflight, run_layout
 
+# Every test here compiles or trains for minutes on 2 cores: outside `pytest -m "not slow"`.
+pytestmark = pytest.mark.slow
+
 AGENTS = list(smoke_runs.NAMES)
 
 

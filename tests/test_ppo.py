@@ -344,6 +344,7 @@ def test_agent_interface(point_agent, point_env):
     assert float(state.normalizer.count) == cfg.iterations_per_chunk * 32
 
 
+@pytest.mark.slow
 def test_first_state_auto_reset_and_hard_reset_schedule():
     """Between hard resets every environment keeps its goal (first-state auto-resets, the
     authors' AutoResetWrapper); the hard reset every `hard_reset_interval` iterations draws
@@ -402,6 +403,7 @@ def test_a_seed_group_program_equals_its_seeds_own_programs(point_agent):
 # ---------------------------------------------------------------- learning (real env)
 
 
+@pytest.mark.slow
 def test_ppo_learns_one_cube_pd5(tiny_ppo_run):
     """On one cube with PD-5, PPO lifts the mean evaluation reward by at least 30% over the
     untrained policy within 48k decisions (a 100-raw-step episode and small batches: see

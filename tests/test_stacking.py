@@ -14,6 +14,9 @@ from scipy.optimize import linear_sum_assignment
 from repro import contracts, stacking
 from repro.stacking import control, scene
 
+# Every test here compiles or trains for minutes on 2 cores: outside `pytest -m "not slow"`.
+pytestmark = pytest.mark.slow
+
 
 @pytest.fixture(scope="module")
 def env1():

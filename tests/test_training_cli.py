@@ -20,6 +20,9 @@ from helpers import run_cli
 from repro import cli, contracts, done_rule, experiments, run_layout, training
 from repro import config as run_config
 
+# Every test here compiles or trains for minutes on 2 cores: outside `pytest -m "not slow"`.
+pytestmark = pytest.mark.slow
+
 TIMING = set(contracts.TIMING_COLUMNS)
 PPO_COLUMNS = ["approx_kl", "clip_fraction", "entropy", "nonfinite_episodes", "policy_loss",
                "terminated_episodes",
