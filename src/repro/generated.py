@@ -38,10 +38,6 @@ class Block:
     def end(self) -> str:
         return f"<!-- {self.name}:end -->"
 
-    def present(self, text: str) -> bool:
-        """Whether `text` holds either of the block's markers."""
-        return self.begin in text or self.end in text
-
     def _span(self, text: str, path: str) -> tuple[int, int]:
         begins, ends = text.count(self.begin), text.count(self.end)
         if begins != 1 or ends != 1:

@@ -355,17 +355,17 @@ def train(request: run_request.RunRequest, progress: Callable[[str], None] | Non
 
 
 def _resume(request, checkpoint_every: int, force: bool, allow_code_change: bool):
-    """(checkpoint module or None, its path, config hash, code history) of a one-seed run
-    whose checkpoints are on, refusing a checkpoint of another config or code before
-    anything is built."""
+    """(checkpoint path, config hash, code history) of a one-seed run whose checkpoints are
+    on, refusing a checkpoint of another config or code before anything is built; (None,
+    None, None) when checkpoints are off."""
     if not checkpoint_every:
-        return None, None, None, None
+        return None, None, None
     seed = request.seeds[0]
     path = request.folders[seed] / CHECKPOINT_NAME
     config_hash = checkpoint.config_hash({"config": request.config, "seed": seed})
     history = check_checkpoint(path, run_json.fingerprint(request.config, seed), config_hash,
                                force, allow_code_change)
-    return checkpoint, path, config_hash, history
+    return path, config_hash, history
 
 
 def _train(request, say, checkpoint_every: int, force: bool,
@@ -381,8 +381,8 @@ def _train(request, say, checkpoint_every: int, force: bool,
     label = f"{name} seeds {','.join(map(str, seeds))}" if request.batched else f"{name} seed {seeds[0]}"
 
     # ---- resume (refusing a checkpoint of another config before anything is built)
-    ckpt, ckpt_path, ckpt_hash, code_history = _resume(request, checkpoint_every, force,
-                                                       allow_code_change)
+    ckpt_path, ckpt_hash, code_history = _resume(request, checkpoint_every, force,
+                                                 allow_code_change)
     agent, _ = make_agent(resolved)
     program = (multiseed.group_program(agent, seeds) if request.batched
                else multiseed.one_seed_program(agent, seeds[0]))
@@ -391,8 +391,8 @@ def _train(request, say, checkpoint_every: int, force: bool,
     state = program.init()
     rows: dict[int, list[dict]] = {s: [] for s in seeds}
     done_chunks, wall_before, resumed_from = 0, 0.0, None
-    if ckpt is not None and ckpt_path.exists():
-        loaded = ckpt.load(ckpt_path, state, config_hash=ckpt_hash)
+    if ckpt_path is not None and ckpt_path.exists():
+        loaded = checkpoint.load(ckpt_path, state, config_hash=ckpt_hash)
         if loaded is not None:
             state, meta = loaded
             rows[seeds[0]], done_chunks = list(meta["rows"]), int(meta["chunks"])
@@ -474,9 +474,9 @@ def _train(request, say, checkpoint_every: int, force: bool,
         if chunk + 1 < agent.num_chunks:
             stage()
             # ---- checkpoint (before the progress line: a kill while reporting loses nothing)
-            if ckpt is not None and (chunk + 1) % checkpoint_every == 0:
+            if ckpt_path is not None and (chunk + 1) % checkpoint_every == 0:
                 seed = seeds[0]
-                ckpt.save(ckpt_path, state, {
+                checkpoint.save(ckpt_path, state, {
                     "config_hash": ckpt_hash, "fingerprint": run_json.fingerprint(resolved, seed),
                     "seed": seed, "code": code, "code_history": code_history,
                     "chunks": chunk + 1, "rows": rows[seed],
