@@ -123,14 +123,18 @@ def test_schema_keys_are_the_config_files_keys():
 
 
 def test_the_registry_allows_the_contracts_values():
-    hints = typing.get_type_hints(experiments.Experiment)
+    from repro.task import Task
+
+    hints = {**typing.get_type_hints(experiments.Experiment), **typing.get_type_hints(Task)}
     for field, allowed in (("agent", contracts.AGENTS), ("control", contracts.CONTROLS),
                            ("architecture", contracts.ARCHITECTURES),
-                           ("auto_reset", contracts.AUTO_RESETS)):
+                           ("auto_reset", contracts.AUTO_RESETS), ("backend", contracts.BACKENDS)):
         assert typing.get_args(hints[field]) == allowed, field
     assert {e.agent for e in experiments.EXPERIMENTS.values()} == set(contracts.AGENTS)
-    with pytest.raises(ValueError, match="allowed"):
-        experiments.Experiment(name="x", agent="sac", num_cubes=1)
+    for bad in (dict(agent="sac"), dict(agent="crl", control="joint"),
+                dict(agent="crl", auto_reset="never"), dict(agent="crl", num_cubes=10)):
+        with pytest.raises(ValueError, match="allowed|1..9"):
+            experiments.experiment(name="x", **{"num_cubes": 1, **bad})
 
 
 def test_the_env_and_networks_allow_the_contracts_values():

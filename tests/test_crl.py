@@ -16,6 +16,7 @@ from repro import experiments
 from repro.agents.crl import losses
 from repro.agents.crl import train as crl_train
 from repro.agents.crl.config import CRLConfig, config_for
+from repro.task import Task
 from standins import CubeStandIn
 
 
@@ -271,7 +272,7 @@ def test_config_rejects_batch_smaller_than_r():
 # ------------------------------------------------------------------ training loop (stand-in env)
 
 POINT_CFG = CRLConfig(
-    num_cubes=1, env_steps=3 * 8 * 12 * 2, num_evals=3, eval_episodes=16, num_envs=8,
+    task=Task(num_cubes=1), env_steps=3 * 8 * 12 * 2, num_evals=3, eval_episodes=16, num_envs=8,
     unroll_length=12, buffer_capacity=40, min_replay_size=12, batch_size=30,
     gradient_steps_per_iteration=3, width=16, depth=2, repetition_factor=4,
     hard_reset_interval=0,
@@ -358,8 +359,9 @@ def test_hard_reset_keeps_episode_ids_growing_and_draws_new_goals():
 # ------------------------------------------------------------------ CPU learning test
 
 LEARN_CFG = CRLConfig(
-    experiment="learning_test_1c_pd5", num_cubes=1, control="pd", pd_steps=5,
-    episode_steps=100,  # shortened for this test only: 20 decisions (the task has 30)
+    experiment="learning_test_1c_pd5",
+    # the episode shortened for this test only: 20 decisions (the task has 30)
+    task=Task(num_cubes=1, control="pd", pd_steps=5, episode_steps=100),
     env_steps=16_000, num_evals=2, eval_episodes=32,
     num_envs=32, unroll_length=20, buffer_capacity=400, min_replay_size=20,
     batch_size=256, gradient_steps_per_iteration=16, width=64, depth=2,

@@ -11,7 +11,12 @@
 from __future__ import annotations
 
 import dataclasses
+import os
+import shutil
+import subprocess
+import sys
 from dataclasses import dataclass
+from pathlib import Path
 from typing import ClassVar
 
 import jax
@@ -22,15 +27,16 @@ import pytest
 from repro import config as run_config
 from repro.config import Range
 from repro import contracts, experiments, stacking
+from repro import task as task_module
 from repro.agents import registry
 from repro.agents.base import Agent, task_env
-from repro.agents.task_config import TaskConfig, task_fields
+from repro.agents.agent_config import AgentConfig, task_fields
 from repro.stacking import goals
 
 
 # ---- the agent module (docs/extending.md, "An agent", step 1) ------------------------
 @dataclass(frozen=True)
-class RandomConfig(TaskConfig):
+class RandomConfig(AgentConfig):
     num_envs: int = 2
     unroll_length: int = 3
     action_scale: float = 1.0
@@ -79,7 +85,7 @@ def random_agent(monkeypatch):
     """The entry and the name, for this test only (step 2 and the JAX-free name list)."""
     monkeypatch.setitem(registry.AGENTS, "random", RANDOM)
     monkeypatch.setattr(contracts, "AGENTS", (*contracts.AGENTS, "random"))
-    exp = experiments.Experiment(name="random_1c_pd5", agent="random", num_cubes=1)  # step 3
+    exp = experiments.experiment(name="random_1c_pd5", agent="random", num_cubes=1)  # step 3
     monkeypatch.setitem(experiments.EXPERIMENTS, exp.name, exp)
     return exp
 
@@ -132,7 +138,47 @@ def test_a_new_goal_shape_is_one_function_and_one_entry(monkeypatch):
     done = env.state_from(jnp.asarray(qpos.reshape(-1)), jnp.zeros(18), state.goal, 0.0)
     assert float(done.metrics["success"]) == 1.0
     # An experiment selects it by name; the agents pass it on to the env they build.
-    exp = dataclasses.replace(experiments.EXPERIMENTS["crl_4c_pd5"], name="crl_3c_pyramid",
-                              num_cubes=3, goal="pyramid")
+    exp = experiments.experiment(name="crl_3c_pyramid", agent="crl", num_cubes=3, goal="pyramid")
     cfg = registry.config_for(exp, experiments.SCALES["smoke"])
-    assert cfg.goal == "pyramid" and task_env(cfg).goal == "pyramid"
+    assert cfg.task.goal == "pyramid" and task_env(cfg).goal == "pyramid"
+
+
+NEW_SETTING = """
+import json
+from repro import config, experiments, stacking
+from repro.config import RANGES, Range
+RANGES["gravity_scale"] = Range(0.0, 10.0, open_low=True)  # its --set range (step 2)
+exp = experiments.experiment(name="crl_1c_light", agent="crl", num_cubes=1, gravity_scale=0.5)
+experiments.EXPERIMENTS[exp.name] = exp
+cfg = config.resolve(exp.name, "smoke")
+assert cfg.agent.task.gravity_scale == 0.5 and cfg.to_dict()["agent"]["task"]["gravity_scale"] == 0.5
+assert config.RunConfig.from_dict(json.loads(json.dumps(cfg.to_dict()))) == cfg
+tweaked = config.resolve(exp.name, "smoke", ["gravity_scale=0.25"])
+assert tweaked.agent.task.gravity_scale == 0.25 and tweaked.overrides == (("gravity_scale", 0.25),)
+try:
+    config.resolve(exp.name, "smoke", ["gravity_scale=0"])
+    raise SystemExit("gravity_scale=0 was accepted")
+except ValueError as err:
+    assert "gravity_scale=0.0 must be" in str(err), err
+assert stacking.make(cfg.agent.task).task.gravity_scale == 0.5  # the env holds it, to use
+assert stacking.make(1, gravity_scale=2.0).task.gravity_scale == 2.0
+print("ok")
+"""
+
+
+def test_a_new_env_setting_is_one_task_field(tmp_path):
+    """docs/extending.md, "An env setting": a field added to repro.task.Task (in a copy of
+    the package, task.py edited and nothing else) reaches the experiment, the agent's
+    config, `--set`, run.json's config and the env."""
+    package = tmp_path / "repro"
+    shutil.copytree(Path(task_module.__file__).parent, package,
+                    ignore=shutil.ignore_patterns("__pycache__"))
+    source = (package / "task.py").read_text()
+    anchor = '    backend: Backend = "mjx"\n'
+    assert anchor in source
+    (package / "task.py").write_text(source.replace(
+        anchor, anchor + '    gravity_scale: float = 1.0\n    """A new setting."""\n'))
+    env = {**os.environ, "PYTHONPATH": str(tmp_path)}
+    done = subprocess.run([sys.executable, "-c", NEW_SETTING], env=env, capture_output=True,
+                          text=True, timeout=300, cwd=tmp_path)
+    assert done.returncode == 0 and done.stdout.strip().endswith("ok"), done.stderr[-3000:]

@@ -355,7 +355,7 @@ def test_first_state_auto_reset_and_hard_reset_schedule():
     base = dataclasses.replace(POINT_PPO_CFG, env_steps=8 * 4 * 2 * 2)  # 2 iterations a chunk
     goals = {}
     for mode, interval in (("first_state", 0), ("first_state", 2), ("fresh", 0)):
-        cfg = dataclasses.replace(base, auto_reset=mode, hard_reset_interval=interval)
+        cfg = base.with_fields(auto_reset=mode, hard_reset_interval=interval)
         agent = make_agent(cfg, env=env)
         state = agent.init(jax.random.PRNGKey(3))
         start = np.asarray(state.env_state.goal)

@@ -10,12 +10,14 @@ from pathlib import Path
 
 import pytest
 
-from repro import cli, contracts, done_rule, experiments, publishing, run_layout, training
+from repro import cli, contracts, done_rule, experiments, publishing, run_json, run_layout, training
 from repro import config as run_config
 from repro.agents import registry
 from repro.agents.crl.config import CRLConfig
 from repro.agents.ppo.config import PPOConfig
-from repro.agents.task_config import TaskConfig
+from repro.agents.agent_config import AgentConfig
+from repro import task
+from repro.task import Task
 
 
 @pytest.mark.parametrize("scale", list(experiments.SCALES))
@@ -23,6 +25,13 @@ def test_every_registered_run_round_trips_through_json(scale):
     for name, exp in experiments.EXPERIMENTS.items():
         cfg = run_config.resolve(name, scale)
         assert cfg.agent == registry.config_for(exp, experiments.SCALES[scale])
+        sc = experiments.SCALES[scale]
+        # The agent's task is the experiment's with the scale's episode length and the
+        # task fields among its agent_overrides (the cpu scale's backend), nothing else.
+        changed = {k: v for k, v in sc.agent_overrides.get(exp.agent, {}).items() if k in task.FIELDS}
+        if sc.episode_steps is not None:
+            changed["episode_steps"] = sc.episode_steps
+        assert cfg.agent.task == dataclasses.replace(exp.task, **changed)
         assert cfg.to_dict() == {"experiment": dataclasses.asdict(exp),
                                  "scale": dataclasses.asdict(experiments.SCALES[scale]),
                                  "agent": dataclasses.asdict(cfg.agent)}
@@ -31,8 +40,8 @@ def test_every_registered_run_round_trips_through_json(scale):
 
 
 def test_agent_configs_share_one_task_base_and_keep_their_defaults():
-    assert issubclass(PPOConfig, TaskConfig) and issubclass(CRLConfig, TaskConfig)
-    shared = {f.name for f in dataclasses.fields(TaskConfig)}
+    assert issubclass(PPOConfig, AgentConfig) and issubclass(CRLConfig, AgentConfig)
+    shared = {f.name for f in dataclasses.fields(AgentConfig)}
     assert shared <= {f.name for f in dataclasses.fields(PPOConfig)}
     assert (PPOConfig().num_envs, PPOConfig().unroll_length, PPOConfig().width) == (2048, 160, 256)
     assert (CRLConfig().num_envs, CRLConfig().unroll_length, CRLConfig().width) == (1024, 64, 1024)
@@ -129,14 +138,14 @@ def test_a_run_with_overrides_in_the_layout_is_invalid(tmp_path):
     assert plain.state == "complete", plain.reasons
 
 
-def test_the_backend_is_a_recorded_agent_field_and_reaches_the_env():
+def test_the_backend_is_a_recorded_task_field_and_reaches_the_env():
     from repro.agents.base import task_env
     from repro.stacking.host import HostStackingEnv
 
     default = run_config.resolve("crl_3c_pd5", "smoke")
     assert default.agent.backend == "mjx" and type(task_env(default.agent)) is not HostStackingEnv
     fast = run_config.resolve("crl_3c_pd5", "smoke", ["backend=host"])
-    assert fast.to_dict()["agent"]["backend"] == "host" and fast.overrides == (("backend", "host"),)
+    assert fast.to_dict()["agent"]["task"]["backend"] == "host" and fast.overrides == (("backend", "host"),)
     assert type(task_env(fast.agent)) is HostStackingEnv
 
 
@@ -150,3 +159,68 @@ def test_the_drivers_refuse_overrides_in_the_layout_before_creating_anything(tmp
     assert not (tmp_path / "results").exists()
     assert done_rule.overrides_problem(tmp_path / "variant", cfg.to_dict()) is None
     assert done_rule.overrides_problem(inside, run_config.resolve("crl_1c_pd5", "smoke").to_dict()) is None
+
+
+def _old_layout(config: dict) -> dict:
+    """A run.json "config" as it was recorded before the task was one value: the task's
+    fields among the experiment's (early_termination None: the authors' default) and the
+    agent's."""
+    old = json.loads(json.dumps(config))
+    for key in ("experiment", "agent"):
+        old[key].update(old[key].pop("task"))
+    old["experiment"]["early_termination"] = None
+    return old
+
+
+@pytest.mark.parametrize("name, scale", [("crl_1c_pd5", "cpu"), ("ppo_4c_raw", "gpu"),
+                                         ("stablecrl_4c_pd5_fresh", "smoke")])
+def test_a_config_of_the_layout_before_tasks_reads_as_today(name, scale):
+    cfg = run_config.resolve(name, scale)
+    old = _old_layout(cfg.to_dict())
+    assert "task" not in old["agent"] and old["agent"]["num_cubes"] == cfg.agent.task.num_cubes
+    assert run_config.RunConfig.from_dict(old) == cfg
+    assert run_json.current_layout(old) == json.loads(json.dumps(cfg.to_dict()))
+    assert run_json.config_diff(run_json.fingerprint(old, 0), run_json.fingerprint(cfg.to_dict(), 0)) == []
+    assert run_json.config_diff(run_json.fingerprint(old, 0), run_json.fingerprint(cfg.to_dict(), 1)) == ["seed 0 != 1"]
+    # A recorded value the registry no longer has still shows as a difference.
+    old["agent"]["num_cubes"] = 2
+    assert run_json.config_diff(run_json.fingerprint(old, 0), run_json.fingerprint(cfg.to_dict(), 0)) == [
+        f"agent.task.num_cubes 2 != {cfg.agent.task.num_cubes}"]
+
+
+COMMITTED = sorted((Path(__file__).resolve().parents[1] / "results" / "cpu" / "runs").glob("*/seed*/run.json"))
+
+
+@pytest.mark.skipif(not COMMITTED, reason="no committed cpu-scale runs")
+def test_the_committed_runs_read_as_their_registry_config():
+    """The runs in results/cpu/runs recorded the layout before the task was one value: each
+    reads back as the config the registry resolves today, with an equal fingerprint (so
+    `repro train` and the done rule see them as the same runs)."""
+    for path in COMMITTED:
+        record = json.loads(path.read_text())
+        cfg = run_config.resolve(record["experiment"], record["scale"])
+        assert run_config.RunConfig.from_dict(record["config"]) == cfg, path
+        wanted = run_json.fingerprint(cfg.to_dict(), record["seed"])
+        assert run_json.config_diff(run_json.record_fingerprint(record), wanted) == [], path
+        assert done_rule.inspect_run(path.parent).state == "complete", path
+
+
+@pytest.mark.parametrize("item, message", [
+    ("task=3", "has no field 'task'; allowed:"),
+    ("task.num_cubes=12", "num_cubes=12 must be [1, 9]"),
+    ("control=joint", "allowed: ('raw', 'pd')"),
+    ("goal=pyramid", "goal='pyramid' must be one of tower"),
+])
+def test_set_of_a_task_field_names_the_problem(item, message):
+    with pytest.raises(ValueError) as err:
+        run_config.resolve("crl_1c_pd5", "smoke", [item])
+    assert message in str(err.value)
+
+
+def test_set_of_a_task_field_changes_the_task_only():
+    cfg = run_config.resolve("crl_1c_pd5", "smoke", ["task.num_cubes=2", "early_termination=true"])
+    base = run_config.resolve("crl_1c_pd5", "smoke")
+    assert cfg.agent.task == dataclasses.replace(base.agent.task, num_cubes=2, early_termination=True)
+    assert dataclasses.replace(cfg.agent, task=base.agent.task) == base.agent
+    assert cfg.experiment == base.experiment and cfg.agent.num_cubes == 2  # reads through
+    assert dict(cfg.overrides) == {"num_cubes": 2, "early_termination": True}

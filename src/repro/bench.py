@@ -232,7 +232,7 @@ def bench_train_row(agent_name: str, num_cubes: int, backend: str, unroll: int |
     few gradient steps), where the physics backend decides the rate. The row does not
     name the scale: keep one CSV per scale.
     """
-    exp = experiments.Experiment(name=f"bench_{agent_name}_{num_cubes}c", agent=agent_name,
+    exp = experiments.experiment(name=f"bench_{agent_name}_{num_cubes}c", agent=agent_name,
                                  num_cubes=num_cubes, control="pd", pd_steps=5)
     cfg = registry.config_for(exp, experiments.SCALES[scale])
     if unroll is not None:

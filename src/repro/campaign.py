@@ -115,7 +115,7 @@ def _shape(experiment: str, scale: str) -> dict:
     """What a job's speed depends on: the agent's config minus budget and knobs that do
     not change the cost per step."""
     config = run_config.resolve(experiment, scale).to_dict()
-    agent = config["agent"]
+    agent = {**config["agent"].pop("task"), **config["agent"]}
     keep = ("num_cubes", "control", "pd_steps", "architecture", "width", "depth", "num_envs",
             "unroll_length", "batch_size", "gradient_steps_per_iteration", "num_minibatches",
             "num_epochs", "buffer_capacity")

@@ -124,7 +124,7 @@ def _describe(exp: experiments.Experiment) -> str:
     tower = exp.architecture
     if exp.depth is not None or exp.width is not None:
         tower += f" {exp.depth or 'default'} x {exp.width or 'default'}"
-    parts = [exp.agent, exp.task, tower]
+    parts = [exp.agent, exp.task.label, tower]
     if exp.repetition_factor != 1:
         parts.append(f"r = {exp.repetition_factor}")
     if exp.entropy_cost is not None:

@@ -19,10 +19,11 @@ import math
 from dataclasses import dataclass
 from typing import Iterable, Mapping
 
-from repro import contracts, experiments
+from repro import contracts, experiments, task as task_module
 from repro.agents import registry
-from repro.agents.task_config import TaskConfig, coerce
+from repro.agents.agent_config import AgentConfig, coerce
 from repro.stacking.goals import GOALS
+from repro.task import Task
 
 
 @dataclass(frozen=True)
@@ -31,10 +32,12 @@ class RunConfig:
 
     experiment: experiments.Experiment
     scale: experiments.Scale
-    agent: TaskConfig
-    """The agent's own config dataclass (`registry.get(experiment.agent).config_class`)."""
+    agent: AgentConfig
+    """The agent's own config dataclass (`registry.get(experiment.agent).config_class`),
+    holding the run's task (`agent.task`)."""
     overrides: tuple[tuple[str, object], ...] = ()
-    """(agent field, value) pairs set with `--set` on top of the registry's config, in order."""
+    """(field, value) pairs set with `--set` on top of the registry's config, in order: the
+    agent config's fields and its task's, by their names."""
 
     @property
     def name(self) -> str:
@@ -42,40 +45,43 @@ class RunConfig:
 
     def to_dict(self) -> dict:
         """The JSON form run.json records ("overrides" only when there are any, so a
-        registry run's config is the same as before overrides existed)."""
-        out = {"experiment": dataclasses.asdict(self.experiment),
+        registry run's config is the same as before overrides existed); the experiment's
+        and the agent's task are mappings of their own ("task")."""
+        out = {"experiment": self.experiment.to_dict(),
                "scale": dataclasses.asdict(self.scale),
-               "agent": dataclasses.asdict(self.agent)}
+               "agent": self.agent.to_dict()}
         if self.overrides:
             out["overrides"] = dict(self.overrides)
         return out
 
     @classmethod
     def from_dict(cls, d: Mapping) -> "RunConfig":
-        """Rebuild from `to_dict()` or its JSON round trip (a run.json's "config").
+        """Rebuild from `to_dict()` or its JSON round trip (a run.json's "config"), of
+        today's layout or of the one before the task was one value (`Experiment.from_dict`,
+        `AgentConfig.from_dict`).
 
         `agent` may hold a subset of the agent's fields (a test's smaller config); the rest
         come from the agent's `config_for`. Unknown fields raise a ValueError naming them."""
         for key in ("experiment", "scale"):
             if not isinstance(d.get(key), Mapping):
                 raise ValueError(f"a run config needs {key!r} (a mapping); got keys {sorted(d)}")
-        exp = _build(experiments.Experiment, d["experiment"])
+        exp = experiments.Experiment.from_dict(d["experiment"])
         scale = _build(experiments.Scale, d["scale"])
         spec = registry.get(exp.agent)
-        fields = dict(d.get("agent") or {})
+        fields = task_module.nest(d.get("agent") or {})
         names = {f.name for f in dataclasses.fields(spec.config_class)}
-        if set(fields) >= names:
-            agent = spec.config_class.from_dict(fields)
-        else:
-            base = dataclasses.asdict(spec.config_for(exp, scale))
-            agent = spec.config_class.from_dict({**base, **fields})
+        task = fields["task"]
+        if not (names <= set(fields) and set(task_module.FIELDS) <= set(task)):
+            base = spec.config_for(exp, scale).to_dict()
+            fields = {**base, **fields, "task": {**base["task"], **task}}
+        agent = spec.config_class.from_dict(fields)
         return cls(exp, scale, agent, tuple((d.get("overrides") or {}).items()))
 
     def with_overrides(self, sets: Mapping[str, object]) -> "RunConfig":
-        """This config with agent fields replaced (values already typed)."""
+        """This config with agent or task fields replaced (values already typed)."""
         if not sets:
             return self
-        agent = dataclasses.replace(self.agent, **sets)
+        agent = self.agent.with_fields(**sets)
         merged = dict(self.overrides)
         merged.update(sets)
         return dataclasses.replace(self, agent=agent, overrides=tuple(merged.items()))
@@ -196,23 +202,30 @@ def set_problems(agent) -> list[str]:
     are the agent config's own checks, which `resolve` reports the same way."""
     problems = []
     # An agent's own hyperparameters document their ranges beside them (`field_ranges`, a
-    # ClassVar of its config); the shared fields' are RANGES.
+    # ClassVar of its config); the shared fields' and the task's are RANGES.
     own = getattr(type(agent), "field_ranges", {})
-    for f in dataclasses.fields(agent):
-        value = getattr(agent, f.name)
-        rule = own.get(f.name, RANGES.get(f.name))
-        if f.name == "goal":
+    for name, value in settable_values(agent).items():
+        rule = own.get(name, RANGES.get(name))
+        if name == "goal":
             rule = Range(choices=_goals())
         if rule is None:
-            problems.append(f"{f.name} has no documented range (repro.config.RANGES or the "
+            problems.append(f"{name} has no documented range (repro.config.RANGES or the "
                             "config's field_ranges)")
             continue
-        if f.name == "experiment":
+        if name == "experiment":
             continue
         problem = rule.problem(value)
         if problem:
-            problems.append(f"{f.name}={value!r} {problem}")
+            problems.append(f"{name}={value!r} {problem}")
     return problems
+
+
+def settable_values(agent) -> dict[str, object]:
+    """Every field of an agent config by the name `--set` gives it: the config's own and
+    its task's (`num_cubes`, not `task.num_cubes`)."""
+    values = {f.name: getattr(agent, f.name) for f in dataclasses.fields(agent) if f.name != "task"}
+    values.update(agent.task.to_dict())
+    return values
 
 
 def _build(cls, fields: Mapping):
@@ -224,12 +237,15 @@ def _build(cls, fields: Mapping):
 
 
 def parse_sets(agent: str, sets: Iterable[str]) -> dict[str, object]:
-    """`["learning_rate=3e-4", "agent.num_envs=512"]` -> typed agent fields of `agent`.
+    """`["learning_rate=3e-4", "agent.num_envs=512", "task.backend=host"]` -> typed fields
+    of `agent`'s config and of its task.
 
-    Keys are fields of the agent's config (optionally prefixed "agent."); the annotation
-    of the field decides how the value is read. A ValueError names a malformed item, an
-    unknown field (with the allowed ones) or a value the field cannot take."""
+    Keys are fields of the agent's config (optionally prefixed "agent.") or of its task
+    (`repro.task.Task`, optionally prefixed "task."); the annotation of the field decides how
+    the value is read. A ValueError names a malformed item, an unknown field (with the
+    allowed ones) or a value the field cannot take."""
     cls = registry.get(agent).config_class
+    allowed = sorted({f.name for f in dataclasses.fields(cls)} - {"task"} | set(task_module.FIELDS))
     out: dict[str, object] = {}
     for item in sets:
         key, sep, text = item.partition("=")
@@ -239,10 +255,12 @@ def parse_sets(agent: str, sets: Iterable[str]) -> dict[str, object]:
         if key.startswith(("experiment.", "scale.")):
             raise ValueError(f"--set {key}: only agent fields can be set (the experiment and "
                              "the scale are registry entries: add one to repro.experiments)")
-        key = key.removeprefix("agent.")
+        key = key.removeprefix("agent.").removeprefix("task.")
+        if key not in allowed:
+            raise ValueError(f"{cls.__name__} has no field {key!r}; allowed: {', '.join(allowed)}")
         if key in RANGES and not RANGES[key].settable:
             raise ValueError(f"--set {key}: {RANGES[key].problem(None)}")
-        out[key] = coerce(cls, key, text)
+        out[key] = coerce(Task if key in task_module.FIELDS else cls, key, text)
     return out
 
 

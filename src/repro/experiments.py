@@ -14,10 +14,14 @@ collected in `CHOICES` so that `python -m repro list` and the README can show th
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
-from repro.agents.task_config import REFERENCE_ENV_STEPS
-from repro import contracts
-from repro.contracts import AgentName, Architecture, AutoResetMode, Control
+from typing import Mapping
+
+from repro import contracts, task as task_module
+from repro.agents.agent_config import REFERENCE_ENV_STEPS
+from repro.contracts import AgentName, Architecture
+from repro.task import Task
 
 REFERENCE_EARLY_TERMINATION = {
     "ppo.py": True,
@@ -47,14 +51,9 @@ class Experiment:
     name: str
     agent: AgentName
     """"ppo" (reward-based reference) or "crl" (CRL and StableCRL are one agent)."""
-    num_cubes: int
-    """Number of cubes N in 1..9; the goal is an N-cube tower."""
-    control: Control = "pd"
-    """"raw" forces (long horizon) or "pd" waypoints tracked by the PD controller."""
-    pd_steps: int = 5
-    """n of PD-n: raw control steps per decision (ignored for raw control)."""
-    goal: str = "tower"
-    """Goal shape (`repro.stacking.goals.GOALS`): the paper's N-cube tower."""
+    task: Task
+    """The env's settings (`repro.task.Task`): cubes, control, PD-n, goal, auto-reset mode,
+    early termination (`experiment()` sets it from the authors' script for the setting)."""
     architecture: Architecture = "mlp"
     """"mlp" (BuilderBench tower) or "residual" (Wang et al. 2025)."""
     depth: int | None = None
@@ -69,12 +68,6 @@ class Experiment:
     """Residual towers: the actor's blocks add branch / sqrt(blocks) (CRL only)."""
     scale_critic_branches: bool = False
     """Residual towers: both encoders' blocks add branch / sqrt(blocks) (CRL only)."""
-    auto_reset: AutoResetMode = "first_state"
-    """How a finished training environment restarts: its own first state (the authors') or
-    a fresh draw (the ext_reset figure)."""
-    early_termination: bool | None = None
-    """End episodes when a cube leaves the workspace box; None means the default of the
-    authors' script for this setting (`terminates_early`, REFERENCE_EARLY_TERMINATION)."""
     paper_seeds: int = 3
     """Seeds at paper scale (3, or 10 for StableCRL-Scaled as in Figure 8)."""
     label: str = ""
@@ -83,14 +76,12 @@ class Experiment:
     """Reason for any choice the paper leaves unstated."""
 
     def __post_init__(self):
-        for what, allowed in (("agent", contracts.AGENTS), ("control", contracts.CONTROLS),
-                              ("architecture", contracts.ARCHITECTURES),
-                              ("auto_reset", contracts.AUTO_RESETS)):
+        if not isinstance(self.task, Task):
+            raise ValueError(f"{self.name}: task must be a repro.task.Task, got {self.task!r}")
+        for what, allowed in (("agent", contracts.AGENTS), ("architecture", contracts.ARCHITECTURES)):
             if getattr(self, what) not in allowed:
                 raise ValueError(f"{self.name}: unknown {what} {getattr(self, what)!r}; "
-                                 f"allowed: {allowed}")
-        if not 1 <= self.num_cubes <= 9:
-            raise ValueError(f"{self.name}: num_cubes must be in 1..9, got {self.num_cubes}")
+                                 f"allowed: {', '.join(allowed)}")
         if self.repetition_factor < 1:
             raise ValueError(f"{self.name}: repetition_factor must be >= 1")
         if self.agent == "ppo" and self.repetition_factor != 1:
@@ -98,19 +89,48 @@ class Experiment:
         if self.agent == "ppo" and (self.scale_actor_branches or self.scale_critic_branches):
             raise ValueError(f"{self.name}: residual branch scaling is a CRL setting")
 
-    @property
-    def terminates_early(self) -> bool:
-        """Whether episodes end when a cube leaves the workspace box: the experiment's own
-        `early_termination`, else the default of the authors' script for this setting."""
-        if self.early_termination is not None:
-            return self.early_termination
-        return REFERENCE_EARLY_TERMINATION[reference_script(self)]
+    def to_dict(self) -> dict:
+        """The JSON form run.json records (the task as a mapping)."""
+        return dataclasses.asdict(self)
 
-    @property
-    def task(self) -> str:
-        """Task label, e.g. "4 cubes, PD-5" or "4 cubes, raw"."""
-        ctrl = f"PD-{self.pd_steps}" if self.control == "pd" else "raw"
-        return f"{self.num_cubes} cubes, {ctrl}"
+    @classmethod
+    def from_dict(cls, fields: Mapping) -> "Experiment":
+        """The experiment a `to_dict` wrote, or a run.json of the layout before the task was
+        one value (the task's fields among the experiment's, `early_termination` None for
+        the authors' default): read as `experiment(**fields)` reads them. Unknown fields
+        raise a ValueError naming the allowed ones."""
+        if "task" not in fields:  # the layout before tasks: read as experiment() reads it
+            fields = dict(fields)
+            if fields.get("early_termination", False) is None:
+                del fields["early_termination"]
+            return experiment(**fields)
+        fields = task_module.nest(fields)
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = set(fields) - names
+        if unknown:
+            raise ValueError(f"unknown Experiment fields {sorted(unknown)}; allowed: {sorted(names)}")
+        return cls(**{**fields, "task": Task.from_dict(fields["task"])})
+
+
+def experiment(**fields) -> Experiment:
+    """An Experiment from flat fields: the task's (`repro.task.FIELDS`) and the
+    experiment's own. Without `early_termination` the task takes the default of the
+    authors' script for the setting (`REFERENCE_EARLY_TERMINATION`, `reference_script`)."""
+    task_fields, own = task_module.split(fields)
+    names = {f.name for f in dataclasses.fields(Experiment)} - {"task"}
+    unknown = set(own) - names
+    if unknown:
+        raise ValueError(f"{fields.get('name', '?')}: unknown fields {sorted(unknown)}; allowed: "
+                         f"{', '.join(sorted(names | set(task_module.FIELDS)))}")
+    try:
+        task = Task(**task_fields)
+    except ValueError as err:
+        raise ValueError(f"{fields.get('name', '?')}: {err}") from None
+    exp = Experiment(task=task, **own)
+    if "early_termination" in task_fields:
+        return exp
+    early = REFERENCE_EARLY_TERMINATION[reference_script(exp)]
+    return dataclasses.replace(exp, task=dataclasses.replace(task, early_termination=early))
 
 
 @dataclass(frozen=True)
@@ -274,17 +294,17 @@ def _scaled(**kw) -> dict:
 def reference_script(exp: "Experiment") -> str:
     """The authors' training script that runs this setting (for its defaults)."""
     if exp.agent == "ppo":
-        return "ppo.py" if exp.control == "raw" else "ppo_pd.py"
+        return "ppo.py" if exp.task.control == "raw" else "ppo_pd.py"
     if exp.repetition_factor > 1 or exp.entropy_cost is not None:
         return "stable_crl.py"
     if exp.architecture == "residual":
         return "crl-block-pd.py"
-    return "crl.py" if exp.control == "raw" else "crl_pd.py"
+    return "crl.py" if exp.task.control == "raw" else "crl_pd.py"
 
 
 def _entries() -> list[Experiment]:
     out: list[Experiment] = []
-    add = lambda **kw: out.append(Experiment(**kw))  # noqa: E731
+    add = lambda **kw: out.append(experiment(**kw))  # noqa: E731
 
     # Figure 1 (and Figure 8's reference curves): PPO, CRL, StableCRL on 3, 4, 5 cubes,
     # short horizon (PD-5) and long horizon (raw).

@@ -90,8 +90,7 @@ class Layout:
 
 
 def _control_label(experiment: str) -> str:
-    exp = EXPERIMENTS[experiment]
-    return "raw" if exp.control == "raw" else f"PD-{exp.pd_steps}"
+    return EXPERIMENTS[experiment].task.control_label
 
 
 def _horizon(tag: str) -> str:

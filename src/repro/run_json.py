@@ -1,8 +1,8 @@
 """run.json, the manifest of a run folder: reading it, checking it field by field, the
 identity and config fingerprint it records, and the SHA-256 digests it lists.
 
-This module imports no JAX and nothing of the package but `repro.contracts` and
-`repro.run_layout`.
+This module imports no JAX, and of the package only the light `repro.contracts`,
+`repro.run_layout`, `repro.task` and `repro.experiments` (which reads a recorded experiment).
 """
 
 from __future__ import annotations
@@ -15,7 +15,9 @@ from pathlib import Path
 from typing import Mapping
 
 from repro.contracts import MANIFEST, METRICS, Identity
+from repro.experiments import Experiment
 from repro.run_layout import RunError
+from repro.task import nest
 
 
 def sha256_file(path: str | os.PathLike) -> str:
@@ -143,8 +145,28 @@ def _normal(value):
 
 
 def fingerprint(config: Mapping, seed: int) -> dict:
-    """What must be equal for two processes to be writing the same run."""
+    """What must be equal for two processes to be writing the same run: the seed and the
+    config's experiment, scale and agent, in today's layout (`current_layout`)."""
+    config = current_layout(config)
     return {"seed": seed, **{k: config[k] for k in ("experiment", "scale", "agent") if k in config}}
+
+
+def current_layout(config: Mapping) -> dict:
+    """A run.json "config" (or a fingerprint) in today's layout: one recorded before the
+    task was one value (the task's fields among the experiment's and the agent's) gets its
+    "task" mappings (`Experiment.from_dict`, `repro.task.nest`), so that it compares equal
+    to the same run resolved today. A config of today's layout, or one too malformed to
+    read (`record_problems` says what), comes back as it is."""
+    out = dict(config)
+    exp, agent = config.get("experiment"), config.get("agent")
+    if isinstance(exp, Mapping) and "task" not in exp:
+        try:
+            out["experiment"] = Experiment.from_dict(exp).to_dict()
+        except (TypeError, ValueError):
+            pass
+    if isinstance(agent, Mapping) and "task" not in agent:
+        out["agent"] = nest(agent)
+    return out
 
 
 def record_fingerprint(record: Mapping) -> dict | None:

@@ -276,7 +276,8 @@ def check_checkpoint(path: Path, wanted: dict, config_hash: str, force: bool,
 
 def _config_differences(meta: dict, wanted: dict, config_hash: str) -> list[str]:
     if "fingerprint" in meta:
-        return run_json.config_diff(meta["fingerprint"], wanted)
+        found = meta["fingerprint"]
+        return run_json.config_diff(run_json.fingerprint(found, found.get("seed")), wanted)
     # written before checkpoints recorded their config: only the hash is known
     return [] if meta.get("config_hash") == config_hash else [
         f"config hash {meta.get('config_hash')} != {config_hash} (the fields are not recorded)"]

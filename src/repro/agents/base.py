@@ -29,19 +29,17 @@ class Agent(NamedTuple):
 
 
 def task_env(cfg, env=None):
-    """`env` when given (tests pass a stand-in), else the plain stacking env of cfg's task:
-    num_cubes, control, pd_steps, goal, episode_steps, early_termination, backend."""
+    """`env` when given (tests pass a stand-in), else the plain stacking env of cfg's task
+    (`cfg.task`, a repro.task.Task), cached."""
     if env is not None:
         return env
-    return stacking.env_for_task(cfg.num_cubes, cfg.control, cfg.pd_steps, cfg.episode_steps,
-                                 early_termination=cfg.early_termination,
-                                 goal=cfg.goal, backend=cfg.backend)
+    return stacking.env_for_task(cfg.task)
 
 
 def training_envs(cfg, env) -> tuple[Callable, Callable]:
     """(reset, step) of the rollout environments, vmapped over `cfg.num_envs` keys / states:
-    `env` wrapped in repro.stacking.AutoReset with cfg's `auto_reset` mode."""
-    train_env = stacking.AutoReset(env, mode=cfg.auto_reset)
+    `env` wrapped in repro.stacking.AutoReset with the `auto_reset` mode of cfg's task."""
+    train_env = stacking.AutoReset(env, mode=cfg.task.auto_reset)
     return jax.vmap(train_env.reset), jax.vmap(train_env.step)
 
 

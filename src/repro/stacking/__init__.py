@@ -12,9 +12,10 @@ from repro.stacking.matching import (
     success_metrics,
 )
 from repro.stacking.scene import SolverOptions, build_mjcf, build_model
+from repro.task import Task
 
 __all__ = [
     "AutoReset", "BACKENDS", "EASY_SUCCESS_THRESHOLD", "Env", "GOALS", "SUCCESS_THRESHOLD", "SolverOptions",
-    "StackingEnv", "State", "build_mjcf", "build_model", "dense_reward", "env_for_task", "episode_raw_steps",
+    "StackingEnv", "State", "Task", "build_mjcf", "build_model", "dense_reward", "env_for_task", "episode_raw_steps",
     "make", "matched_distances", "success_metrics",
 ]

@@ -18,8 +18,9 @@ import jax.numpy as jnp
 from flax import struct
 from mujoco import mjx
 
-from repro.contracts import AUTO_RESETS, CONTROLS
+from repro.contracts import AUTO_RESETS
 from repro.stacking import control, goals, matching, scene
+from repro.task import Task
 
 SUBSTEPS = round(scene.CONTROL_DT / scene.SIM_DT)  # physics steps per raw control step
 
@@ -42,7 +43,9 @@ def episode_raw_steps(num_cubes: int) -> int:
 
 class StackingEnv:
     """N cubes moved directly by the agent; the goal is an N-cube vertical tower (or another
-    shape of `repro.stacking.goals`, the `goal` option).
+    shape of `repro.stacking.goals`, the task's `goal`). Built from a `repro.task.Task`
+    (`self.task`; its settings are also attributes: num_cubes, control, pd_steps (1 under
+    raw control), goal, early_termination) and the solver's options.
 
     `state.info`: `steps` (decisions in this episode), `select` (the clipped select value of
     the last action, under PD-n the centre of the chosen cube's bin as the authors'
@@ -55,35 +58,21 @@ class StackingEnv:
 
     action_size = 5
 
-    def __init__(
-        self,
-        num_cubes: int,
-        control: str = "pd",
-        pd_steps: int = 5,
-        episode_steps: int | None = None,
-        solver: scene.SolverOptions = scene.SolverOptions(),
-        early_termination: bool = False,
-        goal: str = "tower",
-    ):
-        scene.check_num_cubes(num_cubes)
-        if control not in CONTROLS:
-            raise ValueError(f"unknown control {control!r}; allowed: {CONTROLS}")
-        if not isinstance(pd_steps, int) or pd_steps < 1:
-            raise ValueError(f"pd_steps must be an integer >= 1, got {pd_steps!r}")
-        if episode_steps is not None and (not isinstance(episode_steps, int) or episode_steps < 1):
-            raise ValueError(f"episode_steps must be a positive integer or None, got {episode_steps!r}")
-        if not isinstance(early_termination, bool):
-            raise ValueError(f"early_termination must be True or False, got {early_termination!r}")
-        self.num_cubes = num_cubes
-        self.control = control
-        self.pd_steps = pd_steps if control == "pd" else 1
+    def __init__(self, task: Task, solver: scene.SolverOptions = scene.SolverOptions()):
+        if not isinstance(task, Task):
+            raise TypeError(f"{type(self).__name__} takes a repro.task.Task (repro.stacking.make "
+                            f"builds one from fields), got {task!r}")
+        self.task = task
+        self.num_cubes = task.num_cubes
+        self.control = task.control
+        self.pd_steps = task.pd_steps if task.control == "pd" else 1
         self.solver = solver
-        self.early_termination = early_termination
-        self.goal = goal
-        self._goal_offsets = goals.offsets(goal, num_cubes)
-        self.episode_raw_steps = episode_steps or episode_raw_steps(num_cubes)
+        self.early_termination = task.early_termination
+        self.goal = task.goal
+        self._goal_offsets = goals.offsets(task.goal, task.num_cubes)
+        self.episode_raw_steps = task.episode_steps or episode_raw_steps(task.num_cubes)
         self.episode_length = math.ceil(self.episode_raw_steps / self.raw_steps_per_decision)
-        self.mj_model = scene.build_model(num_cubes, solver)
+        self.mj_model = scene.build_model(task.num_cubes, solver)
         self.mjx_model = mjx.put_model(self.mj_model)
         self._template = mjx.make_data(self.mj_model)
 

@@ -5,7 +5,7 @@ base point (drawn uniform in the goal box at every reset), z the slot's height a
 floor. The reward and success matching (`repro.stacking.matching`) is permutation
 invariant, so the order of the slots does not matter. The paper's task is the tower;
 adding a shape is one function and one `GOALS` entry (docs/extending.md), after which
-`Experiment(goal=...)` trains on it with either backend.
+`Task(goal=...)` (an experiment's task) trains on it with either backend.
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ def tower(num_cubes: int) -> np.ndarray:
 
 
 GOALS: dict[str, Callable[[int], np.ndarray]] = {"tower": tower}
-"""Goal shape name -> slot offsets (the env's `goal` option; `Experiment.goal`)."""
+"""Goal shape name -> slot offsets (`repro.task.Task.goal`)."""
 
 
 def offsets(name: str, num_cubes: int) -> np.ndarray:

@@ -1,48 +1,55 @@
-"""One table of the stacking env's backends, and the constructors everything else uses.
+"""One table of the stacking env's backends, and the constructor everything else uses.
 
-`make` is the public entry point (the package's contract); adding a backend is one class
-and one `ENV_CLASSES` entry. This module sits above `env` and `host`, so neither imports the
-other's user.
+`make(task)` is the public entry point (the package's contract): the env of a
+`repro.task.Task`, on the task's backend. Adding a backend is one class and one
+`ENV_CLASSES` entry; adding an env setting is one `Task` field and its use in the env. This
+module sits above `env` and `host`, so neither imports the other's user.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 
 from repro.stacking.env import StackingEnv
 from repro.stacking.host import HostStackingEnv
+from repro.stacking.scene import SolverOptions
+from repro.task import FIELDS, Task
 
 ENV_CLASSES: dict[str, type[StackingEnv]] = {"mjx": StackingEnv, "host": HostStackingEnv}
 """Backend name -> env class: "mjx" steps physics on the accelerator; "host" with native
 MuJoCo on the CPU through a host callback (the original BuilderBench architecture, for the
-Figure 2 comparison)."""
+Figure 2 comparison). `repro.contracts.BACKENDS` names them (a test keeps the two equal)."""
 BACKENDS = tuple(ENV_CLASSES)
 
-OPTIONS = ("episode_steps", "solver", "early_termination", "goal", "backend")
 
+def make(task: Task | int, *fields, solver: SolverOptions = SolverOptions(), **named) -> StackingEnv:
+    """The stacking env of `task`, a `repro.task.Task`, on its backend; `solver` holds the
+    simulator's numerics (not part of the task: the tower test tunes them, `repro
+    bench-env` compares them).
 
-def make(num_cubes: int, control: str = "pd", pd_steps: int = 5, **overrides) -> StackingEnv:
-    """The stacking env: `control` is "raw" or "pd"; `pd_steps` is n of PD-n.
-
-    overrides: `episode_steps` (raw steps per episode; default 100 + 50 N), `solver`
-    (`scene.SolverOptions`), `early_termination` (end an episode when a cube leaves the
-    workspace box; default False), `goal` (a shape of `repro.stacking.goals.GOALS`; default
-    "tower") and `backend` (one of BACKENDS; default "mjx").
+    The task may also be written out as its fields, positionally in the Task's order or by
+    name: `make(3, "raw")` is `make(Task(num_cubes=3, control="raw"))`, and fields named
+    beside a Task replace its own (`make(task, episode_steps=10)`). A field the Task does
+    not have is a ValueError naming the allowed ones; a bad value, the Task's own error.
     """
-    unknown = set(overrides) - set(OPTIONS)
+    unknown = set(named) - set(FIELDS)
     if unknown:
-        raise ValueError(f"unknown option(s) {sorted(unknown)}; allowed: {sorted(OPTIONS)}")
-    backend = overrides.pop("backend", "mjx")
-    if backend not in ENV_CLASSES:
-        raise ValueError(f"unknown backend {backend!r}; allowed: {BACKENDS}")
-    return ENV_CLASSES[backend](num_cubes, control=control, pd_steps=pd_steps, **overrides)
+        raise ValueError(f"unknown task field(s) {sorted(unknown)}; allowed: {', '.join(FIELDS)}")
+    if isinstance(task, Task):
+        if fields:
+            raise TypeError("make(task, ...): give further fields by name beside a Task")
+        task = dataclasses.replace(task, **named)
+    else:
+        if len(fields) >= len(FIELDS):
+            raise TypeError(f"make takes at most {len(FIELDS)} task fields ({', '.join(FIELDS)})")
+        clash = set(FIELDS[:1 + len(fields)]) & set(named)
+        if clash:
+            raise TypeError(f"make: {', '.join(sorted(clash))} given by position and by name")
+        task = Task(task, *fields, **named)
+    return ENV_CLASSES[task.backend](task, solver)
 
 
-@functools.lru_cache(maxsize=16)
-def env_for_task(num_cubes: int, control: str, pd_steps: int, episode_steps: int | None,
-                 early_termination: bool = False, goal: str = "tower",
-                 backend: str = "mjx") -> StackingEnv:
-    """The plain env of an agent config's task, cached (building the model takes a second)."""
-    overrides = {} if episode_steps is None else {"episode_steps": episode_steps}
-    return make(num_cubes, control=control, pd_steps=pd_steps, early_termination=early_termination,
-                goal=goal, backend=backend, **overrides)
+env_for_task = functools.lru_cache(maxsize=16)(make)
+"""`make`, cached on its arguments (a Task is hashable; building the model takes a
+second): the plain env of an agent config's task (`env_for_task(cfg.task)`)."""

@@ -13,6 +13,8 @@ from dataclasses import dataclass
 
 import mujoco
 
+from repro.task import MAX_CUBES
+
 HALF_SIZE = 0.02  # m; 4 cm cubes
 DENSITY = 1240.0  # kg / m^3
 CUBE_MASS = DENSITY * (2 * HALF_SIZE) ** 3  # about 0.0794 kg
@@ -42,7 +44,6 @@ START_X = (0.05, 0.10)
 START_SLOT = 0.08
 GOAL_BASE_LO = (0.22, -0.1)
 GOAL_BASE_HI = (0.32, 0.1)
-MAX_CUBES = 9
 
 
 @dataclass(frozen=True)

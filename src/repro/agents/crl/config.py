@@ -4,8 +4,8 @@ one run (paper Sections 3, 4.1-4.3).
 StableCRL is this config with `repetition_factor` 12 and `entropy_cost` 0.01 (paper Section
 4.2); StableCRL-Scaled adds 32 x 1024 residual towers (Section 4.3). The experiment registry
 (`repro.experiments`) names those settings. The task, budget, rollout and tower fields are
-shared with every agent (`repro.agents.task_config.TaskConfig`); `config_for(experiment,
-scale)` fills them (`task_config.task_fields`, where a scale's reductions are applied) and
+shared with every agent (`repro.agents.agent_config.AgentConfig`); `config_for(experiment,
+scale)` fills them (`agent_config.task_fields`, where a scale's reductions are applied) and
 adds the experiment's CRL settings.
 
 Defaults and where they come from: the Args dataclass and training loop of BuilderBench's
@@ -27,13 +27,13 @@ import dataclasses
 from dataclasses import dataclass
 
 from repro.agents.crl.buffer import trajectories_per_batch
-from repro.agents.task_config import TaskConfig, task_fields
+from repro.agents.agent_config import AgentConfig, task_fields
 
 
 @dataclass(frozen=True)
-class CRLConfig(TaskConfig):
+class CRLConfig(AgentConfig):
     """Everything one CRL / StableCRL run needs; frozen, hashable, and recorded in run.json.
-    The task, budget, rollout and tower fields are `TaskConfig`'s; these are CRL's own and
+    The task, budget, rollout and tower fields are `AgentConfig`'s; these are CRL's own and
     its defaults."""
 
     hard_reset_interval: int = 61

@@ -3,9 +3,9 @@ task and budget of one run.
 
 PPO is the paper's reward-based reference (Figures 1, 3, 6 and 8; paper Section 4): it trains
 on the dense Hungarian-matched reward, which CRL never sees. The task, budget, rollout and
-tower fields are shared with every agent (`repro.agents.task_config.TaskConfig`);
+tower fields are shared with every agent (`repro.agents.agent_config.AgentConfig`);
 `config_for(experiment, scale)` fills them from the experiment and the scale
-(`task_config.task_fields`, where a scale's reductions are applied).
+(`agent_config.task_fields`, where a scale's reductions are applied).
 """
 
 from __future__ import annotations
@@ -13,13 +13,13 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
-from repro.agents.task_config import TaskConfig, task_fields
+from repro.agents.agent_config import AgentConfig, task_fields
 
 
 @dataclass(frozen=True)
-class PPOConfig(TaskConfig):
+class PPOConfig(AgentConfig):
     """Everything one PPO run needs; frozen, hashable, and recorded in run.json. The task,
-    budget, rollout and tower fields are `TaskConfig`'s; these are PPO's own and its defaults."""
+    budget, rollout and tower fields are `AgentConfig`'s; these are PPO's own and its defaults."""
 
     hard_reset_interval: int = 12
     """Iterations between hard resets of every rollout environment (fresh starts and

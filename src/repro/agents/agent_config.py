@@ -1,14 +1,16 @@
 """The fields every agent config shares: the task, the budget, the rollout and the tower.
 
-`TaskConfig` is the base of each agent's frozen config (`PPOConfig`, `CRLConfig`); an agent
-config adds only its own hyperparameters and may change a shared field's default (the
-rollout size, the tower width, the hard-reset interval). `task_fields(experiment, scale,
-base)` is the one place where an experiment and a scale touch these fields: every agent's
-`config_for` starts from it, then applies the scale's own reductions
-(`Scale.agent_overrides[agent]`, so a budget lives with its scale, not inside the agents).
+`AgentConfig` is the base of each agent's frozen config (`PPOConfig`, `CRLConfig`); an
+agent config adds only its own hyperparameters and may change a shared field's default (the
+rollout size, the tower width, the hard-reset interval). The env's settings are one value,
+`task` (a `repro.task.Task`); a task field reads through (`cfg.num_cubes` is
+`cfg.task.num_cubes`). `task_fields(experiment, scale, base)` is the one place where an
+experiment and a scale touch these fields: every agent's `config_for` starts from it, then
+applies its own settings.
 
-This module imports no JAX and nothing of the package but `repro.contracts`: the experiment
-registry (which takes the authors' budget from here) and the Snakefile read configs too.
+This module imports no JAX and nothing of the package but `repro.contracts` and
+`repro.task`: the experiment registry (which takes the authors' budget from here) and the
+Snakefile read configs too.
 """
 
 from __future__ import annotations
@@ -20,8 +22,9 @@ import typing
 from dataclasses import dataclass
 from typing import Literal
 
-from repro import contracts
-from repro.contracts import Architecture, AutoResetMode, Backend, Control
+from repro import contracts, task as task_module
+from repro.contracts import Architecture
+from repro.task import Task
 
 REFERENCE_ENV_STEPS = 200_000_000
 """The authors' num_timesteps (every training script's Args), from which their hard-reset
@@ -46,33 +49,15 @@ def hard_reset_iterations(decisions: int, unroll_length: int) -> int:
 
 
 @dataclass(frozen=True)
-class TaskConfig:
+class AgentConfig:
     """Task, budget, rollout and tower of one run; recorded in run.json with the agent's fields."""
 
     # --- task (from the experiment and the scale) ---
     experiment: str = ""
     """Registry name of the experiment this config was resolved for (empty when built by hand)."""
-    num_cubes: int = 1
-    """Cubes N of the stacking task; the goal is an N-cube tower."""
-    control: Control = "pd"
-    """"raw" forces or "pd" waypoints (PD-n, paper Section 4)."""
-    pd_steps: int = 5
-    """n of PD-n: raw control steps per decision."""
-    goal: str = "tower"
-    """Goal shape (`repro.stacking.goals.GOALS`): the paper's N-cube tower."""
-    backend: Backend = "mjx"
-    """Where the physics runs: "mjx" (every registry run, CPU and GPU: one engine for all
-    results) or "host" (native MuJoCo on the CPU threads; several times faster on a CPU
-    from 3 cubes, results/bench/, so `--set backend=host` is the fast way to try a variant
-    on a CPU)."""
-    episode_steps: int | None = None
-    """Raw control steps per episode; None means the task's 100 + 50 N."""
-    early_termination: bool = False
-    """End an episode when a cube leaves the workspace box, as a terminal step (no bootstrap).
-    Decided per experiment from the authors' script for it (`Experiment.terminates_early`)."""
-    auto_reset: AutoResetMode = "first_state"
-    """How a finished rollout environment restarts: from its own first state (same cubes,
-    same goal; the authors' AutoResetWrapper) or from a fresh draw (the ext_reset figure)."""
+    task: Task = Task()
+    """The env's settings: the experiment's task with the scale's episode length and any
+    `--set` of a task field (`repro.task.Task`)."""
     hard_reset_interval: int = 0
     """Iterations between hard resets of every rollout environment (fresh starts and goals);
     0 never. `config_for` sets the authors' interval (`hard_reset_iterations`)."""
@@ -100,10 +85,9 @@ class TaskConfig:
     """Units per hidden layer."""
 
     def __post_init__(self):
-        allowed = {"control": contracts.CONTROLS, "auto_reset": contracts.AUTO_RESETS,
-                   "architecture": contracts.ARCHITECTURES, "backend": contracts.BACKENDS}
-        for name, values in allowed.items():
-            contracts.check_choice(name, getattr(self, name), values)
+        if not isinstance(self.task, Task):
+            raise ValueError(f"task must be a repro.task.Task, got {self.task!r}")
+        contracts.check_choice("architecture", self.architecture, contracts.ARCHITECTURES)
         if self.num_evals < 2:
             raise ValueError("num_evals must be >= 2 (one before training, one after)")
         if self.hard_reset_interval < 0:
@@ -111,6 +95,19 @@ class TaskConfig:
         for name in ("num_envs", "unroll_length", "env_steps", "eval_episodes", "depth", "width"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+
+    def __getattr__(self, name):
+        """A task field reads through to the task (`cfg.num_cubes` is `cfg.task.num_cubes`)."""
+        if name in task_module.FIELDS:
+            return getattr(object.__getattribute__(self, "task"), name)
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+
+    def with_fields(self, **fields) -> "AgentConfig":
+        """This config with fields replaced, task fields (`num_cubes=3`) in its task."""
+        task_fields_, own = task_module.split(fields)
+        if task_fields_:
+            own["task"] = dataclasses.replace(self.task, **task_fields_)
+        return dataclasses.replace(self, **own)
 
     @property
     def steps_per_iteration(self) -> int:
@@ -127,15 +124,23 @@ class TaskConfig:
         """Iterations between two evaluations, rounded up so a run trains at least env_steps."""
         return max(1, math.ceil(self.env_steps / (self.steps_per_iteration * self.num_chunks)))
 
+    def to_dict(self) -> dict:
+        """The JSON form run.json records: every field, the task as a mapping."""
+        return dataclasses.asdict(self)
+
     @classmethod
     def from_dict(cls, d: dict):
-        """Rebuild from `dataclasses.asdict` output or its JSON round trip (lists become the
-        tuples a frozen config holds); unknown fields raise a ValueError naming the allowed."""
+        """Rebuild from `to_dict` output or its JSON round trip (lists become the tuples a
+        frozen config holds), in today's layout or the one before the task was one value
+        (its fields among the agent's: `repro.task.nest`); unknown fields raise a ValueError
+        naming the allowed."""
+        d = task_module.nest(d)
         names = {f.name for f in dataclasses.fields(cls)}
         unknown = set(d) - names
         if unknown:
             raise ValueError(f"unknown {cls.__name__} fields {sorted(unknown)}; allowed: {sorted(names)}")
-        return cls(**{k: _tuples(v) for k, v in d.items()})
+        fields = {k: _tuples(v) for k, v in d.items() if k != "task"}
+        return cls(task=Task.from_dict(d["task"]), **fields)
 
 
 def _tuples(value):
@@ -145,15 +150,16 @@ def _tuples(value):
     return value
 
 
-def task_fields(experiment, scale, base: TaskConfig) -> dict:
+def task_fields(experiment, scale, base: AgentConfig) -> dict:
     """The shared fields of `experiment` (experiments.Experiment) at `scale` (Scale), as
     keyword arguments for `dataclasses.replace(base, ...)`:
 
-    - the task, the tower (None in the experiment keeps the agent's default), the auto-reset
-      mode and early termination from the experiment; the entropy cost where it sets one;
-    - env_steps, num_evals, eval_episodes and the episode length from the scale, with the
-      tower capped by the scale's max_width / max_depth (smoke: tiny networks);
-    - the scale's reductions for this agent (`scale.agent_overrides[experiment.agent]`);
+    - the experiment's task, with the scale's episode length where it sets one; the tower
+      (None in the experiment keeps the agent's default); the entropy cost where it sets one;
+    - env_steps, num_evals and eval_episodes from the scale, with the tower capped by the
+      scale's max_width / max_depth (smoke: tiny networks);
+    - the scale's reductions for this agent (`scale.agent_overrides[experiment.agent]`; a
+      task field among them, such as the cpu scale's backend, changes the task);
     - the hard-reset interval that keeps the authors' decisions per environment between
       hard resets (computed from the agent's default rollout) whatever the unroll length.
     """
@@ -163,25 +169,23 @@ def task_fields(experiment, scale, base: TaskConfig) -> dict:
         width = min(width, scale.max_width)
     if scale.max_depth is not None:
         depth = min(depth, scale.max_depth)
+    task = experiment.task
+    if scale.episode_steps is not None:
+        task = dataclasses.replace(task, episode_steps=scale.episode_steps)
+    scale_task, scale_own = task_module.split(scale.agent_overrides.get(experiment.agent, {}))
     kw = dict(
         experiment=experiment.name,
-        num_cubes=experiment.num_cubes,
-        control=experiment.control,
-        pd_steps=experiment.pd_steps,
-        goal=experiment.goal,
-        episode_steps=scale.episode_steps,
+        task=dataclasses.replace(task, **scale_task),
         env_steps=scale.env_steps,
         num_evals=scale.num_evals,
         eval_episodes=scale.eval_episodes,
         architecture=experiment.architecture,
         width=width,
         depth=depth,
-        auto_reset=experiment.auto_reset,
-        early_termination=experiment.terminates_early,
     )
     if experiment.entropy_cost is not None:
         kw["entropy_cost"] = experiment.entropy_cost
-    kw.update(scale.agent_overrides.get(experiment.agent, {}))
+    kw.update(scale_own)
     unroll = kw.get("unroll_length", base.unroll_length)
     kw["hard_reset_interval"] = hard_reset_iterations(
         reference_hard_reset_decisions(base.num_envs, base.unroll_length), unroll)
