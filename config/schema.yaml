@@ -8,6 +8,9 @@ type: object
 propertyNames:
   enum: [scale, seeds, figures, train, check]
 properties:
+# The scale, seeds and figures entries are generated from the registry:
+# `python -m repro.config_schema --write config/schema.yaml` (a test checks them).
+# registry:begin
   scale:
     description: Budget of every training run (repro.experiments.SCALES).
     type: string
@@ -16,14 +19,15 @@ properties:
     description: Seeds per experiment; null means the scale's own count.
     type: ["integer", "null"]
     minimum: 1
-    maximum: 1000  # repro.run_plan.MAX_SEEDS (tests/test_pipeline.py keeps them equal)
+    maximum: 1000  # repro.run_plan.MAX_SEEDS
   figures:
     description: Figures built by the default target; null means the scale's own.
     type: ["array", "null"]
     items:
       type: string
-      enum: [fig1, fig2, fig3, fig4, fig5, fig6, fig7, fig8, ext_reset, cpu_controls, cpu_trends]
+      enum: [fig1, fig2, fig3, fig4, fig5, fig6, fig7, fig8, ext_reset, cpu_controls, cpu_trends]  # repro.figures.SPECS
     uniqueItems: true
+# registry:end
   train:
     description: Train missing runs (true) or build from the runs present (false).
     type: boolean

@@ -28,7 +28,8 @@ ALLOWED_LOCAL = {
 
 LIGHT = ("repro.cli", "repro.contracts", "repro.done_rule", "repro.publishing", "repro.run_plan",
          "repro.run_request", "repro.preflight", "repro.archive", "repro.calibration",
-         "repro.experiments", "repro.agents.agent_config", "repro.task", "repro.run_json",
+         "repro.experiments", "repro.figures", "repro.captions", "repro.agents.agent_config",
+         "repro.task", "repro.run_json",
          "repro.status")
 """Modules the Snakefile, the fast commands and the GPU slot wrapper import: no JAX, MuJoCo,
 flax or pandas behind them."""

@@ -3,6 +3,8 @@ allows has a spec, and config/schema.yaml's enums equal the registry's names."""
 
 from __future__ import annotations
 
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -36,3 +38,18 @@ def test_schema_enums_equal_the_registry():
     props = yaml.safe_load(SCHEMA.read_text())["properties"]
     assert props["scale"]["enum"] == list(experiments.SCALES)
     assert props["figures"]["items"]["enum"] == list(experiments.ALL_FIGURES)
+
+
+def test_schema_registry_block_is_generated(tmp_path):
+    """config/schema.yaml's scales, seed bound and figures are `python -m repro.config_schema`'s
+    output; a schema that lists a figure the registry lacks (or lacks one it has) fails."""
+    check = [sys.executable, "-m", "repro.config_schema", "--check"]
+    done = subprocess.run(check + [str(SCHEMA)], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    stale = tmp_path / "schema.yaml"
+    stale.write_text(SCHEMA.read_text().replace(", cpu_trends]", "]"))
+    done = subprocess.run(check + [str(stale)], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 1 and "--write" in done.stderr, done.stderr
+    assert subprocess.run([sys.executable, "-m", "repro.config_schema", "--write", str(stale)],
+                          capture_output=True, timeout=120).returncode == 0
+    assert stale.read_text() == SCHEMA.read_text()

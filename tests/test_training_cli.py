@@ -137,7 +137,7 @@ def test_cli_round_trip_files_columns_and_determinism(tiny_ppo_config, tiny_ppo_
 
     meta = json.loads((out / "run.json").read_text())
     assert meta["status"] == "complete" and meta["seed"] == 0 and meta["scale"] == "smoke"
-    assert meta["config"]["experiment"]["num_cubes"] == 1
+    assert meta["config"]["experiment"]["task"]["num_cubes"] == 1 == meta["config"]["agent"]["task"]["num_cubes"]
     assert meta["config"]["agent"]["num_envs"] == 64 and meta["config"]["agent"]["clip_epsilon"] == 0.3
     assert meta["git"]["commit"] is None or len(meta["git"]["commit"]) == 40
     assert meta["versions"]["jax"] and meta["versions"]["mujoco-mjx"]

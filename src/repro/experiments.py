@@ -18,9 +18,10 @@ import dataclasses
 from dataclasses import dataclass, field
 from typing import Mapping
 
-from repro import contracts, task as task_module
+from repro import contracts, figures, task as task_module
 from repro.agents.agent_config import REFERENCE_ENV_STEPS
 from repro.contracts import AgentName, Architecture
+from repro.figures import CPU_CUBES
 from repro.task import Task
 
 REFERENCE_EARLY_TERMINATION = {
@@ -36,12 +37,6 @@ newest authors' version of each file in the mirror (Okyumi/builderbench-stablecr
 `crl.py` there is the post-BuilderBench rewrite (9b18a4d; it takes a repetition_factor, as
 stable_crl.py) with early termination off; the copy of BuilderBench's original crl.py
 (4a275cf) had it on. `ppo.py` of the same commit keeps it on."""
-
-
-CPU_CUBES = 2
-"""Cubes of the cpu scale's trend runs (cpu_trends): the paper's smallest task is 3 cubes
-(Figure 1), but on the 2-core CPU one 3-cube run needs about 17 minutes to reach 0.3 easy
-success (issue 25's table), more than the whole scale's hour allows for nine arms."""
 
 
 @dataclass(frozen=True)
@@ -392,32 +387,14 @@ def _entries() -> list[Experiment]:
 
 EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in _entries()}
 
-_F1 = [f"{a}_{n}c_{t}" for n in (3, 4, 5) for t in ("pd5", "raw") for a in ("ppo", "crl", "stablecrl")]
+FIGURES: dict[str, list[str]] = {name: list(spec.experiments) for name, spec in figures.SPECS.items()
+                                 if spec.trained}
+"""Figure -> the experiments it plots, from the figure specs (`repro.figures.SPECS`, where
+each figure's experiments, layout and caption are one entry). Figure 2 (throughput) comes
+from `repro bench` and plots no experiment."""
 
-FIGURES: dict[str, list[str]] = {
-    "fig1": _F1,
-    "fig3": ["ppo_4c_raw", "ppo_4c_pd1", "ppo_4c_pd5", "crl_4c_raw", "crl_4c_pd1", "crl_4c_pd5"],
-    "fig4": ["crl_4c_raw", "crl_4c_pd1", "crl_4c_pd5"],
-    "fig5": ["crl_4c_pd5", "crl_4c_pd5_res16x256", "crl_4c_pd5_res32x1024"],
-    "fig6": ["crl_4c_pd5", "crl_4c_pd5_r2", "crl_4c_pd5_r6", "crl_4c_pd5_r12", "crl_4c_pd5_r48",
-             "ppo_4c_pd5"],
-    "fig7": ["crl_4c_pd5", "crl_4c_pd5_r12", "crl_4c_pd5_ent001", "stablecrl_4c_pd5"],
-    "fig8": [f"{v}_{t}" for t in ("4c_pd5", "4c_raw", "5c_pd5", "5c_raw", "6c_pd5")
-             for v in ("stablecrl", "stablecrl_scaled")] + ["ppo_5c_raw", "crl_5c_raw"],
-    "ext_reset": ["crl_4c_pd5", "crl_4c_pd5_fresh", "stablecrl_4c_pd5", "stablecrl_4c_pd5_fresh"],
-    "cpu_controls": ["ppo_1c_pd5", "crl_1c_pd5", "stablecrl_1c_pd5"],
-    "cpu_trends": [f"{a}_{CPU_CUBES}c_{t}" for a in ("ppo", "crl") for t in ("raw", "pd1", "pd5")]
-                  + [f"stablecrl_{CPU_CUBES}c_pd5", f"crl_{CPU_CUBES}c_pd5_r2",
-                     f"crl_{CPU_CUBES}c_pd5_r12"],
-}
-"""Figure -> the experiments it plots. Figure 2 (throughput) comes from `repro bench`;
-ext_reset is not in the paper (fresh against first-state auto-resets); cpu_controls (the
-agents learning one cube) and cpu_trends (Figures 1, 3 and 6's arms at CPU_CUBES cubes) are
-the cpu scale's."""
-
-ALL_FIGURES = ("fig1", "fig2", "fig3", "fig4", "fig5", "fig6", "fig7", "fig8", "ext_reset",
-               "cpu_controls", "cpu_trends")
-DEFAULT_FIGURES = ("fig1", "fig2", "fig3", "fig4", "fig5", "fig6", "fig7", "fig8", "ext_reset")
+ALL_FIGURES = tuple(figures.SPECS)
+DEFAULT_FIGURES = tuple(name for name, spec in figures.SPECS.items() if spec.default)
 """Figures a scale without its own list (`Scale.figures`) builds."""
 
 CHOICES: dict[str, str] = {
@@ -467,13 +444,9 @@ def seeds_for(experiment: str, scale: str) -> list[int]:
 
 
 def experiments_for(figure: str) -> list[str]:
-    """Experiments a figure plots (fig2 plots none: it is drawn from the benchmark)."""
-    if figure == "fig2":
-        return []
-    try:
-        return list(FIGURES[figure])
-    except KeyError:
-        raise ValueError(f"unknown figure {figure!r}; allowed: {', '.join(ALL_FIGURES)}") from None
+    """Experiments a figure plots (fig2 plots none: it is drawn from the benchmark); an
+    unknown figure is a ValueError naming the allowed ones."""
+    return list(figures.get(figure).experiments)
 
 
 def figures_of(experiment: str) -> list[str]:
@@ -481,10 +454,18 @@ def figures_of(experiment: str) -> list[str]:
     return [f for f, exps in FIGURES.items() if experiment in exps]
 
 
-# Sanity of the registry itself: every figure's experiments exist, and so does every
-# figure a scale names.
-for _fig, _exps in FIGURES.items():
-    for _e in _exps:
-        assert _e in EXPERIMENTS, (_fig, _e)
-for _scale in SCALES.values():
-    assert set(_scale.figures or ()) <= set(ALL_FIGURES), _scale.name
+def _check_registry() -> None:
+    """Every figure's experiments exist, and so does every figure a scale names."""
+    for figure, names in FIGURES.items():
+        unknown = [e for e in names if e not in EXPERIMENTS]
+        if unknown:
+            raise ValueError(f"figure {figure} names unknown experiments {unknown} "
+                             "(repro.figures.SPECS; add them to repro.experiments._entries)")
+    for scale in SCALES.values():
+        unknown = sorted(set(scale.figures or ()) - set(ALL_FIGURES))
+        if unknown:
+            raise ValueError(f"scale {scale.name} names unknown figures {unknown}; allowed: "
+                             f"{', '.join(ALL_FIGURES)}")
+
+
+_check_registry()

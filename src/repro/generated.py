@@ -1,8 +1,10 @@
-"""Generated blocks of the docs: text between `<!-- NAME:begin -->` and `<!-- NAME:end -->`
-that a command writes from run folders or CSVs, so no page holds a number typed by hand.
+"""Generated blocks of the docs and configs: text between `<!-- NAME:begin -->` and
+`<!-- NAME:end -->` (`# NAME:begin` and `# NAME:end` in a YAML file) that a command writes
+from run folders, CSVs or the code, so no page holds a number, name or signature typed by
+hand.
 
 One command line for each block's generator (`python -m repro.status`,
-`python -m repro.cpu_summary`):
+`python -m repro.cpu_summary`, `python -m repro.config_schema`, `python -m repro.interfaces`):
 
     python -m MODULE                  # print the block
     python -m MODULE --check FILE     # exit 1 when FILE's block differs
@@ -29,14 +31,16 @@ class Block:
     """The markers of one generated block."""
 
     name: str
+    comment: str = "<!-- {} -->"
+    """How the file's format writes a comment around the marker ("# {}" for YAML)."""
 
     @property
     def begin(self) -> str:
-        return f"<!-- {self.name}:begin -->"
+        return self.comment.format(f"{self.name}:begin")
 
     @property
     def end(self) -> str:
-        return f"<!-- {self.name}:end -->"
+        return self.comment.format(f"{self.name}:end")
 
     def _span(self, text: str, path: str) -> tuple[int, int]:
         begins, ends = text.count(self.begin), text.count(self.end)
@@ -59,18 +63,20 @@ class Block:
         return text[:start] + "\n" + block + "\n" + text[end:]
 
 
-def main(block: Block, make: Callable[[str], str], prog: str, description: str,
-         default_root: str, argv=None) -> int:
-    """The generator's command line: `make(root)` gives the block's current text."""
+def main(block: Block, make: Callable[[str | None], str], prog: str, description: str,
+         default_root: str | None, argv=None) -> int:
+    """The generator's command line: `make(root)` gives the block's current text (a block
+    generated from the code, not from a results tree, has no `--root`: None)."""
     parser = argparse.ArgumentParser(prog=prog, description=description)
-    parser.add_argument("--root", default=default_root, help=f"results tree (default {default_root})")
+    if default_root is not None:
+        parser.add_argument("--root", default=default_root, help=f"results tree (default {default_root})")
     what = parser.add_mutually_exclusive_group()
     what.add_argument("--check", metavar="FILE",
                       help=f"exit 1 when FILE's block (between {block.begin} and {block.end}) differs")
     what.add_argument("--write", metavar="FILE", help="replace FILE's block with the current one")
     args = parser.parse_args(argv)
 
-    current = make(args.root)
+    current = make(getattr(args, "root", None))
     path = args.check or args.write
     if path is None:
         print(current)

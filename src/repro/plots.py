@@ -1,9 +1,10 @@
 """Figure CSV -> figures/figN.pdf: the paper's panels, axes and legends, drawn with seaborn.
 
 Every training curve is the mean over seeds (a seaborn line) with a +-1 standard deviation
-band, read from `results/<scale>/figN.csv` (see `repro.aggregate`). `LAYOUTS` says, per
-figure, which panels there are, which metric each shows and which experiments it draws
-under which legend label; it follows the paper's captions (paper.md, Figures 1 and 3-8).
+band, read from `results/<scale>/figN.csv` (see `repro.aggregate`). Each figure's layout
+(`repro.figures`: `Figure.layout`, collected in `LAYOUTS`) says which panels there are,
+which metric each shows and which experiments it draws under which legend label; it
+follows the paper's captions (paper.md, Figures 1 and 3-8).
 Figure 2 (throughput) is drawn from the benchmark table `results/bench/sps.csv` instead.
 
 Each PDF gets a JSON sidecar listing its panels and curves, so that tests and the report
@@ -21,7 +22,6 @@ import argparse
 import glob
 import math
 import sys
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import matplotlib
@@ -34,21 +34,8 @@ import seaborn as sns  # noqa: E402
 
 from repro import contracts  # noqa: E402
 from repro.atomic import atomic_write_json  # noqa: E402
-from repro.experiments import CPU_CUBES, EXPERIMENTS, FIGURES, SCALES  # noqa: E402
-
-METRIC_LABELS = {
-    "success": "success rate",
-    "easy_success": "easy success rate",
-    "reward": "reward",
-    "critic_accuracy": "critic accuracy",
-    "shortcut_accuracy": "shortcut accuracy",
-    "distance_ratio": "distance ratio (representation space)",
-    "raw_distance_ratio": "distance ratio (raw goal space)",
-}
-
-FIG4_DISTANCE_RATIO = "raw_distance_ratio"
-"""The distance ratio Figure 4 draws: the one whose magnitudes match the paper's text (see
-the report's caption)."""
+from repro.experiments import EXPERIMENTS, SCALES  # noqa: E402
+from repro.figures import FIG4_DISTANCE_RATIO, METRIC_LABELS, SPECS, Layout, Panel  # noqa: E402
 
 RATES = {"success", "easy_success", "critic_accuracy", "shortcut_accuracy"}
 """Metrics in [0, 1], drawn on a fixed 0-1 axis so that panels compare at a glance."""
@@ -56,122 +43,21 @@ RATES = {"success", "easy_success", "critic_accuracy", "shortcut_accuracy"}
 BENCH_COLUMNS = list(contracts.FIGURE2_COLUMNS)
 """Columns of results/bench/sps.csv (written by `python -m repro bench`) that Figure 2 reads."""
 
-
-@dataclass(frozen=True)
-class Panel:
-    """One axes: a metric against environment steps for a few experiments."""
-
-    title: str
-    metric: str
-    experiments: tuple[str, ...]
-    log_y: bool = False
-    labels: tuple[tuple[str, str], ...] = ()
-    """(experiment, legend label) where this panel names an arm otherwise than the layout
-    (cpu_trends: one 2-cube CRL run is "r = 1", "CRL" and "PD-5" in different panels)."""
-    dashed: tuple[str, ...] | None = None
-    """Curves drawn dashed in this panel; None means the layout's `dashed`."""
+LAYOUTS: dict[str, Layout] = {name: spec.layout for name, spec in SPECS.items() if spec.trained}
+"""Figure -> its layout (`repro.figures.Figure.layout`), for every figure drawn from runs."""
 
 
-@dataclass(frozen=True)
-class Layout:
-    """A figure: its panels on a grid, legend labels and which curves are dashed."""
-
-    panels: tuple[Panel, ...]
-    ncols: int
-    labels: dict[str, str] = field(default_factory=dict)
-    """Legend label per experiment, where it differs from the registry's `label`."""
-    dashed: frozenset[str] = frozenset()
-    """Reference curves drawn dashed (PPO against the CRL variants)."""
-
-    def label(self, experiment: str, panel: Panel | None = None) -> str:
-        named = dict(panel.labels) if panel is not None else {}
-        return (named.get(experiment) or self.labels.get(experiment)
-                or EXPERIMENTS[experiment].label or experiment)
-
-
-def _control_label(experiment: str) -> str:
-    return EXPERIMENTS[experiment].task.control_label
-
-
-def _horizon(tag: str) -> str:
-    return "short horizon (PD-5)" if tag == "pd5" else "long horizon (raw)"
-
-
-def _layouts() -> dict[str, Layout]:
-    fig1 = tuple(
-        Panel(f"{n} cubes, {_horizon(tag)}", "success",
-              tuple(f"{a}_{n}c_{tag}" for a in ("ppo", "crl", "stablecrl")))
-        for tag in ("pd5", "raw") for n in (3, 4, 5)
-    )
-    fig3 = tuple(
-        Panel(f"{agent.upper()}: {METRIC_LABELS[metric]}", metric,
-              tuple(f"{agent}_4c_{c}" for c in ("raw", "pd1", "pd5")))
-        for metric in ("easy_success", "reward") for agent in ("ppo", "crl")
-    )
-    fig4_exps = tuple(f"crl_4c_{c}" for c in ("raw", "pd1", "pd5"))
-    fig4 = (Panel("distance ratio", FIG4_DISTANCE_RATIO, fig4_exps, log_y=True),
-            Panel("shortcut accuracy", "shortcut_accuracy", fig4_exps),
-            Panel("critic accuracy", "critic_accuracy", fig4_exps))
-    fig5 = tuple(Panel(f"4 cubes, PD-5: {METRIC_LABELS[m]}", m, tuple(FIGURES["fig5"]))
-                 for m in ("reward", "easy_success"))
-    fig6 = (Panel("4 cubes, PD-5", "easy_success", tuple(FIGURES["fig6"])),)
-    fig7 = tuple(Panel(f"4 cubes, PD-5: {METRIC_LABELS[m]}", m, tuple(FIGURES["fig7"]))
-                 for m in ("success", "easy_success"))
-    ext_reset = tuple(
-        Panel(f"4 cubes, PD-5: {METRIC_LABELS[m]}", m, tuple(FIGURES["ext_reset"]),
-              log_y=m == FIG4_DISTANCE_RATIO)
-        for m in ("success", "easy_success", "shortcut_accuracy", FIG4_DISTANCE_RATIO))
-    n = CPU_CUBES
-    controls = tuple(FIGURES["cpu_controls"])
-    cpu_controls = tuple(Panel(f"1 cube, PD-5: {METRIC_LABELS[m]}", m, controls)
-                         for m in ("success", "easy_success", "reward"))
-    sweep = (f"crl_{n}c_pd5", f"crl_{n}c_pd5_r2", f"crl_{n}c_pd5_r12", f"ppo_{n}c_pd5")
-    versus = (f"ppo_{n}c_pd5", f"crl_{n}c_pd5", f"stablecrl_{n}c_pd5")
-    cpu_trends = (
-        Panel(f"Fig. 6 at {n} cubes, PD-5: r", "easy_success", sweep,
-              labels=((f"crl_{n}c_pd5", "r = 1"), (f"ppo_{n}c_pd5", "PPO"))),
-        Panel(f"Fig. 6 at {n} cubes, PD-5: r", "success", sweep,
-              labels=((f"crl_{n}c_pd5", "r = 1"), (f"ppo_{n}c_pd5", "PPO"))),
-        Panel(f"Fig. 1 at {n} cubes, PD-5", "easy_success", versus),
-        Panel(f"Fig. 1 at {n} cubes, PD-5", "success", versus),
-    ) + tuple(
-        Panel(f"Fig. 3 at {n} cubes: {agent.upper()}", metric,
-              tuple(f"{agent}_{n}c_{c}" for c in ("raw", "pd1", "pd5")),
-              labels=tuple((f"{agent}_{n}c_{c}", _control_label(f"{agent}_{n}c_{c}"))
-                           for c in ("raw", "pd1", "pd5")), dashed=())
-        for agent in ("ppo", "crl") for metric in ("easy_success", "reward")
-    )
-    fig8 = []
-    for n, tag in ((4, "pd5"), (4, "raw"), (5, "pd5"), (5, "raw"), (6, "pd5")):
-        exps = [f"stablecrl_{n}c_{tag}", f"stablecrl_scaled_{n}c_{tag}"]
-        if (n, tag) == (5, "raw"):
-            exps += ["ppo_5c_raw", "crl_5c_raw"]
-        fig8.append(Panel(f"{n} cubes, {_horizon(tag)}", "success", tuple(exps)))
-    return {
-        "fig1": Layout(fig1, ncols=3, dashed=frozenset(e for p in fig1 for e in p.experiments
-                                                       if e.startswith("ppo_"))),
-        "fig3": Layout(fig3, ncols=2, labels={e: _control_label(e) for p in fig3 for e in p.experiments}),
-        "fig4": Layout(fig4, ncols=3, labels={e: _control_label(e) for e in fig4_exps}),
-        "fig5": Layout(fig5, ncols=2, labels={"crl_4c_pd5": "CRL 4 x 1024 (MLP)"}),
-        "fig6": Layout(fig6, ncols=1, labels={"crl_4c_pd5": "r = 1"}, dashed=frozenset({"ppo_4c_pd5"})),
-        "fig7": Layout(fig7, ncols=2, labels={"crl_4c_pd5": "CRL",
-                                              "crl_4c_pd5_r12": "repetition factor 12 alone",
-                                              "stablecrl_4c_pd5": "StableCRL (both)"}),
-        "fig8": Layout(tuple(fig8), ncols=3, dashed=frozenset({"ppo_5c_raw"})),
-        "ext_reset": Layout(ext_reset, ncols=2, labels={
-            "crl_4c_pd5": "CRL, first-state auto-reset",
-            "stablecrl_4c_pd5": "StableCRL, first-state auto-reset",
-        }, dashed=frozenset({"crl_4c_pd5_fresh", "stablecrl_4c_pd5_fresh"})),
-        "cpu_controls": Layout(cpu_controls, ncols=3, dashed=frozenset({"ppo_1c_pd5"})),
-        "cpu_trends": Layout(cpu_trends, ncols=4, dashed=frozenset({f"ppo_{n}c_pd5"})),
-    }
-
-
-LAYOUTS: dict[str, Layout] = _layouts()
-
-# Every experiment a figure plots appears in its layout, and nothing else does.
-for _fig, _layout in LAYOUTS.items():
-    assert {e for p in _layout.panels for e in p.experiments} == set(FIGURES[_fig]), _fig
+def curve_label(layout: Layout, experiment: str, panel: Panel | None = None) -> str:
+    """The legend label of an experiment's curve: the panel's name for it, the task's
+    control where the panel or the layout labels by control, the layout's name for it, the
+    registry's label, or the experiment's name, in that order."""
+    named = dict(panel.labels) if panel is not None else {}
+    if experiment in named:
+        return named[experiment]
+    if (panel is not None and panel.control_labels) or (
+            experiment not in layout.labels and layout.control_labels):
+        return EXPERIMENTS[experiment].task.control_label
+    return layout.labels.get(experiment) or EXPERIMENTS[experiment].label or experiment
 
 
 def _style():
@@ -179,7 +65,7 @@ def _style():
 
 
 def _palette(layout: Layout) -> dict[str, tuple]:
-    labels = list(dict.fromkeys(layout.label(e, p) for p in layout.panels for e in p.experiments))
+    labels = list(dict.fromkeys(curve_label(layout, e, p) for p in layout.panels for e in p.experiments))
     return dict(zip(labels, sns.color_palette("colorblind", len(labels))))
 
 
@@ -223,7 +109,7 @@ def draw_training_figure(figure: str, table: pd.DataFrame, scale: str = "") -> t
     for ax, panel in zip(axes, layout.panels):
         drawn = []
         for experiment in panel.experiments:
-            label = layout.label(experiment, panel)
+            label = curve_label(layout, experiment, panel)
             curve = table[(table["experiment"] == experiment) & (table["metric"] == panel.metric)]
             curve = curve.sort_values("env_steps")
             if curve.empty:
