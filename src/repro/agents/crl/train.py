@@ -36,6 +36,7 @@ from repro.agents.crl import buffer as replay
 from repro.agents.crl import losses
 from repro.agents.crl import networks as crl_networks
 from repro.agents.crl.config import CRLConfig
+from repro.stacking.protocol import Env
 
 METRIC_NAMES = (
     "critic_loss", "actor_loss", "entropy", "logsumexp",
@@ -127,7 +128,7 @@ def make_policy(cfg: CRLConfig, env=None):
 
 
 @functools.lru_cache(maxsize=8)
-def make_agent(cfg: CRLConfig, env=None) -> Agent:
+def make_agent(cfg: CRLConfig, env: Env | None = None) -> Agent:
     """The CRL (or StableCRL: cfg decides) agent of `cfg` on `env`, a plain env of the
     stacking interface (tests pass a tiny stand-in), or else on cfg's task (`task_env`).
 

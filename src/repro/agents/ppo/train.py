@@ -40,6 +40,7 @@ from repro.agents.base import Agent, jitted_agent, task_env, training_envs
 from repro.agents.ppo import losses
 from repro.agents.ppo import networks as ppo_networks
 from repro.agents.ppo.config import PPOConfig
+from repro.stacking.protocol import Env
 
 METRIC_NAMES = (
     "total_loss", "policy_loss", "value_loss", "entropy", "approx_kl", "clip_fraction",
@@ -133,7 +134,7 @@ def _optimizer(cfg: PPOConfig) -> optax.GradientTransformation:
 
 
 @functools.lru_cache(maxsize=8)
-def make_agent(cfg: PPOConfig, env=None) -> Agent:
+def make_agent(cfg: PPOConfig, env: Env | None = None) -> Agent:
     """The PPO agent of `cfg` on `env` (or cfg's task), cached per (cfg, env) to share compiles."""
     env = task_env(cfg, env)
     batched_reset, batched_step = training_envs(cfg, env)
