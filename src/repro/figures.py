@@ -8,7 +8,9 @@ caption, which everything that builds, plots, captions or documents a figure rea
   `Figure.caption` in the report (`CAPTIONS`, `section`);
 - `python -m repro.config_schema` writes config/schema.yaml's figure enum from `SPECS`.
 
-Adding a figure is one `Figure` in `SPECS` (docs/extending.md, "A figure").
+A figure is written as one function (`@_figure()`): its name is the figure's, its
+docstring the caption, and it returns the experiments and the layout. Adding a figure is
+one such function (docs/extending.md, "A figure").
 
 This module imports nothing of the package (no JAX, no matplotlib): the registry and the
 Snakefile read it at every start. A layout names experiments by their registry names and
@@ -117,91 +119,111 @@ def _per_metric(title: str, metrics, experiments, log_y=()) -> tuple[Panel, ...]
                  for m in metrics)
 
 
-def _fig1() -> Figure:
+_SPECS: list[Figure] = []
+
+
+def _figure(beyond_the_paper: bool = False, default: bool = True):
+    """Register the figure a function describes: its name is the function's, its caption
+    the function's docstring (whitespace joined), and it returns (experiments, layout)."""
+    def register(fn):
+        experiments, layout = fn()
+        _SPECS.append(Figure(fn.__name__, tuple(experiments), " ".join(fn.__doc__.split()),
+                             layout, beyond_the_paper=beyond_the_paper, default=default))
+        return fn
+    return register
+
+
+@_figure()
+def fig1():
+    """Claim (paper Figure 1): StableCRL solves long-horizon block stacking without explicit
+    horizon reduction, and is much stronger than CRL. Success rate of PPO (dashed), CRL and
+    StableCRL on 3, 4 and 5 cubes, short horizon (PD-5, top) and long horizon (raw actions,
+    bottom)."""
     exps = [f"{a}_{n}c_{t}" for n in (3, 4, 5) for t in ("pd5", "raw") for a in ("ppo", "crl", "stablecrl")]
     panels = tuple(Panel(f"{n} cubes, {_horizon(tag)}", "success",
                          tuple(f"{a}_{n}c_{tag}" for a in ("ppo", "crl", "stablecrl")))
                    for tag in ("pd5", "raw") for n in (3, 4, 5))
-    return Figure("fig1", exps, layout=Layout(
-        panels, ncols=3, dashed=frozenset(e for e in exps if e.startswith("ppo_"))), caption=(
-        "Claim (paper Figure 1): StableCRL solves long-horizon block stacking without "
-        "explicit horizon reduction, and is much stronger than CRL. Success rate of PPO "
-        "(dashed), CRL and StableCRL on 3, 4 and 5 cubes, short horizon (PD-5, top) and "
-        "long horizon (raw actions, bottom)."))
+    return exps, Layout(panels, ncols=3, dashed=frozenset(e for e in exps if e.startswith("ppo_")))
 
 
-def _fig2() -> Figure:
-    return Figure("fig2", (), layout=None, caption=(
-        "Claim (paper Figure 2): the MJX environment trains far faster than the "
-        "host-stepped BuilderBench architecture (about 16x for PPO on 3 cubes, 8.7x for "
-        "CRL on 8 cubes in the paper). Training steps per second against the number of "
-        "cubes, for PPO and CRL on both backends; left, rendered scenes when present."))
+@_figure()
+def fig2():
+    """Claim (paper Figure 2): the MJX environment trains far faster than the host-stepped
+    BuilderBench architecture (about 16x for PPO on 3 cubes, 8.7x for CRL on 8 cubes in the
+    paper). Training steps per second against the number of cubes, for PPO and CRL on both
+    backends; left, rendered scenes when present."""
+    return (), None
 
 
-def _fig3() -> Figure:
+@_figure()
+def fig3():
+    """Claim (paper Figure 3): BuilderBench is a horizon problem. Easy success rate (top) and
+    reward (bottom) of PPO and CRL on 4 cubes with raw actions, PD-1 and PD-5:
+    re-parameterising actions (PD-1) raises reward, and reducing the horizon (PD-5) raises
+    success, for both agents."""
     exps = ["ppo_4c_raw", "ppo_4c_pd1", "ppo_4c_pd5", "crl_4c_raw", "crl_4c_pd1", "crl_4c_pd5"]
     panels = tuple(Panel(f"{agent.upper()}: {METRIC_LABELS[metric]}", metric,
                          tuple(f"{agent}_4c_{c}" for c in ("raw", "pd1", "pd5")))
                    for metric in ("easy_success", "reward") for agent in ("ppo", "crl"))
-    return Figure("fig3", exps, layout=Layout(panels, ncols=2, control_labels=True), caption=(
-        "Claim (paper Figure 3): BuilderBench is a horizon problem. Easy success rate "
-        "(top) and reward (bottom) of PPO and CRL on 4 cubes with raw actions, PD-1 and "
-        "PD-5: re-parameterising actions (PD-1) raises reward, and reducing the horizon "
-        "(PD-5) raises success, for both agents."))
+    return exps, Layout(panels, ncols=2, control_labels=True)
 
 
-def _fig4() -> Figure:
+@_figure()
+def fig4():
+    """Claim (paper Figure 4): horizon reduction implicitly regularises the CRL critic. With
+    raw actions the contrastive problem is trivial (distance ratio near 150, shortcut
+    accuracy near 100%); PD-1 and PD-5 lower the distance ratio (to about 9 and 2), the
+    shortcut accuracy and the critic accuracy. The distance ratio drawn is mean negative
+    over mean positive ||s - g|| in raw goal space (cube positions of the anchor against the
+    sampled goals), the one whose magnitudes match those numbers; the representation-space
+    ratio (the authors' logits_neg / logits_pos) is logged beside it as distance_ratio."""
     exps = ("crl_4c_raw", "crl_4c_pd1", "crl_4c_pd5")
     panels = (Panel("distance ratio", FIG4_DISTANCE_RATIO, exps, log_y=True),
               Panel("shortcut accuracy", "shortcut_accuracy", exps),
               Panel("critic accuracy", "critic_accuracy", exps))
-    return Figure("fig4", exps, layout=Layout(panels, ncols=3, control_labels=True), caption=(
-        "Claim (paper Figure 4): horizon reduction implicitly regularises the CRL critic. "
-        "With raw actions the contrastive problem is trivial (distance ratio near 150, "
-        "shortcut accuracy near 100%); PD-1 and PD-5 lower the distance ratio (to about 9 "
-        "and 2), the shortcut accuracy and the critic accuracy. The distance ratio drawn "
-        "is mean negative over mean positive ||s - g|| in raw goal space (cube positions "
-        "of the anchor against the sampled goals), the one whose magnitudes match those "
-        "numbers; the representation-space ratio (the authors' logits_neg / logits_pos) "
-        "is logged beside it as distance_ratio."))
+    return exps, Layout(panels, ncols=3, control_labels=True)
 
 
-def _fig5() -> Figure:
+@_figure()
+def fig5():
+    """Claim (paper Figure 5): naive scaling of CRL fails. Reward and easy success of CRL on 4
+    cubes, PD-5, with the default 4 x 1024 MLP (9.8M parameters over actor and critic), a
+    residual network of 16 blocks x 256 (the authors' crl-block-pd.py default, 12.8M
+    parameters: what the paper calls an equal parameter count) and one of 32 layers (8
+    blocks) x 1024 (101M): neither larger network does better."""
     exps = ["crl_4c_pd5", "crl_4c_pd5_res16x256", "crl_4c_pd5_res32x1024"]
-    return Figure("fig5", exps, layout=Layout(
-        _per_metric("4 cubes, PD-5", ("reward", "easy_success"), exps), ncols=2,
-        labels={"crl_4c_pd5": "CRL 4 x 1024 (MLP)"}), caption=(
-        "Claim (paper Figure 5): naive scaling of CRL fails. Reward and easy success of "
-        "CRL on 4 cubes, PD-5, with the default 4 x 1024 MLP (9.8M parameters over actor "
-        "and critic), a residual network of 16 blocks x 256 (the authors' crl-block-pd.py "
-        "default, 12.8M parameters: what the paper calls an equal parameter count) and "
-        "one of 32 layers (8 blocks) x 1024 (101M): neither larger network does better."))
+    return exps, Layout(_per_metric("4 cubes, PD-5", ("reward", "easy_success"), exps), ncols=2,
+                        labels={"crl_4c_pd5": "CRL 4 x 1024 (MLP)"})
 
 
-def _fig6() -> Figure:
+@_figure()
+def fig6():
+    """Claim (paper Figure 6): in-trajectory negatives help, and gains saturate at a repetition
+    factor of 12. Easy success rate on 4 cubes, PD-5, for r in {1, 2, 6, 12, 48}, PPO
+    dashed: r = 1, 2 stay under 20%, r = 6 improves much, r = 12 more, r = 48 adds little."""
     exps = ["crl_4c_pd5", "crl_4c_pd5_r2", "crl_4c_pd5_r6", "crl_4c_pd5_r12", "crl_4c_pd5_r48",
             "ppo_4c_pd5"]
-    return Figure("fig6", exps, layout=Layout(
-        (Panel("4 cubes, PD-5", "easy_success", tuple(exps)),), ncols=1,
-        labels={"crl_4c_pd5": "r = 1"}, dashed=frozenset({"ppo_4c_pd5"})), caption=(
-        "Claim (paper Figure 6): in-trajectory negatives help, and gains saturate at a "
-        "repetition factor of 12. Easy success rate on 4 cubes, PD-5, for r in "
-        "{1, 2, 6, 12, 48}, PPO dashed: r = 1, 2 stay under 20%, r = 6 improves much, "
-        "r = 12 more, r = 48 adds little."))
+    return exps, Layout((Panel("4 cubes, PD-5", "easy_success", tuple(exps)),), ncols=1,
+                        labels={"crl_4c_pd5": "r = 1"}, dashed=frozenset({"ppo_4c_pd5"}))
 
 
-def _fig7() -> Figure:
+@_figure()
+def fig7():
+    """Claim (paper Figure 7): of StableCRL's two changes, the repetition factor (r = 12)
+    matters most alone, entropy 0.01 alone is not particularly effective, and both together
+    are best. Success and easy success on 4 cubes, PD-5."""
     exps = ["crl_4c_pd5", "crl_4c_pd5_r12", "crl_4c_pd5_ent001", "stablecrl_4c_pd5"]
-    return Figure("fig7", exps, layout=Layout(
-        _per_metric("4 cubes, PD-5", ("success", "easy_success"), exps), ncols=2, labels={
-            "crl_4c_pd5": "CRL", "crl_4c_pd5_r12": "repetition factor 12 alone",
-            "stablecrl_4c_pd5": "StableCRL (both)"}), caption=(
-        "Claim (paper Figure 7): of StableCRL's two changes, the repetition factor "
-        "(r = 12) matters most alone, entropy 0.01 alone is not particularly effective, "
-        "and both together are best. Success and easy success on 4 cubes, PD-5."))
+    return exps, Layout(_per_metric("4 cubes, PD-5", ("success", "easy_success"), exps), ncols=2,
+                        labels={"crl_4c_pd5": "CRL", "crl_4c_pd5_r12": "repetition factor 12 alone",
+                                "stablecrl_4c_pd5": "StableCRL (both)"})
 
 
-def _fig8() -> Figure:
+@_figure()
+def fig8():
+    """Claim (paper Figure 8): scaling StableCRL to 32 x 1024 residual towers
+    (StableCRL-Scaled) helps on the hardest tasks: it alone makes progress on 5 cubes with
+    raw actions and beats StableCRL on 6 cubes PD-5, at the cost of variance (lower means on
+    some easier tasks). Success rate per task."""
     exps = [f"{v}_{t}" for t in ("4c_pd5", "4c_raw", "5c_pd5", "5c_raw", "6c_pd5")
             for v in ("stablecrl", "stablecrl_scaled")] + ["ppo_5c_raw", "crl_5c_raw"]
     panels = []
@@ -210,47 +232,50 @@ def _fig8() -> Figure:
         if (n, tag) == (5, "raw"):
             arms += ["ppo_5c_raw", "crl_5c_raw"]
         panels.append(Panel(f"{n} cubes, {_horizon(tag)}", "success", tuple(arms)))
-    return Figure("fig8", exps, layout=Layout(tuple(panels), ncols=3, dashed=frozenset({"ppo_5c_raw"})),
-                  caption=(
-        "Claim (paper Figure 8): scaling StableCRL to 32 x 1024 residual towers "
-        "(StableCRL-Scaled) helps on the hardest tasks: it alone makes progress on "
-        "5 cubes with raw actions and beats StableCRL on 6 cubes PD-5, at the cost of "
-        "variance (lower means on some easier tasks). Success rate per task."))
+    return exps, Layout(tuple(panels), ncols=3, dashed=frozenset({"ppo_5c_raw"}))
 
 
-def _ext_reset() -> Figure:
+@_figure(beyond_the_paper=True)
+def ext_reset():
+    """Beyond the paper (no anchor has this figure): the paper explains CRL's failure on long
+    horizons by an 'implicit context' shared by consecutive states, which in-trajectory
+    negatives remove. The authors' training environments restart a finished episode from its
+    own first state (same cubes, same goal), so an environment's episodes share context
+    until the periodic hard reset; here CRL and StableCRL on 4 cubes, PD-5, train with that
+    first-state auto-reset (solid, the runs of Figures 6-7) and with a fresh start and goal
+    at every auto-reset (dashed). Success, easy success, shortcut accuracy and the raw-space
+    distance ratio."""
     exps = ["crl_4c_pd5", "crl_4c_pd5_fresh", "stablecrl_4c_pd5", "stablecrl_4c_pd5_fresh"]
     metrics = ("success", "easy_success", "shortcut_accuracy", FIG4_DISTANCE_RATIO)
-    return Figure("ext_reset", exps, beyond_the_paper=True, layout=Layout(
-        _per_metric("4 cubes, PD-5", metrics, exps, log_y=(FIG4_DISTANCE_RATIO,)), ncols=2, labels={
-            "crl_4c_pd5": "CRL, first-state auto-reset",
-            "stablecrl_4c_pd5": "StableCRL, first-state auto-reset",
-        }, dashed=frozenset({"crl_4c_pd5_fresh", "stablecrl_4c_pd5_fresh"})), caption=(
-        "Beyond the paper (no anchor has this figure): the paper explains CRL's "
-        "failure on long horizons by an 'implicit context' shared by consecutive "
-        "states, which in-trajectory negatives remove. The authors' training "
-        "environments restart a finished episode from its own first state (same "
-        "cubes, same goal), so an environment's episodes share context until the "
-        "periodic hard reset; here CRL and StableCRL on 4 cubes, PD-5, train with that "
-        "first-state auto-reset (solid, the runs of Figures 6-7) and with a fresh "
-        "start and goal at every auto-reset (dashed). Success, easy success, shortcut "
-        "accuracy and the raw-space distance ratio."))
+    return exps, Layout(
+        _per_metric("4 cubes, PD-5", metrics, exps, log_y=(FIG4_DISTANCE_RATIO,)), ncols=2,
+        labels={"crl_4c_pd5": "CRL, first-state auto-reset",
+                "stablecrl_4c_pd5": "StableCRL, first-state auto-reset"},
+        dashed=frozenset({"crl_4c_pd5_fresh", "stablecrl_4c_pd5_fresh"}))
 
 
-def _cpu_controls() -> Figure:
+@_figure(beyond_the_paper=True, default=False)
+def cpu_controls():
+    """Beyond the paper: positive controls of the cpu scale (not a figure of the paper): PPO
+    (dashed, trained on the dense reward), CRL and StableCRL (goals only) on one cube with
+    PD-5, native MuJoCo and 2 x 256 towers on a 2-core CPU. Each agent must end far above
+    its untrained first evaluation; if one does not, the pipeline is broken, and no analogue
+    claim that needs it as a control is judged."""
     exps = ["ppo_1c_pd5", "crl_1c_pd5", "stablecrl_1c_pd5"]
-    return Figure("cpu_controls", exps, beyond_the_paper=True, default=False, layout=Layout(
-        _per_metric("1 cube, PD-5", ("success", "easy_success", "reward"), exps), ncols=3,
-        dashed=frozenset({"ppo_1c_pd5"})), caption=(
-        "Beyond the paper: positive controls of the cpu scale (not a figure of "
-        "the paper): PPO (dashed, trained on the dense reward), CRL and StableCRL (goals only) on "
-        "one cube with PD-5, native MuJoCo and 2 x 256 towers on a 2-core CPU. "
-        "Each agent must end far above its untrained first evaluation; if one does "
-        "not, the pipeline is broken, and no analogue claim that needs it as a "
-        "control is judged."))
+    return exps, Layout(_per_metric("1 cube, PD-5", ("success", "easy_success", "reward"), exps),
+                        ncols=3, dashed=frozenset({"ppo_1c_pd5"}))
 
 
-def _cpu_trends() -> Figure:
+@_figure(beyond_the_paper=True, default=False)
+def cpu_trends():
+    """Beyond the paper: the trends of Figures 6, 1 and 3 at 2 cubes (PD-5 unless said), the
+    smallest task that separates the arms within a CPU budget of about an hour for the whole
+    scale (the paper's smallest is 3 cubes). Top: easy success and success of CRL with
+    repetition factor r = 1, 2, 12 (entropy 0.1; PPO dashed), and of PPO, CRL and StableCRL
+    (r = 12, entropy 0.01). Bottom: easy success and reward of PPO and CRL with raw actions,
+    PD-1 and PD-5. Analogues of the paper's claims, judged as such
+    (paper_checks/cpu_analogues.py); they test the trends at 2 cubes, not the paper's
+    numbers."""
     n = CPU_CUBES
     exps = ([f"{a}_{n}c_{t}" for a in ("ppo", "crl") for t in ("raw", "pd1", "pd5")]
             + [f"stablecrl_{n}c_pd5", f"crl_{n}c_pd5_r2", f"crl_{n}c_pd5_r12"])
@@ -268,22 +293,10 @@ def _cpu_trends() -> Figure:
               dashed=())
         for agent in ("ppo", "crl") for metric in ("easy_success", "reward")
     )
-    return Figure("cpu_trends", exps, beyond_the_paper=True, default=False, layout=Layout(
-        panels, ncols=4, dashed=frozenset({f"ppo_{n}c_pd5"})), caption=(
-        "Beyond the paper: the trends of Figures 6, 1 and 3 at 2 cubes (PD-5 unless "
-        "said), the smallest task that separates the arms within a CPU budget of "
-        "about an hour for the whole scale (the paper's smallest is 3 cubes). Top: "
-        "easy success and success of CRL with repetition factor r = 1, 2, 12 "
-        "(entropy 0.1; PPO dashed), and of PPO, CRL and StableCRL (r = 12, entropy "
-        "0.01). Bottom: easy success and reward of PPO and CRL with raw actions, "
-        "PD-1 and PD-5. Analogues of the paper's claims, judged as such "
-        "(paper_checks/cpu_analogues.py); they test the trends at 2 cubes, not the "
-        "paper's numbers."))
+    return exps, Layout(panels, ncols=4, dashed=frozenset({f"ppo_{n}c_pd5"}))
 
 
-SPECS: dict[str, Figure] = {f.name: f for f in (
-    _fig1(), _fig2(), _fig3(), _fig4(), _fig5(), _fig6(), _fig7(), _fig8(), _ext_reset(),
-    _cpu_controls(), _cpu_trends())}
+SPECS: dict[str, Figure] = {f.name: f for f in _SPECS}
 """Every figure, in the order the registry, the schema and the docs list them. Figure 2
 (throughput) comes from `repro bench`; ext_reset is not in the paper (fresh against
 first-state auto-resets); cpu_controls (the agents learning one cube) and cpu_trends
