@@ -347,8 +347,10 @@ def test_same_key_bitwise_identical_trajectory():
     [
         (dict(num_cubes=0), "1..9"),
         (dict(num_cubes=10), "1..9"),
-        (dict(num_cubes=3, control="joint"), "allowed: \\('raw', 'pd'\\)"),
+        (dict(num_cubes=3, control="joint"), "unknown control 'joint'; allowed: raw, pd"),
         (dict(num_cubes=3, pd_steps=0), ">= 1"),
+        (dict(num_cubes=3, episode_steps=0), "positive integer or None"),
+        (dict(num_cubes=3, auto_reset="never"), "unknown auto-reset mode .never.; allowed: first_state, fresh"),
         (dict(num_cubes=3, gravity=0), "allowed"),
     ],
 )

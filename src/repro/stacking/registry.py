@@ -23,14 +23,16 @@ Figure 2 comparison). `repro.contracts.BACKENDS` names them (a test keeps the tw
 BACKENDS = tuple(ENV_CLASSES)
 
 
-def make(task: Task | int, *fields, solver: SolverOptions = SolverOptions(), **named) -> StackingEnv:
+def make(task: Task | int | None = None, *fields, solver: SolverOptions = SolverOptions(),
+         **named) -> StackingEnv:
     """The stacking env of `task`, a `repro.task.Task`, on its backend; `solver` holds the
     simulator's numerics (not part of the task: the tower test tunes them, `repro
     bench-env` compares them).
 
     The task may also be written out as its fields, positionally in the Task's order or by
-    name: `make(3, "raw")` is `make(Task(num_cubes=3, control="raw"))`, and fields named
-    beside a Task replace its own (`make(task, episode_steps=10)`). A field the Task does
+    name: `make(3, "raw")` and `make(num_cubes=3, control="raw")` are
+    `make(Task(num_cubes=3, control="raw"))`, and fields named beside a Task replace its
+    own (`make(task, episode_steps=10)`). A field the Task does
     not have is a ValueError naming the allowed ones; a bad value, the Task's own error.
     """
     unknown = set(named) - set(FIELDS)
@@ -40,6 +42,10 @@ def make(task: Task | int, *fields, solver: SolverOptions = SolverOptions(), **n
         if fields:
             raise TypeError("make(task, ...): give further fields by name beside a Task")
         task = dataclasses.replace(task, **named)
+    elif task is None:
+        if fields:
+            raise TypeError("make(None, ...): give the task's fields by name, or a Task")
+        task = Task(**named)
     else:
         if len(fields) >= len(FIELDS):
             raise TypeError(f"make takes at most {len(FIELDS)} task fields ({', '.join(FIELDS)})")
