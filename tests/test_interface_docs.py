@@ -22,7 +22,7 @@ def test_the_generated_section_is_current():
 def test_the_section_states_what_the_code_has():
     text = generated.Block("interfaces").of(DOC.read_text())
     assert "make_agent(cfg: PPOConfig, env: Env | None = None) -> Agent" in text
-    assert "repro.stacking.make(task: Task | int" in text
+    assert "repro.stacking.make(task: Task | int | None = None, *fields" in text
     figure_row = next(line for line in text.splitlines() if line.startswith("| figure CSV"))
     assert all(f"`{c}`" in figure_row for c in contracts.FIGURE_COLUMNS) and "`diverged`" in figure_row
     assert "| `auto_reset` |" in text and "| `raw_steps_per_chunk` |" in text
