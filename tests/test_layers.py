@@ -181,3 +181,15 @@ def test_the_light_modules_import_no_jax():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          timeout=120, check=True).stdout
     assert out.strip() == "[]", out
+
+
+def test_the_env_layer_imports_only_the_task_and_the_contracts():
+    """repro.stacking sits below the agents, the registry and the drivers: of the package
+    it imports only itself, repro.task and repro.contracts."""
+    graph, _ = import_graph()
+    allowed = {"repro.task", "repro.contracts"}
+    for module, imported in graph.items():
+        if module == "repro.stacking" or module.startswith("repro.stacking."):
+            outside = {m for m in imported if not m.startswith("repro.stacking")} - allowed
+            assert not outside, f"{module} imports {sorted(outside)}"
+    assert graph["repro.task"] <= {"repro.contracts"}
