@@ -265,7 +265,7 @@ def test_config_hash_is_canonical():
 # (repro.contracts.TIMING_COLUMNS). A checkpoint cut short before the restart is refused
 # with a warning and the run starts over, to the same result.
 
-RESUME_EXPERIMENTS = os.environ.get("REPRO_RESUME_TEST_EXPERIMENTS", "crl_3c_pd5 ppo_3c_pd5").split()
+RESUME_EXPERIMENTS = os.environ.get("REPRO_RESUME_TEST_EXPERIMENTS", "crl_1c_pd5 ppo_1c_pd5").split()
 
 
 def _train_command(experiment: str, out) -> list[str]:

@@ -26,6 +26,7 @@ import pytest
 from helpers import copy_workflow, snakemake
 from repro import contracts, publishing, run_plan
 from repro.aggregate import COLUMNS
+from repro.plots import LAYOUTS
 from repro.run_plan import planned_runs
 from repro.experiments import (ALL_FIGURES, EXPERIMENTS, FIGURES, SCALES, experiments_for,
                                figures_for, seeds_for)
@@ -229,23 +230,33 @@ def _training_available() -> bool:
     return all(importlib.util.find_spec(m) is not None for m in needed)
 
 
+E2E_FIGURE = "cpu_controls"
+"""The end-to-end test's figure: the three agents on one cube (PPO, CRL, StableCRL), the
+cheapest figure whose jobs exercise every agent and rule (one-cube programs compile in a
+fraction of the four-cube ones, and the suite's other one-cube smoke runs warm the shared
+compilation cache). The README's fig6 command runs the same rules on six four-cube arms."""
+
+
 @pytest.mark.slow
 @pytest.mark.skipif(not _training_available(), reason="needs `python -m repro train` for PPO and CRL")
-def test_smoke_fig6_end_to_end(tmp_path):
-    """Six real smoke training jobs (6 experiments x 1 seed), then CSV, PDF, claims, report.
+def test_smoke_end_to_end(tmp_path):
+    """Real smoke training jobs (the figure's 3 experiments x 1 seed), then CSV, PDF,
+    claims, report, and a rerun with nothing to do.
 
     One seed instead of smoke's two halves the CI time (the curves and columns are the
-    same); docs/pipeline.md gives the two-seed time of the user's command.
+    same); docs/pipeline.md gives the two-seed time of the user's fig6 command.
     """
     work = copy_workflow(tmp_path / "w")
-    config = ["--config", "scale=smoke", "seeds=1", "figures=[fig6]"]
+    config = ["--config", "scale=smoke", "seeds=1", f"figures=[{E2E_FIGURE}]"]
     start = time.time()
     result = snakemake(work, "--cores", "2", *config, timeout=1500)
     elapsed = time.time() - start
     assert result.returncode == 0, result.stderr[-4000:]
-    print(f"smoke fig6 end to end: {elapsed:.0f} s")
+    print(f"smoke {E2E_FIGURE} end to end: {elapsed:.0f} s")
 
-    for experiment, seed in planned_runs(["fig6"], "smoke", seeds=1):
+    planned = planned_runs([E2E_FIGURE], "smoke", seeds=1)
+    assert {EXPERIMENTS[e].agent for e, _ in planned} == {"ppo", "crl"} and len(planned) == 3
+    for experiment, seed in planned:
         folder = work / "results/smoke/runs" / experiment / f"seed{seed}"
         metrics = pd.read_csv(folder / "metrics.csv")
         expected = {"env_steps", "raw_steps", "reward", "success", "easy_success", "sps"}
@@ -256,15 +267,16 @@ def test_smoke_fig6_end_to_end(tmp_path):
         assert json.loads((folder / "run.json").read_text())
         assert (work / f"logs/smoke/train/{experiment}/seed{seed}.log").exists()
 
-    table = pd.read_csv(work / "results/smoke/fig6.csv")
+    table = pd.read_csv(work / f"results/smoke/{E2E_FIGURE}.csv")
     assert list(table.columns) == COLUMNS
     easy = table[table.metric == "easy_success"]
-    assert set(easy.experiment) == set(FIGURES["fig6"]) and (easy.n_seeds == 1).all()
-    assert (work / "figures/smoke/fig6.pdf").read_bytes()[:5] == b"%PDF-"
-    curves = json.loads((work / "figures/smoke/fig6.json").read_text())
-    assert curves["curves"] == 6 and curves["missing"] == []
+    assert set(easy.experiment) == set(FIGURES[E2E_FIGURE]) and (easy.n_seeds == 1).all()
+    assert (work / f"figures/smoke/{E2E_FIGURE}.pdf").read_bytes()[:5] == b"%PDF-"
+    curves = json.loads((work / f"figures/smoke/{E2E_FIGURE}.json").read_text())
+    panels = LAYOUTS[E2E_FIGURE].panels  # one curve per experiment of each panel
+    assert curves["curves"] == sum(len(p.experiments) for p in panels) and curves["missing"] == []
     provenance = pd.read_csv(work / "results/smoke/provenance.csv")
-    assert (provenance.status == "done").all() and len(provenance) == 6
+    assert (provenance.status == "done").all() and len(provenance) == len(planned)
     assert (work / "results/smoke/claims.csv").exists()
 
     report = snakemake(work, "--report", "report.html", *config)
