@@ -7,7 +7,7 @@
 #   FIGURES   comma-separated, in priority order (default fig6)
 #   BUDGET_MIN  minutes of training (default 8; keep the call inside its 10 minutes)
 #   SLOTS     jobs sharing the card (default 3); SEEDS: seeds per experiment (default: the scale's)
-#   SCALE=smoke FIGURES=fig6 BUDGET_MIN=4 bash benchmarks/gpu_campaign.sh   # the CPU rehearsal
+#   SCALE=smoke FIGURES=cpu_controls BUDGET_MIN=6 SEEDS=1 SLOTS=1 bash benchmarks/gpu_campaign.sh   # the CPU rehearsal
 . "$(dirname "$0")/gpu_prologue.sh"
 python3 -m repro campaign --scale $SCALE --figures ${FIGURES:-fig6} --budget-minutes ${BUDGET_MIN:-8} \
   --slots-per-gpu ${SLOTS:-3} ${SEEDS:+--seeds $SEEDS} --archive $OUT/campaign.tar.gz 2>&1 | tee $OUT/logs/campaign.log

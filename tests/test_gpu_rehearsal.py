@@ -61,10 +61,16 @@ def test_fig2_call_writes_every_row(tmp_path):
         assert r["device"].startswith("cpu") and len(r["commit"]) == 40
 
 
+REHEARSED = "cpu_controls"
+"""The campaign rehearsal's figure: the three one-cube agents (the GPU call's default is
+fig6's four-cube arms; one-cube programs compile in a fraction of the time, so the six-minute
+budget trains every job rather than one or two)."""
+
+
 def test_campaign_archive_imports_into_a_clean_copy_and_rebuilds_a_figure(tmp_path):
     gpu = _repository_copy(tmp_path / "gpu")
     out = tmp_path / "out"
-    env = {**os.environ, "OUT": str(out), "SCALE": "smoke", "FIGURES": "fig6", "BUDGET_MIN": "6",
+    env = {**os.environ, "OUT": str(out), "SCALE": "smoke", "FIGURES": REHEARSED, "BUDGET_MIN": "6",
            "SEEDS": "1", "SLOTS": "1"}
     done = subprocess.run(["bash", "benchmarks/gpu_campaign.sh"], cwd=gpu, env=env,
                           capture_output=True, text=True, timeout=1800)
@@ -84,10 +90,10 @@ def test_campaign_archive_imports_into_a_clean_copy_and_rebuilds_a_figure(tmp_pa
     for experiment in trained:
         status = done_rule.inspect_run(clone / "results" / "smoke" / "runs" / experiment / "seed0")
         assert status.done, status.describe()
-    built = snakemake(clone, "results/smoke/fig6.csv", "--cores", "2", "--config", "scale=smoke",
-                      "train=false", "seeds=1", timeout=900)
+    built = snakemake(clone, f"results/smoke/{REHEARSED}.csv", "--cores", "2", "--config",
+                      "scale=smoke", "train=false", "seeds=1", timeout=900)
     assert built.returncode == 0, built.stderr[-4000:]
-    with open(clone / "results" / "smoke" / "fig6.csv", newline="") as f:
+    with open(clone / "results" / "smoke" / f"{REHEARSED}.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     assert {r["experiment"] for r in rows} == set(trained)
     assert all(r["n_seeds"] == "1" for r in rows)
