@@ -6,11 +6,10 @@ installed), so that no test sees, locks or writes the repository's own results/.
 copies share the repository's .jax_cache/ (tests/helpers.copy_workflow) so that compiled
 programs carry over between tests and test runs.
 
-Time on the project's 2-core CPU machine: the 24 dry runs, the paper DAG and lint take
-about 40 CPU-seconds; the schema and reuse tests about 30. The end-to-end test trains 6
-smoke jobs (one seed, --cores 2): 23 min wall and 6.4 CPU-minutes with a half-warm
-compilation cache while the machine's load stood near 10, so about 4-6 min on an idle
-2-core CI machine (keep .jax_cache/ between CI runs to stay near the low end).
+Time on the project's 2-core CPU machine: the dry runs, the paper DAG and lint take
+about 40 CPU-seconds; the schema and reuse tests about 30. The end-to-end test trains the
+one-cube controls figure's 3 smoke jobs (one seed, --cores 2): about 100 s with a warm
+compilation cache, 3-4 min cold.
 """
 
 import importlib.util
