@@ -28,6 +28,7 @@ from repro.agents.crl import buffer as replay
 from repro.agents.crl import losses
 from repro.agents.crl import train as crl_train
 from repro.agents.crl.config import CRLConfig
+from repro.task import Task
 
 SETTINGS = (("raw", 1), ("pd", 1), ("pd", 5))
 COLUMNS = ["num_cubes", "control", "pd_steps", "num_envs", "decisions", "batches", "rows",
@@ -37,10 +38,9 @@ COLUMNS = ["num_cubes", "control", "pd_steps", "num_envs", "decisions", "batches
 
 def measure(control: str, pd_steps: int, num_cubes: int, num_envs: int, rows: int,
             batches: int, seed: int) -> dict:
-    env_probe = CRLConfig(num_cubes=num_cubes, control=control, pd_steps=pd_steps)
-    decisions = task_env(env_probe).episode_length  # one whole episode per env
-    cfg = CRLConfig(num_cubes=num_cubes, control=control, pd_steps=pd_steps,
-                    env_steps=num_envs * decisions, num_evals=2, eval_episodes=2,
+    task = Task(num_cubes=num_cubes, control=control, pd_steps=pd_steps)
+    decisions = task_env(CRLConfig(task=task)).episode_length  # one whole episode per env
+    cfg = CRLConfig(task=task, env_steps=num_envs * decisions, num_evals=2, eval_episodes=2,
                     num_envs=num_envs, unroll_length=decisions, buffer_capacity=decisions,
                     min_replay_size=decisions, batch_size=rows, gradient_steps_per_iteration=1,
                     width=32, depth=2, hard_reset_interval=0)
