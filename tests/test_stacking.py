@@ -130,7 +130,7 @@ def test_pd_selects_with_its_own_action():
     assert moved[2] > 1e-3 and moved[0] < 1e-6 and moved[1] < 1e-6, moved
 
 
-@pytest.mark.parametrize("n", [3, 8])
+@pytest.mark.parametrize("n", [2, 3])  # two bin layouts; the rule holds for any N (1..9)
 def test_pd_observation_holds_the_bin_centre(n):
     """Under PD-n the observation's last entry is the centre (2 k + 1) / N - 1 of the chosen
     cube's bin (the authors' PDWrapper steps the raw env with it; up to 1 / N away from the
