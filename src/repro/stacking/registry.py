@@ -42,17 +42,8 @@ def make(task: Task | int | None = None, *fields, solver: SolverOptions = Solver
         if fields:
             raise TypeError("make(task, ...): give further fields by name beside a Task")
         task = dataclasses.replace(task, **named)
-    elif task is None:
-        if fields:
-            raise TypeError("make(None, ...): give the task's fields by name, or a Task")
-        task = Task(**named)
-    else:
-        if len(fields) >= len(FIELDS):
-            raise TypeError(f"make takes at most {len(FIELDS)} task fields ({', '.join(FIELDS)})")
-        clash = set(FIELDS[:1 + len(fields)]) & set(named)
-        if clash:
-            raise TypeError(f"make: {', '.join(sorted(clash))} given by position and by name")
-        task = Task(task, *fields, **named)
+    else:  # the Task's own constructor refuses too many fields or one given twice
+        task = Task(*(() if task is None else (task,)), *fields, **named)
     return ENV_CLASSES[task.backend](task, solver)
 
 
