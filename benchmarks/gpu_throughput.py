@@ -166,9 +166,10 @@ def worker(mode: str, agent_name: str, num_cubes: int, tiny: bool, seeds: int, r
 
 
 def _env(cfg):
-    from repro import stacking
+    """The agent's own env (its whole task: early termination and auto-reset mode too)."""
+    from repro.agents.base import task_env
 
-    return stacking.env_for_task(cfg.num_cubes, cfg.control, cfg.pd_steps, cfg.episode_steps)
+    return task_env(cfg)
 
 
 def _scan_timer(body, init, length: int, repeats: int):

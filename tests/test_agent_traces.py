@@ -31,8 +31,7 @@ def _trace(agent):
 
 
 def _real_env(cfg):
-    return stacking.env_for_task(cfg.num_cubes, cfg.control, cfg.pd_steps, cfg.episode_steps,
-                                 early_termination=cfg.early_termination)
+    return stacking.env_for_task(cfg.task)
 
 
 @pytest.mark.parametrize("name", sorted(experiments.EXPERIMENTS))
