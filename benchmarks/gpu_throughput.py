@@ -225,7 +225,7 @@ def breakdown(agent, cfg, agent_name: str, base: dict, repeats: int) -> list[dic
     from repro.stacking import matching
 
     env = _env(cfg)
-    n, batch, T = cfg.num_cubes, cfg.num_envs, cfg.unroll_length
+    n, batch, T = cfg.task.num_cubes, cfg.num_envs, cfg.unroll_length
     parts: dict[str, float] = {}
     state = agent.init(jax.random.PRNGKey(0))
     state, chunk_s = _timed(agent.train_chunk, state, repeats)

@@ -29,12 +29,12 @@ def test_cpu_scale_steps_native_mujoco_and_names_its_figures():
     for figure in experiments.figures_for(SCALE):
         for name in experiments.experiments_for(figure):
             cfg = config.resolve(name, SCALE).agent
-            assert cfg.backend == "host", name
+            assert cfg.task.backend == "host", name
             assert (cfg.depth, cfg.width) == (scale.max_depth, scale.max_width), name
             assert experiments.seeds_for(name, SCALE) == [0, 1, 2]
     # The other scales keep MJX: the cpu scale is the one documented exception.
     for other in ("smoke", "gpu", "paper"):
-        assert config.resolve("crl_2c_pd5", other).agent.backend == "mjx"
+        assert config.resolve("crl_2c_pd5", other).agent.task.backend == "mjx"
 
 
 def _complete_runs() -> list[tuple[str, int]]:

@@ -207,7 +207,7 @@ def test_stablecrl_is_a_config_of_crl():
     assert (crl.buffer_capacity, crl.min_replay_size, crl.discount) == (10_000, 1_000, 0.99)
     # The authors' schedule: 50 evaluations after training chunks (we add one before), a
     # hard reset every (2e8 // (1024 * 64)) // 50 = 61 iterations, first-state auto-resets.
-    assert crl.num_chunks == 50 and crl.hard_reset_interval == 61 and crl.auto_reset == "first_state"
+    assert crl.num_chunks == 50 and crl.hard_reset_interval == 61 and crl.task.auto_reset == "first_state"
     # StableCRL-Scaled scales the actor's residual branches only (crl-block-pd.py, the
     # registry's why); plain towers have none.
     assert scaled.scale_actor_branches and not scaled.scale_critic_branches
@@ -247,7 +247,7 @@ def test_stablecrl_scaled_critic_scaling_runs_with_set():
 ])
 def test_early_termination_follows_the_authors_scripts(name, early):
     for scale in ("smoke", "paper"):
-        assert config_for(experiments.get_experiment(name), experiments.get_scale(scale)).early_termination is early
+        assert config_for(experiments.get_experiment(name), experiments.get_scale(scale)).task.early_termination is early
 
 
 def test_figure5_towers_are_crl_block_pd_defaults():

@@ -93,7 +93,7 @@ def random_agent(monkeypatch):
 def test_random_agent_resolves_builds_and_runs_one_chunk(random_agent):
     cfg = run_config.resolve("random_1c_pd5", "smoke", ["action_scale=0.5"])
     assert type(cfg.agent) is RandomConfig and cfg.agent.action_scale == 0.5
-    assert (cfg.agent.num_cubes, cfg.agent.episode_steps, cfg.agent.width) == (1, 60, 32)  # smoke
+    assert (cfg.agent.task.num_cubes, cfg.agent.task.episode_steps, cfg.agent.width) == (1, 60, 32)  # smoke
     assert run_config.RunConfig.from_dict(cfg.to_dict()) == cfg
     agent = registry.make_agent(cfg.agent)  # found by its config class
     state = agent.init(jax.random.PRNGKey(0))

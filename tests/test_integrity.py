@@ -204,7 +204,7 @@ def test_every_registry_config_is_inside_the_set_ranges():
     from repro.agents import registry
 
     for name in registry.AGENTS:
-        fields = set(config.settable_values(registry.get(name).config_class()))  # the task's too
+        fields = set(config.settable_names(registry.get(name).config_class))  # the task's too
         assert {"num_cubes", "auto_reset", "width"} <= fields
         assert fields <= set(config.RANGES), f"fields of {name} without a range: {fields - set(config.RANGES)}"
     for experiment in experiments.EXPERIMENTS:

@@ -242,16 +242,16 @@ def test_paper_config_is_the_builderbench_default():
     assert (cfg.learning_rate, cfg.entropy_cost, cfg.discount, cfg.gae_lambda) == (1e-4, 0.02, 0.99, 0.95)
     assert (cfg.clip_epsilon, cfg.value_cost, cfg.depth, cfg.width) == (0.3, 0.25, 4, 256)
     assert cfg.normalize_observations and cfg.normalize_advantage and cfg.architecture == "mlp"
-    assert (cfg.num_cubes, cfg.control, cfg.pd_steps, cfg.episode_steps) == (4, "pd", 5, None)
+    assert (cfg.task.num_cubes, cfg.task.control, cfg.task.pd_steps, cfg.task.episode_steps) == (4, "pd", 5, None)
     # 2e8 decisions in the authors' 50 evaluation intervals of whole 2048 x 160 iterations.
     assert cfg.num_chunks == 50
     assert cfg.iterations_per_chunk == math.ceil(2e8 / (2048 * 160 * 50))
     assert cfg.num_chunks * cfg.iterations_per_chunk * cfg.steps_per_iteration >= 2e8
     # Authors' ppo_pd.py / ppo.py: first-state auto-resets, a hard reset every
     # (2e8 // (2048 * 160)) // 50 = 12 iterations, early termination only with raw actions.
-    assert (cfg.auto_reset, cfg.hard_reset_interval, cfg.early_termination) == ("first_state", 12, False)
+    assert (cfg.task.auto_reset, cfg.hard_reset_interval, cfg.task.early_termination) == ("first_state", 12, False)
     raw = config_for(experiments.get_experiment("ppo_4c_raw"), experiments.get_scale("paper"))
-    assert raw.early_termination
+    assert raw.task.early_termination
 
 
 def test_config_for_applies_overrides_and_scale_caps():
@@ -260,11 +260,11 @@ def test_config_for_applies_overrides_and_scale_caps():
     gpu = experiments.get_scale("gpu")
     cfg = config_for(exp, gpu)
     assert (cfg.width, cfg.depth, cfg.entropy_cost, cfg.architecture) == (512, 8, 0.005, "residual")
-    assert (cfg.control, cfg.num_cubes, cfg.env_steps, cfg.eval_episodes) == ("raw", 3, gpu.env_steps, 128)
+    assert (cfg.task.control, cfg.task.num_cubes, cfg.env_steps, cfg.eval_episodes) == ("raw", 3, gpu.env_steps, 128)
     assert cfg.num_evals == gpu.num_evals
     smoke = config_for(exp, experiments.get_scale("smoke"))
     assert (smoke.width, smoke.depth) == (32, 4)  # capped by the smoke scale
-    assert smoke.num_envs < 2048 and smoke.unroll_length < 160 and smoke.episode_steps == 60
+    assert smoke.num_envs < 2048 and smoke.unroll_length < 160 and smoke.task.episode_steps == 60
     assert smoke.num_epochs == 8 and smoke.entropy_cost == 0.005  # the algorithm is unchanged
     with pytest.raises(ValueError, match="not PPO"):
         config_for(experiments.get_experiment("crl_4c_pd5"), experiments.get_scale("smoke"))

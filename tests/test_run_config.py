@@ -56,7 +56,7 @@ def test_the_smoke_reductions_belong_to_the_scale():
         exp = experiments.EXPERIMENTS[name]
         cfg = registry.config_for(exp, smoke)
         for field, value in smoke.agent_overrides[exp.agent].items():
-            assert getattr(cfg, field) == value
+            assert run_config.settable_values(cfg)[field] == value
         paper = registry.config_for(exp, experiments.SCALES["paper"])
         assert paper.num_envs == type(paper)().num_envs
 
@@ -73,7 +73,8 @@ def test_set_reads_each_value_by_its_field_type(sets, expected):
     cfg = run_config.resolve("ppo_4c_pd5", "gpu", sets)
     assert dict(cfg.overrides) == expected
     for field, value in expected.items():
-        assert getattr(cfg.agent, field) == value and type(getattr(cfg.agent, field)) is type(value)
+        got = run_config.settable_values(cfg.agent)[field]  # a task field from the task
+        assert got == value and type(got) is type(value)
     assert cfg.to_dict()["overrides"] == expected
     assert run_config.RunConfig.from_dict(json.loads(json.dumps(cfg.to_dict()))) == cfg
 
@@ -143,7 +144,7 @@ def test_the_backend_is_a_recorded_task_field_and_reaches_the_env():
     from repro.stacking.host import HostStackingEnv
 
     default = run_config.resolve("crl_3c_pd5", "smoke")
-    assert default.agent.backend == "mjx" and type(task_env(default.agent)) is not HostStackingEnv
+    assert default.agent.task.backend == "mjx" and type(task_env(default.agent)) is not HostStackingEnv
     fast = run_config.resolve("crl_3c_pd5", "smoke", ["backend=host"])
     assert fast.to_dict()["agent"]["task"]["backend"] == "host" and fast.overrides == (("backend", "host"),)
     assert type(task_env(fast.agent)) is HostStackingEnv
@@ -222,5 +223,5 @@ def test_set_of_a_task_field_changes_the_task_only():
     base = run_config.resolve("crl_1c_pd5", "smoke")
     assert cfg.agent.task == dataclasses.replace(base.agent.task, num_cubes=2, early_termination=True)
     assert dataclasses.replace(cfg.agent, task=base.agent.task) == base.agent
-    assert cfg.experiment == base.experiment and cfg.agent.num_cubes == 2  # reads through
+    assert cfg.experiment == base.experiment and cfg.agent.task.num_cubes == 2
     assert dict(cfg.overrides) == {"num_cubes": 2, "early_termination": True}

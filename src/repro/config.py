@@ -220,12 +220,16 @@ def set_problems(agent) -> list[str]:
     return problems
 
 
-def settable_values(agent) -> dict[str, object]:
-    """Every field of an agent config by the name `--set` gives it: the config's own and
+def settable_names(cls) -> tuple[str, ...]:
+    """The names `--set` gives the fields of agent config class `cls`: the config's own and
     its task's (`num_cubes`, not `task.num_cubes`)."""
-    values = {f.name: getattr(agent, f.name) for f in dataclasses.fields(agent) if f.name != "task"}
-    values.update(agent.task.to_dict())
-    return values
+    return tuple(f.name for f in dataclasses.fields(cls) if f.name != "task") + task_module.FIELDS
+
+
+def settable_values(agent) -> dict[str, object]:
+    """Every field of an agent config by its `settable_names` name, with its value."""
+    return {name: getattr(agent.task if name in task_module.FIELDS else agent, name)
+            for name in settable_names(type(agent))}
 
 
 def _build(cls, fields: Mapping):
@@ -245,7 +249,7 @@ def parse_sets(agent: str, sets: Iterable[str]) -> dict[str, object]:
     the value is read. A ValueError names a malformed item, an unknown field (with the
     allowed ones) or a value the field cannot take."""
     cls = registry.get(agent).config_class
-    allowed = sorted({f.name for f in dataclasses.fields(cls)} - {"task"} | set(task_module.FIELDS))
+    allowed = sorted(settable_names(cls))
     out: dict[str, object] = {}
     for item in sets:
         key, sep, text = item.partition("=")

@@ -3,8 +3,7 @@
 `AgentConfig` is the base of each agent's frozen config (`PPOConfig`, `CRLConfig`); an
 agent config adds only its own hyperparameters and may change a shared field's default (the
 rollout size, the tower width, the hard-reset interval). The env's settings are one value,
-`task` (a `repro.task.Task`); a task field reads through (`cfg.num_cubes` is
-`cfg.task.num_cubes`). `task_fields(experiment, scale, base)` is the one place where an
+`task` (a `repro.task.Task`), read as `cfg.task.num_cubes`. `task_fields(experiment, scale, base)` is the one place where an
 experiment and a scale touch these fields: every agent's `config_for` starts from it, then
 applies its own settings.
 
@@ -95,12 +94,6 @@ class AgentConfig:
         for name in ("num_envs", "unroll_length", "env_steps", "eval_episodes", "depth", "width"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
-
-    def __getattr__(self, name):
-        """A task field reads through to the task (`cfg.num_cubes` is `cfg.task.num_cubes`)."""
-        if name in task_module.FIELDS:
-            return getattr(object.__getattribute__(self, "task"), name)
-        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
 
     def with_fields(self, **fields) -> "AgentConfig":
         """This config with fields replaced, task fields (`num_cubes=3`) in its task."""
