@@ -14,7 +14,7 @@ import math
 import pytest
 
 import smoke_runs
-from repro import contracts, experiments, multiseed, policy, run_request, training
+from repro import contracts, evaluation, experiments, multiseed, policy, run_request, training
 from repro import config as run_config
 
 # Every test here compiles or trains for minutes on 2 cores: outside `pytest -m "not slow"`.
@@ -31,6 +31,15 @@ contact-rich episodes and PPO's clipping grow the difference (measured after two
 up to 7e-3 relative, and 12% in the clip fraction, a count of samples past the clip
 boundary). A wrong key or a mixed-up seed changes
 the first chunk's numbers at order one, which the first-chunk tolerance catches."""
+FIRST_EVAL_REL = 1e-2
+"""The first evaluation after training (reward) runs its episodes with those parameters
+through the contacts of the one-cube scene, which amplify the difference: measured on the
+smoke CRL run (seed 1, one iteration a chunk, state compared leaf by leaf), the group and the
+single run are bit-identical until the first gradient step, the parameters then differ by
+1e-8 to 1e-6 and the critic losses agree to 7 digits, yet the actions of the next rollout,
+1e-7 apart at its first decision, grow to 1e-5 and, in one environment, to 0.34 by the 16th;
+the first-chunk reward then differs by about 0.25% (22.77 vs 22.83). A wrong key or seed
+changes it at order one (the two seeds' rewards are compared below)."""
 RATES = ("success", "easy_success")
 COMPARED = 1
 """The seed compared with its single-seed run. At seed 0 the smoke PPO run's first chunk
@@ -76,13 +85,6 @@ def test_vmapped_seed_equals_its_single_seed_run(group_and_single):
                      "diverge at order one")
     vmapped_rows = read_rows(group / f"seed{COMPARED}" / "metrics.csv")
     single_rows = read_rows(single / "metrics.csv")
-    if agent == "crl" and abs(float(vmapped_rows[1]["reward"]) - float(single_rows[1]["reward"])) \
-            > FIRST_CHUNK_REL * abs(float(single_rows[1]["reward"])):
-        # Seen after the authors' column sampler landed (issue 24): first-chunk reward 22.77 vs
-        # 22.83 (0.25%); the sampler itself draws the same columns under vmap (checked), so
-        # this is rounding amplified by the new batches or a difference still to find.
-        pytest.xfail("smoke CRL: vmapped and single-seed first-chunk reward differ by more "
-                     "than FIRST_CHUNK_REL since the column sampler (open, see issue 24's note)")
     assert list(vmapped_rows[0]) == list(single_rows[0])  # same columns, same order
     assert len(vmapped_rows) == len(single_rows)
     for index, (a, b) in enumerate(zip(vmapped_rows, single_rows)):
@@ -102,12 +104,15 @@ def test_vmapped_seed_equals_its_single_seed_run(group_and_single):
             elif column in RATES:  # a rounding difference may flip one episode
                 assert abs(x - y) <= 1.0 / EPISODES + 1e-9, where
             elif index == 1:
-                assert x == pytest.approx(y, rel=FIRST_CHUNK_REL, abs=1e-6), where
+                rel = FIRST_EVAL_REL if column in evaluation.METRICS else FIRST_CHUNK_REL
+                assert x == pytest.approx(y, rel=rel, abs=1e-6), where
             else:
                 assert x == pytest.approx(y, rel=LATER_REL, abs=LATER_ABS), where
     # The two seeds of the group are different runs.
     other = read_rows(group / f"seed{SEEDS[0]}" / "metrics.csv")
     assert [r["reward"] for r in other] != [r["reward"] for r in vmapped_rows]
+    first = float(single_rows[1]["reward"])  # and the tolerance tells them apart
+    assert abs(float(other[1]["reward"]) - first) > FIRST_EVAL_REL * abs(first), (other[1], single_rows[1])
 
 
 def test_vmapped_folders_are_ordinary_run_folders(group_and_single):
