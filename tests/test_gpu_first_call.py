@@ -69,3 +69,20 @@ def test_first_call_refuses_an_unknown_stage_or_scale(tmp_path):
         assert done.returncode == 2, done.stderr
         assert "allowed" in done.stderr
     assert not (tmp_path / "out" / "results").exists()
+
+
+def test_a_python_without_the_package_gets_one_clear_line(tmp_path):
+    """A shell whose python3 is not the package's (no venv on PATH) stops in the prologue
+    with exit 2 and the interpreter named, before any stage runs or pip tries the cp312 wheels."""
+    fake = tmp_path / "bin" / "python3"
+    fake.parent.mkdir()
+    fake.write_text('#!/bin/sh\n[ "$1" = -V ] && echo "Python 3.0.0" && exit 0\nexit 1\n')
+    fake.chmod(0o755)
+    env = {**os.environ, "OUT": str(tmp_path / "out"), "SCALE": "smoke",
+           "PATH": f"{fake.parent}:{os.environ['PATH']}"}
+    done = subprocess.run(["bash", "benchmarks/gpu_first_call.sh", "throughput"], cwd=REPO, env=env,
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2, done.stdout + done.stderr
+    assert f"python3 ({fake}, Python 3.0.0) cannot import" in done.stderr
+    assert "activate the environment" in done.stderr and "Traceback" not in done.stderr
+    assert not (tmp_path / "out" / "gpu_throughput.csv").exists()
