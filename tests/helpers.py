@@ -6,10 +6,12 @@ on sys.path.
 
 from __future__ import annotations
 
+import functools
 import os
 import shutil
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
@@ -47,11 +49,26 @@ def copy_workflow(dest: Path) -> Path:
     return dest
 
 
+@functools.cache
+def _no_scontrol() -> str:
+    """A folder whose `scontrol` fails at once. The SLURM executor plugin runs `scontrol show
+    config` whenever Snakemake starts (snakemake_executor_plugin_slurm.job_status_query:
+    only to word a help text), and with the SLURM client installed but no controller up
+    (this dev machine between CI runs) that call waits 9 s for its connect retries, in every
+    Snakemake process of every test. These tests never submit to SLURM (test_slurm.py, which
+    does, starts Snakemake itself)."""
+    folder = Path(tempfile.mkdtemp(prefix="no_scontrol_"))
+    stub = folder / "scontrol"
+    stub.write_text("#!/bin/sh\necho 'scontrol stubbed out by tests/helpers.py' >&2\nexit 1\n")
+    stub.chmod(0o755)
+    return str(folder)
+
+
 def snakemake(workdir: Path, *args: str, timeout: int = 600) -> subprocess.CompletedProcess:
     """Snakemake ARGS in `workdir`, output captured; TimeoutExpired after `timeout` s."""
     # The rules call `python`: the interpreter running the tests, and `python -m
     # paper_checks` from the copy's root.
-    env = {**os.environ, "PYTHONPATH": str(workdir),
-           "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}"}
+    path = os.pathsep.join([str(Path(sys.executable).parent), _no_scontrol(), os.environ.get("PATH", "")])
+    env = {**os.environ, "PYTHONPATH": str(workdir), "PATH": path}
     return subprocess.run([SNAKEMAKE, *args], cwd=workdir, capture_output=True, text=True,
                           timeout=timeout, env=env)
