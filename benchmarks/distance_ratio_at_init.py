@@ -22,8 +22,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from repro import contracts
-from repro.agents.base import task_env
+from repro import contracts, stacking
 from repro.agents.crl import buffer as replay
 from repro.agents.crl import losses
 from repro.agents.crl import train as crl_train
@@ -39,7 +38,7 @@ COLUMNS = ["num_cubes", "control", "pd_steps", "num_envs", "decisions", "batches
 def measure(control: str, pd_steps: int, num_cubes: int, num_envs: int, rows: int,
             batches: int, seed: int) -> dict:
     task = Task(num_cubes=num_cubes, control=control, pd_steps=pd_steps)
-    decisions = task_env(CRLConfig(task=task)).episode_length  # one whole episode per env
+    decisions = stacking.env_for_task(task).episode_length  # one whole episode per env
     cfg = CRLConfig(task=task, env_steps=num_envs * decisions, num_evals=2, eval_episodes=2,
                     num_envs=num_envs, unroll_length=decisions, buffer_capacity=decisions,
                     min_replay_size=decisions, batch_size=rows, gradient_steps_per_iteration=1,

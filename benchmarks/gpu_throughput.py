@@ -165,13 +165,6 @@ def worker(mode: str, agent_name: str, num_cubes: int, tiny: bool, seeds: int, r
     raise ValueError(f"unknown mode {mode!r}; allowed: {', '.join(MODES)}")
 
 
-def _env(cfg):
-    """The agent's own env (its whole task: early termination and auto-reset mode too)."""
-    from repro.agents.base import task_env
-
-    return task_env(cfg)
-
-
 def _scan_timer(body, init, length: int, repeats: int):
     """(median seconds, compile seconds) of a jitted scan of `body` for `length` steps."""
     import jax
@@ -197,14 +190,15 @@ def _scan_timer(body, init, length: int, repeats: int):
 
 def physics_seconds(cfg, num_envs: int, repeats: int):
     """Seconds of one rollout (unroll_length decisions) of random actions through the
-    auto-resetting env at this batch, and its compile time."""
+    agent's own rollout envs (its task, auto-reset mode included) at this batch, and its
+    compile time."""
     import jax
 
-    from repro.stacking import AutoReset
+    from repro.agents.base import task_env, training_envs
 
-    env = AutoReset(_env(cfg))
-    step = jax.vmap(env.step)
-    state = jax.vmap(env.reset)(jax.random.split(jax.random.PRNGKey(0), num_envs))
+    env = task_env(cfg)
+    reset, step = training_envs(cfg, env)
+    state = reset(jax.random.split(jax.random.PRNGKey(0), num_envs))
 
     def body(carry):
         state, key = carry
@@ -222,9 +216,10 @@ def breakdown(agent, cfg, agent_name: str, base: dict, repeats: int) -> list[dic
     import jax.numpy as jnp
 
     from repro import training
+    from repro.agents.base import task_env
     from repro.stacking import matching
 
-    env = _env(cfg)
+    env = task_env(cfg)
     n, batch, T = cfg.task.num_cubes, cfg.num_envs, cfg.unroll_length
     parts: dict[str, float] = {}
     state = agent.init(jax.random.PRNGKey(0))

@@ -6,6 +6,7 @@ on sys.path.
 
 from __future__ import annotations
 
+import atexit
 import functools
 import os
 import shutil
@@ -58,6 +59,7 @@ def _no_scontrol() -> str:
     Snakemake process of every test. These tests never submit to SLURM (test_slurm.py, which
     does, starts Snakemake itself)."""
     folder = Path(tempfile.mkdtemp(prefix="no_scontrol_"))
+    atexit.register(shutil.rmtree, folder, True)
     stub = folder / "scontrol"
     stub.write_text("#!/bin/sh\necho 'scontrol stubbed out by tests/helpers.py' >&2\nexit 1\n")
     stub.chmod(0o755)

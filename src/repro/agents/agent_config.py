@@ -3,9 +3,9 @@
 `AgentConfig` is the base of each agent's frozen config (`PPOConfig`, `CRLConfig`); an
 agent config adds only its own hyperparameters and may change a shared field's default (the
 rollout size, the tower width, the hard-reset interval). The env's settings are one value,
-`task` (a `repro.task.Task`), read as `cfg.task.num_cubes`. `task_fields(experiment, scale, base)` is the one place where an
-experiment and a scale touch these fields: every agent's `config_for` starts from it, then
-applies its own settings.
+`task` (a `repro.task.Task`), read as `cfg.task.num_cubes`. `task_fields(experiment, scale,
+base)` is the one place where an experiment and a scale touch these fields: every agent's
+`config_for` starts from it, then applies its own settings.
 
 This module imports no JAX and nothing of the package but `repro.contracts` and
 `repro.task`: the experiment registry (which takes the authors' budget from here) and the
