@@ -14,7 +14,7 @@ properties:
   scale:
     description: Budget of every training run (repro.experiments.SCALES).
     type: string
-    enum: [smoke, gpu, paper, cpu]
+    enum: [smoke, gpu, paper, cpu, cpu3]
   seeds:
     description: Seeds per experiment; null means the scale's own count.
     type: ["integer", "null"]
@@ -25,7 +25,7 @@ properties:
     type: ["array", "null"]
     items:
       type: string
-      enum: [fig1, fig2, fig3, fig4, fig5, fig6, fig7, fig8, ext_reset, cpu_controls, cpu_trends]  # repro.figures.SPECS
+      enum: [fig1, fig2, fig3, fig4, fig5, fig6, fig7, fig8, ext_reset, cpu_controls, cpu_trends, cpu3_fig1]  # repro.figures.SPECS
     uniqueItems: true
 # registry:end
   train:

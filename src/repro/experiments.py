@@ -166,6 +166,17 @@ class Scale:
             object.__setattr__(self, "figures", tuple(self.figures))
 
 
+CPU_AGENT_OVERRIDES: dict = {
+    # 2,560 decisions per iteration: 4 minibatches of 640 (BuilderBench: 32 of 10,240).
+    "ppo": dict(backend="host", num_envs=64, unroll_length=40, num_minibatches=4),
+    # 16 gradient steps of 256 pairs per iteration; 2,000 slots, 200 before learning.
+    "crl": dict(backend="host", num_envs=64, unroll_length=40, batch_size=256,
+                gradient_steps_per_iteration=16, buffer_capacity=2000, min_replay_size=200),
+}
+"""Rollout, batch and replay sizes of every CPU scale (`cpu`, `cpu3`): native MuJoCo
+(backend=host), batch and budget sizes only (losses, coefficients and r are the registry's)."""
+
+
 SCALES: dict[str, Scale] = {
     s.name: s
     for s in (
@@ -245,18 +256,32 @@ SCALES: dict[str, Scale] = {
             runtime_minutes=30,
             mem_mb=8000,
             figures=("cpu_controls", "cpu_trends"),
-            agent_overrides={
-                # 2,560 decisions per iteration: 4 minibatches of 640 (BuilderBench: 32 of 10,240).
-                "ppo": dict(backend="host", num_envs=64, unroll_length=40, num_minibatches=4),
-                # 16 gradient steps of 256 pairs per iteration; 2,000 slots, 200 before learning.
-                "crl": dict(backend="host", num_envs=64, unroll_length=40, batch_size=256,
-                            gradient_steps_per_iteration=16, buffer_capacity=2000,
-                            min_replay_size=200),
-            },
+            agent_overrides=CPU_AGENT_OVERRIDES,
             doc=("native MuJoCo (backend=host) and 2 x 256 towers, 102,400 decisions, 3 seeds, "
                  "64 evaluation episodes: "
                  "the agents learning on a 2-core CPU and the paper's trends at 2 cubes, as "
                  "analogues"),
+        ),
+        # The paper's own smallest task (Figure 1, 3 cubes PD-5) on the same machine and
+        # networks as `cpu` (issue 31). A one-seed probe of StableCRL's settings reached easy
+        # success 0.03 at 1.0M decisions and 0.27-0.31 at 2.3-2.5M (about 17 minutes alone on
+        # the 2-core machine), so the budget is 1,000 iterations of 64 envs x 40 decisions;
+        # 11 evaluations, one every 100 iterations. 5 seeds, the fewest at which a difference
+        # of two learning arms can clear Benjamini-Hochberg (docs/statistics.md).
+        Scale(
+            name="cpu3",
+            env_steps=2_560_000,
+            num_evals=11,
+            eval_episodes=64,
+            seeds=5,
+            max_width=256,
+            max_depth=2,
+            runtime_minutes=90,
+            mem_mb=8000,
+            figures=("cpu3_fig1",),
+            agent_overrides=CPU_AGENT_OVERRIDES,
+            doc=("the paper's 3-cube PD-5 task (Figure 1) on native MuJoCo with 2 x 256 towers, "
+                 "2.56M decisions (1.3% of the paper's), 5 seeds, 64 evaluation episodes"),
         ),
     )
 }

@@ -296,6 +296,18 @@ def cpu_trends():
     return exps, Layout(panels, ncols=4, dashed=frozenset({f"ppo_{n}c_pd5"}))
 
 
+@_figure(beyond_the_paper=True, default=False)
+def cpu3_fig1():
+    """Figure 1's 3-cube PD-5 panel on a CPU (the cpu3 scale): PPO (dashed, trained on the
+    dense reward), CRL (r = 1, entropy 0.1) and StableCRL (r = 12, entropy 0.01) on the
+    paper's own smallest task, with native MuJoCo and 2 x 256 towers for 2.56M decisions
+    (1.3% of the paper's budget). Success, easy success and reward; the paper's claims
+    (StableCRL above CRL and PPO, CRL near zero success) judged at this budget and size."""
+    exps = ["ppo_3c_pd5", "crl_3c_pd5", "stablecrl_3c_pd5"]
+    return exps, Layout(_per_metric("3 cubes, PD-5", ("success", "easy_success", "reward"), exps),
+                        ncols=3, dashed=frozenset({"ppo_3c_pd5"}))
+
+
 SPECS: dict[str, Figure] = {f.name: f for f in _SPECS}
 """Every figure, in the order the registry, the schema and the docs list them. Figure 2
 (throughput) comes from `repro bench`; ext_reset is not in the paper (fresh against

@@ -144,11 +144,27 @@ def _normal(value):
     return value
 
 
+SCALE_FIELDS_OF_NO_RUN = ("seeds", "figures", "runtime_minutes", "mem_mb", "doc")
+"""Scale fields that say what a scale plans or asks of a cluster, not what one run computes:
+a scale that adds a seed or a figure, or asks for more wall time, keeps its runs."""
+
+
 def fingerprint(config: Mapping, seed: int) -> dict:
     """What must be equal for two processes to be writing the same run: the seed and the
-    config's experiment, scale and agent, in today's layout (`current_layout`)."""
+    config's experiment, scale and agent, in today's layout (`current_layout`). Of the
+    scale, only what one run computes: its budget fields and the run's own agent's
+    overrides (a CPU scale's new PPO batch does not make its CRL runs other runs)."""
     config = current_layout(config)
-    return {"seed": seed, **{k: config[k] for k in ("experiment", "scale", "agent") if k in config}}
+    out = {"seed": seed, **{k: config[k] for k in ("experiment", "scale", "agent") if k in config}}
+    scale = out.get("scale")
+    if isinstance(scale, Mapping):
+        agent = as_mapping(config.get("experiment")).get("agent")
+        scale = {k: v for k, v in scale.items() if k not in SCALE_FIELDS_OF_NO_RUN}
+        overrides = scale.get("agent_overrides")
+        if isinstance(overrides, Mapping):
+            scale["agent_overrides"] = {k: v for k, v in overrides.items() if k == agent}
+        out["scale"] = scale
+    return out
 
 
 def current_layout(config: Mapping) -> dict:
