@@ -1,7 +1,7 @@
 """StableCRL replication: experiments x seeds -> runs -> figure CSVs -> figures, claims, report.
 
-The grid (which runs each figure needs, how many seeds) comes from repro.experiments, and
-what a run folder is and when it is done from repro.done_rule; the rules only call the package.
+The grid (which runs each figure needs, how many seeds) comes from repro.registry.experiments, and
+what a run folder is and when it is done from repro.runs.done_rule; the rules only call the package.
 docs/pipeline.md is the user's guide.
 
 Figures are figures/<scale>/figN.pdf (figures/fig2.pdf for the benchmark figure): a figure
@@ -14,9 +14,10 @@ from pathlib import Path
 from snakemake.exceptions import WorkflowError
 from snakemake.utils import min_version, validate
 
-from repro import contracts, run_plan
-from repro.experiments import EXPERIMENTS, FIGURES, SCALES, figures_for, get_scale
-from repro.captions import caption, section
+from repro import contracts
+from repro.pipeline import run_plan
+from repro.registry.experiments import EXPERIMENTS, FIGURES, SCALES, figures_for, get_scale
+from repro.pipeline.captions import caption, section
 
 min_version("9.27")
 

@@ -72,7 +72,7 @@ def main(argv=None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", default="results/bench/distance_ratio_init.csv")
     args = parser.parse_args(argv)
-    from repro import bench  # the provenance every benchmark row carries
+    from repro.bench import throughput as bench  # the provenance every benchmark row carries
 
     provenance = {"device": bench.device_name(), **bench.versions()}
     results = [{**measure(c, n, args.cubes, args.envs, args.rows, args.batches, args.seed), **provenance}

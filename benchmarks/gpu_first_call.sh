@@ -26,7 +26,7 @@ controls)
   done
   wait
   for e in $CONTROLS; do tail -n 5 $OUT/logs/$e.log; done
-  python3 -m repro.done_rule $RUNS/*/* | tee $OUT/logs/controls_state.txt
+  python3 -m repro.runs.done_rule $RUNS/*/* | tee $OUT/logs/controls_state.txt
   tar czf $OUT/runs.tgz -C $OUT results logs
   # A seed group that ran out of time leaves nothing (seed groups do not checkpoint): say so.
   grep -v ": complete" $OUT/logs/controls_state.txt && { echo "CONTROLS INCOMPLETE (limit CONTROL_S=${CONTROL_S:-330} s)"; status=1; } ;;

@@ -8,7 +8,7 @@ For each agent (4-cube PD-5 at the gpu scale's batch sizes; `--tiny`: the smoke 
 CPU smoke test), every mode runs in a fresh process so that its peak memory is its own:
 
 - alone:     one seed's train_chunk; decisions/s of that seed.
-- vmap:      `--seeds` seeds as one vmapped program (repro.multiseed); decisions/s of all.
+- vmap:      `--seeds` seeds as one vmapped program (repro.driver.multiseed); decisions/s of all.
 - procs:     `--seeds` processes side by side on the card (XLA_PYTHON_CLIENT_PREALLOCATE
              =false), started together after each has compiled; decisions/s summed.
 - physics:   the ceiling: random actions through the same scene and batch (auto-reset
@@ -55,8 +55,8 @@ ITERATIONS_PER_CHUNK = {"crl": 4, "ppo": 2}
 def bench_config(agent: str, num_cubes: int, tiny: bool) -> dict:
     """The resolved config measured: the experiment at the gpu (or smoke) scale, with
     ITERATIONS_PER_CHUNK iterations per chunk and (CRL) learning from the second iteration."""
-    from repro import config as run_config
-    from repro.experiments import EXPERIMENTS
+    from repro.registry import config as run_config
+    from repro.registry.experiments import EXPERIMENTS
 
     base = AGENTS[agent]
     name = base.replace("_4c_", f"_{num_cubes}c_")
@@ -114,7 +114,7 @@ def worker(mode: str, agent_name: str, num_cubes: int, tiny: bool, seeds: int, r
            barrier: str | None = None, barrier_count: int = 0) -> list[dict]:
     import jax
 
-    from repro import multiseed, training
+    from repro.driver import multiseed, training
 
     config = bench_config(agent_name, num_cubes, tiny)
     agent, cfg = training.make_agent(config)
@@ -215,7 +215,7 @@ def breakdown(agent, cfg, agent_name: str, base: dict, repeats: int) -> list[dic
     import jax
     import jax.numpy as jnp
 
-    from repro import training
+    from repro.driver import training
     from repro.agents.base import task_env
     from repro.stacking import matching
 
@@ -374,7 +374,7 @@ def run_all(args, on_rows=None) -> tuple[list[dict], list[str]]:
 def provenance() -> dict:
     import jax
 
-    from repro.training import git_commit
+    from repro.driver.training import git_commit
 
     return {"jax": jax.__version__, "commit": git_commit()["commit"]}
 

@@ -45,15 +45,15 @@ HARD_RESET_DECISIONS = 1920
 
 VARIANTS: dict[str, dict[str, int]] = {
     # name: num_envs, unroll_length, num_minibatches, num_epochs
-    "e64_u40_m4_x8": dict(num_envs=64, unroll_length=40, num_minibatches=4, num_epochs=8),
-    "e256_u40_m4_x8": dict(num_envs=256, unroll_length=40, num_minibatches=4, num_epochs=8),
-    "e64_u40_m4_x2": dict(num_envs=64, unroll_length=40, num_minibatches=4, num_epochs=2),
     "e256_u40_m4_x4": dict(num_envs=256, unroll_length=40, num_minibatches=4, num_epochs=4),
-    "e128_u80_m8_x4": dict(num_envs=128, unroll_length=80, num_minibatches=8, num_epochs=4),
-    "e512_u40_m8_x8": dict(num_envs=512, unroll_length=40, num_minibatches=8, num_epochs=8),
+    "e64_u40_m4_x2": dict(num_envs=64, unroll_length=40, num_minibatches=4, num_epochs=2),
+    "e256_u40_m4_x2": dict(num_envs=256, unroll_length=40, num_minibatches=4, num_epochs=2),
+    "e64_u40_m4_x1": dict(num_envs=64, unroll_length=40, num_minibatches=4, num_epochs=1),
+    "e256_u40_m4_x1": dict(num_envs=256, unroll_length=40, num_minibatches=4, num_epochs=1),
 }
-"""The first row is the cpu scale's batch before issue 31 (BuilderBench: 2048 x 160, 32
-minibatches, 8 epochs)."""
+BASELINE = dict(num_envs=64, unroll_length=40, num_minibatches=4, num_epochs=8)
+"""BASELINE is the cpu scale's batch before issue 31 (BuilderBench: 2048 x 160, 32 minibatches,
+8 epochs); its row is read from the committed cpu runs of ppo_2c_pd5 (102,400 decisions)."""
 
 
 def sets(variant: str) -> list[str]:
@@ -74,11 +74,12 @@ def complete(path: Path) -> bool:
         return False
 
 
-def run(source: Path, variants: list[str]) -> None:
+def run(source: Path, variants: list[str], seeds: list[int]) -> None:
+    """Seed by seed over the variants: a variant whose first seed collapses is out early."""
     env = {**os.environ, "PYTHONPATH": str(source / "src"),
            "REPRO_JAX_CACHE": str(REPO / ".jax_cache" / SCALE)}
-    for variant in variants:
-        for seed in SEEDS:
+    for seed in seeds:
+        for variant in variants:
             out = folder(variant, seed)
             if complete(out):
                 continue
@@ -99,9 +100,10 @@ def _within(series: pd.Series) -> tuple[float, float, bool]:
 
 def rows() -> pd.DataFrame:
     out = []
-    for variant, v in VARIANTS.items():
+    committed = REPO / "results" / SCALE / "runs" / EXPERIMENT
+    for variant, v in [("baseline_e64_u40_m4_x8", BASELINE), *VARIANTS.items()]:
         for seed in SEEDS:
-            path = folder(variant, seed)
+            path = committed / f"seed{seed}" if variant.startswith("baseline") else folder(variant, seed)
             if not complete(path):
                 continue
             record = json.loads((path / "run.json").read_text())
@@ -143,6 +145,7 @@ def main() -> int:
     sub = parser.add_subparsers(dest="cmd", required=True)
     r = sub.add_parser("run")
     r.add_argument("--source", required=True, type=Path)
+    r.add_argument("--seeds", default="0,1,2", help="comma-separated seeds (default 0,1,2)")
     r.add_argument("variants", nargs="*", help=f"default all: {', '.join(VARIANTS)}")
     sub.add_parser("summarize")
     args = parser.parse_args()
@@ -150,7 +153,8 @@ def main() -> int:
         unknown = sorted(set(args.variants) - set(VARIANTS))
         if unknown:
             parser.error(f"unknown variant(s) {', '.join(unknown)}; allowed: {', '.join(VARIANTS)}")
-        run(args.source.resolve(), args.variants or list(VARIANTS))
+        run(args.source.resolve(), args.variants or list(VARIANTS),
+            [int(x) for x in args.seeds.split(",")])
     else:
         summarize()
     return 0

@@ -41,7 +41,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from repro import contracts, stacking
-from repro.bench import device_name, print_table, versions, write_csv
+from repro.bench.throughput import device_name, print_table, versions, write_csv
 from repro.stacking import SolverOptions, scene
 
 FIELDS = [

@@ -2,7 +2,7 @@
 #   snakemake figures/fig6.pdf --cores 2 --config scale=gpu seeds=4
 # config/schema.yaml checks every value before a job starts.
 
-# Budget of every training run (repro.experiments.SCALES):
+# Budget of every training run (repro.registry.experiments.SCALES):
 #   smoke  seconds per run on a CPU; proves the pipeline, not the science (2 seeds)
 #   gpu    a few minutes per run on one H100, 5e6 steps = 2.5% of the paper's (2 seeds)
 #   paper  the paper's protocol: 2e8 steps, 3 seeds (10 for StableCRL-Scaled)

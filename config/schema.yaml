@@ -9,23 +9,23 @@ propertyNames:
   enum: [scale, seeds, figures, train, check]
 properties:
 # The scale, seeds and figures entries are generated from the registry:
-# `python -m repro.config_schema --write config/schema.yaml` (a test checks them).
+# `python -m repro.docgen.config_schema --write config/schema.yaml` (a test checks them).
 # registry:begin
   scale:
-    description: Budget of every training run (repro.experiments.SCALES).
+    description: Budget of every training run (repro.registry.experiments.SCALES).
     type: string
     enum: [smoke, gpu, paper, cpu, cpu3]
   seeds:
     description: Seeds per experiment; null means the scale's own count.
     type: ["integer", "null"]
     minimum: 1
-    maximum: 1000  # repro.run_plan.MAX_SEEDS
+    maximum: 1000  # repro.pipeline.run_plan.MAX_SEEDS
   figures:
     description: Figures built by the default target; null means the scale's own.
     type: ["array", "null"]
     items:
       type: string
-      enum: [fig1, fig2, fig3, fig4, fig5, fig6, fig7, fig8, ext_reset, cpu_controls, cpu_trends, cpu3_fig1]  # repro.figures.SPECS
+      enum: [fig1, fig2, fig3, fig4, fig5, fig6, fig7, fig8, ext_reset, cpu_controls, cpu_trends, cpu3_fig1]  # repro.registry.figures.SPECS
     uniqueItems: true
 # registry:end
   train:

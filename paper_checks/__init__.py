@@ -11,11 +11,13 @@ TESTABLE.
 
 Modules: `stats` (the rule, pure and vectorised: floors, tests, multiplicity), `data`
 (run folders first, figure CSVs only without them), `claims` (the claims, their quoted
-sentences, bounds, margins and controls, and `judge_all`), `tables` (CSV, markdown, the
+sentences, bounds, margins and controls, and `judge_all`), `cpu_analogues` (the CPU
+scales' analogues, added to `claims.CLAIMS`), `tables` (CSV, markdown, the
 docs' generated tables), `power` (the rule in synthetic worlds).
 """
 
 from .claims import CLAIMS, Claim, Control, Verdict, judge, judge_all, scale_problem
+from . import cpu_analogues  # noqa: F401,E402  (adds the CPU scales' analogue claims to CLAIMS)
 from .stats import (CONTRADICTED, NOT_SHOWN, NOT_TESTABLE, OUTCOMES, RULE, SUPPORTED, Arm, Rule, bh,
                     decide, final_window, holm, one_sample, seed_final, summarise, welch)
 

@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 
 from repro import contracts
-from repro.experiments import SCALES
+from repro.registry.experiments import SCALES
 
 from . import tables
 from .claims import judge_all

@@ -2,7 +2,7 @@
 
 Every claim compares final performance (`paper_checks.stats`; docs/statistics.md states
 the rule, the bounds, margins and controls) of experiments named in the registry
-(`repro.experiments.FIGURES`), or, for Figure 2, the throughput ratio in
+(`repro.registry.experiments.FIGURES`), or, for Figure 2, the throughput ratio in
 `results/bench/sps.csv`. Kinds, each a question "is the true value in (lo, hi)?" on the
 metric's analysis scale (the log for ratios):
 
@@ -44,7 +44,7 @@ import numpy as np
 import pandas as pd
 
 from repro import contracts
-from repro.experiments import FIGURES, SCALES, Scale, get_scale, seeds_for
+from repro.registry.experiments import FIGURES, SCALES, Scale, get_scale, seeds_for
 
 from . import stats
 from .data import Results
@@ -628,12 +628,18 @@ def _claims() -> list[Claim]:
     return out
 
 
-from .cpu_analogues import analogue_claims  # noqa: E402 (builds on Claim and the statements above)
-
-CLAIMS: list[Claim] = _claims() + analogue_claims()
+CLAIMS: list[Claim] = _claims()
 """Every claim, the paper's and (with `Claim.scales`) any scale's analogues: the one list.
-A new scale's analogue claims are appended here with `scales=("<scale>",)`."""
+A scale's analogue claims are added with `register` by `paper_checks.cpu_analogues`, which the
+package imports right after this module, so the list is whole wherever it is read."""
 check_claims(CLAIMS)
+
+
+def register(claims: list[Claim]) -> None:
+    """Add a scale's analogue claims (each with `scales=("<scale>",)`) to CLAIMS, checked
+    together with those already there (unique ids, disjoint windows)."""
+    check_claims(CLAIMS + list(claims))
+    CLAIMS.extend(claims)
 
 
 def claims_for(scale: str | Scale, claims: list[Claim] | None = None) -> list[Claim]:
@@ -960,7 +966,7 @@ def _judge_speedup(claim: Claim, j: _Judge) -> Verdict:
     if not _BENCH_COLUMNS <= set(table.columns):
         return untestable(f"{bench} lacks columns {sorted(_BENCH_COLUMNS - set(table.columns))}")
     rows = table[(table["agent"] == claim.agent) & (table["num_cubes"] == claim.num_cubes)]
-    if "status" in rows.columns:  # repro.bench records failures (out of memory) as rows
+    if "status" in rows.columns:  # repro.bench.throughput records failures (out of memory) as rows
         rows = rows[rows["status"].fillna("ok").astype(str) == "ok"]
     sps = pd.to_numeric(rows["raw_steps_per_s"], errors="coerce")
     rows = rows[(sps > 0) & np.isfinite(sps)]

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from repro.experiments import SCALES
+from repro.registry.experiments import SCALES
 
 
 def pytest_addoption(parser):

@@ -5,7 +5,7 @@ The cpu scale trains 2 x 256 towers on native MuJoCo for 122,880 decisions per r
 NOT TESTABLE there (`claims.scale_problem`). What a CPU can test is whether the paper's
 trends hold at the smallest task that separates the arms within its budget: the same
 sentences, the same kinds, metrics, bounds and learning controls, on the 2-cube arms of
-Figures 3, 6 and 1 (`repro.experiments.FIGURES["cpu_trends"]`). Each claim names the cpu
+Figures 3, 6 and 1 (`repro.registry.experiments.FIGURES["cpu_trends"]`). Each claim names the cpu
 scale (`Claim.scales`), so it is judged there and only there; its id starts with `cpu_`
 and its summary with "analogue, 2 cubes": a verdict here is about the trend at 2 cubes on
 a CPU budget, never about the paper's numbers.
@@ -16,6 +16,8 @@ horizon (raw StableCRL) and Figure 4's critic diagnostics (logged, not claimed h
 
 from __future__ import annotations
 
+from . import claims as c
+
 SCALE = "cpu"
 CUBES = 2
 FIGURE = "cpu_trends"
@@ -23,9 +25,7 @@ PREFIX = "analogue, 2 cubes"
 
 
 def analogue_claims() -> list:
-    """The cpu scale's analogue claims (built from `claims.Claim` when claims.py loads)."""
-    from . import claims as c  # claims.py appends these to CLAIMS, so import it lazily
-
+    """The cpu scale's analogue claims, built from `claims.Claim` and its statements."""
     n, out = CUBES, []
 
     def add(**kw):
@@ -65,3 +65,6 @@ def analogue_claims() -> list:
             summary=f"{PREFIX}: StableCRL > PPO, PD-5, {what}", metric=metric,
             a=f"stablecrl_{n}c_pd5", b=f"ppo_{n}c_pd5")
     return out
+
+
+c.register(analogue_claims())

@@ -16,10 +16,10 @@ Two sources, in this order of preference:
    B" claims; every row says which source it used. For a ratio (`stats.LOG_METRICS`) the
    log's mean and spread are the log-normal ones of that mean and std.
 
-Whether a seed's run counts is `repro.done_rule`'s rule (the one definition every stage uses):
+Whether a seed's run counts is `repro.runs.done_rule`'s rule (the one definition every stage uses):
 only a **complete** run folder is read (`seed_problem` says why another is not). A seed
 that diverged keeps its last finite values in place of its later non-finite ones
-(`repro.metrics_io.carry_forward`, as the figure CSVs do), and the verdict's reason names it.
+(`repro.runs.metrics_io.carry_forward`, as the figure CSVs do), and the verdict's reason names it.
 
 Besides final performance, `Results.arm(..., at="start")` gives the arm at its first
 evaluation (before training): a positive control "learns" when its final value is
@@ -34,8 +34,9 @@ from pathlib import Path
 
 import pandas as pd
 
-from repro import contracts, done_rule, metrics_io
-from repro.experiments import Scale, figures_of
+from repro import contracts
+from repro.runs import done_rule, metrics_io
+from repro.registry.experiments import Scale, figures_of
 
 from .stats import LOG_METRICS, RULE, Arm, Rule, final_window, on_scale, safe_mean, summarise
 
@@ -48,7 +49,7 @@ def seed_problem(status: done_rule.RunStatus, metric: str) -> str:
     """Why one seed's run folder cannot be used for `metric` ("" when it can).
 
     The single place paper_checks decides "is this run done and usable": the folder must
-    be complete under `repro.done_rule.inspect_run`, record the metric, and have a value of it
+    be complete under `repro.runs.done_rule.inspect_run`, record the metric, and have a value of it
     (finite, or carried forward from a finite one) throughout its final window.
     """
     if not status.done:

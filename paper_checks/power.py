@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from repro.experiments import FIGURES, get_experiment, get_scale, seeds_for
+from repro.registry.experiments import FIGURES, get_experiment, get_scale, seeds_for
 
 from . import stats
 from .claims import Summary, claims_for, family_rule, learned, speedup_outcome, test_claim

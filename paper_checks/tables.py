@@ -10,7 +10,7 @@ from pathlib import Path
 import pandas as pd
 
 from repro.contracts import CLAIMS_COLUMNS as COLUMNS  # claims.csv, in order
-from repro.experiments import get_scale
+from repro.registry.experiments import get_scale
 from repro.atomic import atomic_write_text
 
 from .claims import EARLY, METHOD_NAMES, PAPER_STEPS, Verdict

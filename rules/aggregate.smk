@@ -1,6 +1,6 @@
 # Per figure: mean and std over seeds of every metric, long format
 # (experiment, env_steps, metric, mean, std, n_seeds, diverged). Only runs that
-# repro.done_rule calls done are read; with train=false the others are left out (and listed
+# repro.runs.done_rule calls done are read; with train=false the others are left out (and listed
 # at start-up and in the provenance table).
 
 
@@ -21,5 +21,5 @@ rule aggregate:
     conda:
         "../envs/repro.yaml"
     shell:
-        "python -m repro.aggregate --figure {wildcards.figure} --scale {wildcards.scale} "
+        "python -m repro.pipeline.aggregate --figure {wildcards.figure} --scale {wildcards.scale} "
         "--out {output} {params.runs} > {log} 2>&1 || (cat {log} >&2; exit 1)"

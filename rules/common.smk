@@ -1,4 +1,4 @@
-# Helpers of the rules: which files of which run folders a step needs, under repro.done_rule's
+# Helpers of the rules: which files of which run folders a step needs, under repro.runs.done_rule's
 # done rule, and the start-up summary of the runs' states.
 
 
@@ -9,7 +9,7 @@ TRAIN_STAMP = "logs/{scale}/train/{experiment}/seed{seed}.trained"
 def run_inputs(figures, scale, name="metrics.csv"):
     """The files the figures' steps wait for: a done run's own file; for a run still to
     train or to resume (absent or incomplete), its train job's stamp; nothing for it with
-    train=false. An invalid folder stops the workflow (repro.done_rule says why)."""
+    train=false. An invalid folder stops the workflow (repro.runs.done_rule says why)."""
     files = []
     for (experiment, seed), status in run_plan.survey(figures, scale, SEEDS).items():
         folder = contracts.run_dir(scale, experiment, seed)

@@ -2,7 +2,7 @@
 # panels and curves drawn and a PNG of the same figure (for pages: the README shows the cpu
 # scale's). The scale is in the path (a figure of one scale never stands for
 # another's, whatever the rerun triggers), in the title and in the PDF's metadata, and
-# repro.plots refuses a CSV of another scale than the one it is asked to draw.
+# repro.pipeline.plots refuses a CSV of another scale than the one it is asked to draw.
 
 
 rule plot:
@@ -24,7 +24,7 @@ rule plot:
     conda:
         "../envs/repro.yaml"
     shell:
-        "python -m repro.plots --figure {wildcards.figure} --scale {wildcards.scale} "
+        "python -m repro.pipeline.plots --figure {wildcards.figure} --scale {wildcards.scale} "
         "--csv {input} --out {output.pdf} --curves {output.curves} --png {output.png} > {log} 2>&1 "
         "|| (cat {log} >&2; exit 1)"
 
@@ -50,7 +50,7 @@ rule fig2:
     conda:
         "../envs/repro.yaml"
     shell:
-        "python -m repro.plots --figure fig2 --bench {params.bench} --out {output.pdf} "
+        "python -m repro.pipeline.plots --figure fig2 --bench {params.bench} --out {output.pdf} "
         "--curves {output.curves} > {log} 2>&1 || (cat {log} >&2; exit 1)"
 
 

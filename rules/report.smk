@@ -21,5 +21,5 @@ rule provenance:
     conda:
         "../envs/repro.yaml"
     shell:
-        "python -m repro.provenance --scale {wildcards.scale} --figures {params.figures} "
+        "python -m repro.pipeline.provenance --scale {wildcards.scale} --figures {params.figures} "
         "{params.seeds} --out {output} > {log} 2>&1"

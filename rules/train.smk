@@ -4,10 +4,10 @@
 # incomplete one (--rerun-incomplete after a killed controller), so no file of a run
 # folder is ever one of them. The run folder belongs to `repro train`: it refuses a
 # complete run, resumes an incomplete one from its checkpoint, and publishes the new
-# files only once they are whole (repro.publishing); a complete run stays until its replacement
+# files only once they are whole (repro.runs.publishing); a complete run stays until its replacement
 # is published, whatever Snakemake is asked.
 #
-# The job has no input files on purpose: a run folder that repro.done_rule calls done (run.json
+# The job has no input files on purpose: a run folder that repro.runs.done_rule calls done (run.json
 # says complete, names this folder's run, and its metrics.csv reached the scale's budget;
 # committed from GPU runs, say) is read as it is and never planned, so neither a change of
 # code nor file dates make Snakemake retrain it (docs/pipeline.md, "Committed results"). To
@@ -28,7 +28,7 @@ rule train:
         cache=lambda wc: f".jax_cache/{wc.scale}",
     resources:
         # On SLURM gpu=1 is --gpus=1. On one machine, `--resources gpu_slots=<GPUs x K>` with
-        # REPRO_SLOTS_PER_GPU=K runs K jobs per card: repro.gpu pins each to a device
+        # REPRO_SLOTS_PER_GPU=K runs K jobs per card: repro.gpu.slots pins each to a device
         # (CUDA_VISIBLE_DEVICES) without JAX's 75% preallocation (docs/gpu.md).
         gpu=1,
         gpu_slots=1,
@@ -36,5 +36,5 @@ rule train:
         mem_mb=lambda wc: get_scale(wc.scale).mem_mb,
     shell:
         "export REPRO_JAX_CACHE={params.cache} JAX_COMPILATION_CACHE_DIR={params.cache}; "
-        "python -m repro.gpu -- python -m repro train --experiment {wildcards.experiment} --seed {wildcards.seed} "
+        "python -m repro.gpu.slots -- python -m repro train --experiment {wildcards.experiment} --seed {wildcards.seed} "
         "--scale {wildcards.scale} --out {params.out} > {log} 2>&1 && touch {output}"

@@ -10,8 +10,8 @@
 #   one GPU     the train rule's resource gpu=1, which the plugin turns into
 #               `sbatch --gpus=1` (set gpu_model, or gres, under set-resources to
 #               request a model or `--gres=gpu:...` instead)
-#   runtime     repro.experiments.SCALES[scale].runtime_minutes (`sbatch -t`)
-#   memory      repro.experiments.SCALES[scale].mem_mb (`sbatch --mem`)
+#   runtime     repro.registry.experiments.SCALES[scale].runtime_minutes (`sbatch -t`)
+#   memory      repro.registry.experiments.SCALES[scale].mem_mb (`sbatch --mem`)
 #   CPUs        set-threads below (`sbatch --cpus-per-task`)
 
 executor: slurm

@@ -1,7 +1,7 @@
 """Synthetic results for the claim checker's tests, written as the pipeline writes them.
 
 Run folders `results/<scale>/runs/<experiment>/seed<k>/` are published with
-`repro.publishing.publish` (metrics.csv and run.json, complete), so the checker reads them
+`repro.runs.publishing.publish` (metrics.csv and run.json, complete), so the checker reads them
 through the one done rule; figure CSVs and the Figure 2 benchmark table as `repro`
 writes them. Worlds are `paper_checks.power`'s: a world maps experiment -> metric ->
 final value, a spread maps experiment -> relative seed spread.
@@ -19,8 +19,9 @@ import pandas as pd
 
 from paper_checks import RULE, final_window, power
 from paper_checks.stats import ACCURACY_METRICS, RATE_METRICS, floor_sd
-from repro import contracts, metrics_io, publishing
-from repro.experiments import FIGURES, SCALES, seeds_for
+from repro import contracts
+from repro.runs import metrics_io, publishing
+from repro.registry.experiments import FIGURES, SCALES, seeds_for
 
 PAPER = SCALES["paper"]
 GPU = SCALES["gpu"]

@@ -49,7 +49,7 @@ TINY_PPO_EVALS = 4
 
 @pytest.fixture(scope="session")
 def tiny_ppo_config() -> dict:
-    """A resolved-config dict (the run.json form of repro.config.RunConfig) for one cube, PD-5.
+    """A resolved-config dict (the run.json form of repro.registry.config.RunConfig) for one cube, PD-5.
 
     For CI only, and said so: the episode is shortened to 100 raw steps (20 decisions; the
     task's own is 150: long enough to carry the cube from the authors' start row to the
@@ -57,7 +57,7 @@ def tiny_ppo_config() -> dict:
     minibatches of 2 whole time steps, 2 x 64 swish towers) and Adam's step is 3e-4 (the
     default 1e-4 needs about three times the steps). Everything else is the BuilderBench default.
     """
-    from repro import config as run_config
+    from repro.registry import config as run_config
 
     base = run_config.resolve("ppo_3c_pd5", "smoke").to_dict()
     return {
@@ -72,7 +72,7 @@ def tiny_ppo_config() -> dict:
 @pytest.fixture(scope="session")
 def tiny_ppo_run(tiny_ppo_config, tmp_path_factory):
     """(out_dir, rows) of one uninterrupted run of tiny_ppo_config with seed 0."""
-    from repro import training
+    from repro.driver import training
 
     out = tmp_path_factory.mktemp("tiny_ppo_seed0")
     rows = training.run(tiny_ppo_config, 0, out, progress=None)

@@ -13,8 +13,9 @@ NAMES = {"ppo": "ppo_1c_pd5", "crl": "crl_1c_pd5"}
 
 @functools.lru_cache(maxsize=None)
 def single_run(agent: str, seed: int) -> Path:
-    """Folder of a complete `repro.training.run` of the agent's one-cube smoke experiment."""
-    from repro import config as run_config, training
+    """Folder of a complete `repro.driver.training.run` of the agent's one-cube smoke experiment."""
+    from repro.registry import config as run_config
+    from repro.driver import training
 
     folder = Path(tempfile.mkdtemp(prefix=f"smoke_{agent}_seed{seed}_"))
     training.run(run_config.resolve(NAMES[agent], "smoke"), seed, folder, progress=None)

@@ -11,7 +11,8 @@ from __future__ import annotations
 import jax
 import pytest
 
-from repro import experiments, stacking
+from repro.registry import experiments
+from repro import stacking
 from repro.agents import registry
 from standins import CubeStandIn
 

@@ -1,12 +1,14 @@
-"""repro.aggregate: mean/std over seeds (hand-computed), complete runs only, the registry's
-grid (repro.run_plan), and the divergence rule in the figure CSV."""
+"""repro.pipeline.aggregate: mean/std over seeds (hand-computed), complete runs only, the registry's
+grid (repro.pipeline.run_plan), and the divergence rule in the figure CSV."""
 
 import numpy as np
 import pandas as pd
 import pytest
 
-from repro import aggregate, contracts, publishing, run_layout, run_plan
-from repro.experiments import EXPERIMENTS, FIGURES, SCALES, experiments_for, seeds_for
+from repro.pipeline import aggregate, run_plan
+from repro import contracts
+from repro.runs import publishing, run_layout
+from repro.registry.experiments import EXPERIMENTS, FIGURES, SCALES, experiments_for, seeds_for
 
 SMOKE = SCALES["smoke"]
 STEPS = [0, SMOKE.env_steps // 2, SMOKE.env_steps]

@@ -9,7 +9,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from repro import experiments
+from repro.registry import experiments
 from repro.agents import registry
 from repro.agents.crl import buffer as replay
 from repro.agents.crl.config import CRLConfig

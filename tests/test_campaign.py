@@ -15,8 +15,9 @@ import tarfile
 
 import pytest
 
-from repro import campaign, done_rule
-from repro.calibration import CALIBRATION
+from repro.gpu import campaign
+from repro.runs import done_rule
+from repro.gpu.calibration import CALIBRATION
 
 SCALE = "smoke"
 
@@ -105,7 +106,7 @@ def test_campaign_trains_packs_and_calibrates(tmp_path):
     again = _campaign(tmp_path, "--budget-minutes", "1", "--dry-run")
     assert again.returncode == 0 and "0 jobs" in again.stderr
     # The archive comes back with `repro import`, into another results root (a fresh clone).
-    from repro import archive
+    from repro.gpu import archive
 
     clone = tmp_path / "clone" / "results"
     report = archive.import_archive(tmp_path / "out.tar.gz", clone)

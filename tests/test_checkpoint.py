@@ -1,4 +1,4 @@
-"""repro.checkpoint: bitwise round trips, and every unusable file refused with a warning.
+"""repro.runs.checkpoint: bitwise round trips, and every unusable file refused with a warning.
 
 The resume test at the end kills a real training process after its first checkpoint and
 checks that the restarted run writes the same metrics.csv as an uninterrupted one.
@@ -23,8 +23,9 @@ import numpy as np
 import optax
 import pytest
 
-from repro import checkpoint, contracts, run_layout
-from repro.checkpoint import CheckpointWarning
+from repro.runs import checkpoint, run_layout
+from repro import contracts
+from repro.runs.checkpoint import CheckpointWarning
 
 
 @flax.struct.dataclass
@@ -324,7 +325,7 @@ def test_killed_run_resumes_to_the_same_metrics(tmp_path, experiment):
     _finish(experiment, uninterrupted, env)
 
     _kill_after_first_checkpoint(experiment, resumed, env)
-    # A killed run publishes nothing: its rows so far are staged (repro.publishing).
+    # A killed run publishes nothing: its rows so far are staged (repro.runs.publishing).
     assert not (resumed / "run.json").exists()
     header, rows = _metrics_rows(run_layout.staging_dir(resumed))
     assert json.loads((run_layout.staging_dir(resumed) / "run.json").read_text())["status"] == "running"

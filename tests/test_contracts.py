@@ -13,7 +13,9 @@ from pathlib import Path
 import pytest
 import yaml
 
-from repro import contracts, done_rule, experiments, metrics_io, publishing
+from repro import contracts
+from repro.runs import done_rule, metrics_io, publishing
+from repro.registry import experiments
 from repro.contracts import Identity, RunPathError
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -141,7 +143,8 @@ def test_the_env_and_networks_allow_the_contracts_values():
     """The env and the towers read their allowed values from the contracts; their own
     tables (the backends' classes) must name the same ones, and every allowed value must
     build (a value the contracts allow that an implementation lacks fails here)."""
-    from repro import nets, stacking
+    from repro.agents import nets
+    from repro import stacking
 
     assert stacking.BACKENDS == contracts.BACKENDS  # the table of env classes
     for architecture in contracts.ARCHITECTURES:
@@ -160,7 +163,7 @@ def test_the_env_and_networks_allow_the_contracts_values():
 
 def test_states_and_outcomes_are_the_contracts():
     import paper_checks
-    from repro import provenance
+    from repro.pipeline import provenance
 
     assert contracts.RUN_STATES == contracts.RUN_STATES
     assert set(provenance.PROVENANCE_STATUS) == set(contracts.RUN_STATES)
@@ -185,7 +188,7 @@ def test_the_figure_and_claims_read_columns_the_benchmark_writes():
 
 
 def test_bench_rows_carry_the_version_columns():
-    from repro import bench
+    from repro.bench import throughput as bench
 
     assert tuple(bench.versions()) == contracts.BENCH_VERSION_COLUMNS
 

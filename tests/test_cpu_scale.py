@@ -16,7 +16,9 @@ import pandas as pd
 import pytest
 
 from helpers import REPO, copy_workflow, snakemake
-from repro import config, contracts, done_rule, experiments
+from repro.registry import config, experiments
+from repro import contracts
+from repro.runs import done_rule
 
 SCALE = "cpu"
 COMMITTED = REPO / contracts.RESULTS / SCALE / contracts.RUNS
@@ -44,7 +46,7 @@ def _complete_runs() -> list[tuple[str, int]]:
 
 
 def test_docs_cpu_summary_is_generated_from_the_committed_runs():
-    out = subprocess.run([sys.executable, "-m", "repro.cpu_summary", "--check", "docs/cpu.md"],
+    out = subprocess.run([sys.executable, "-m", "repro.docgen.cpu_summary", "--check", "docs/cpu.md"],
                          cwd=REPO, capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
 

@@ -11,8 +11,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from repro import config as run_config
-from repro import experiments
+from repro.registry import config as run_config
+from repro.registry import experiments
 from repro.agents.crl import losses
 from repro.agents.crl import train as crl_train
 from repro.agents.crl.config import CRLConfig, config_for

@@ -1,4 +1,4 @@
-"""The shared evaluation protocol (repro.evaluation) against a plain Python episode loop."""
+"""The shared evaluation protocol (repro.agents.evaluation) against a plain Python episode loop."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from repro import evaluation
+from repro.agents import evaluation
 
 
 def reference(env, act_fn, key, num_episodes):

@@ -1,7 +1,7 @@
 """The worked examples of docs/extending.md, run in CI:
 
 - a "random" agent (one module's worth of code plus one table entry, registered only here)
-  resolves through `repro.config.resolve` like the paper's agents, accepts `--set`
+  resolves through `repro.registry.config.resolve` like the paper's agents, accepts `--set`
   overrides of its own field, builds through the agent table and runs one chunk on the
   1-cube env at smoke scale;
 - a "pyramid" goal shape (one function plus one `GOALS` entry) builds an env whose goal is
@@ -24,9 +24,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from repro import config as run_config
-from repro.config import Range
-from repro import contracts, experiments, stacking
+from repro.registry import config as run_config
+from repro.registry.config import Range
+from repro import contracts, stacking
+from repro.registry import experiments
 from repro import task as task_module
 from repro.agents import registry
 from repro.agents.base import Agent, task_env
@@ -145,8 +146,9 @@ def test_a_new_goal_shape_is_one_function_and_one_entry(monkeypatch):
 
 NEW_SETTING = """
 import json
-from repro import config, experiments, stacking
-from repro.config import RANGES, Range
+from repro.registry import config, experiments
+from repro import stacking
+from repro.registry.config import RANGES, Range
 RANGES["gravity_scale"] = Range(0.0, 10.0, open_low=True)  # its --set range (step 2)
 exp = experiments.experiment(name="crl_1c_light", agent="crl", num_cubes=1, gravity_scale=0.5)
 experiments.EXPERIMENTS[exp.name] = exp

@@ -1,7 +1,7 @@
 """Fault injection: each fault a skeptical user found in the pipeline, and kill -9 at random
 points of a real run.
 
-The faults (every one of them was observed before the done rule (repro.done_rule) existed):
+The faults (every one of them was observed before the done rule (repro.runs.done_rule) existed):
 
 1. a run folder holding another run's files (`--out .../crl_4c_pd1/seed0` with
    `--experiment crl_4c_pd5 --seed 1`) was read as the folder's run;
@@ -49,8 +49,12 @@ import pytest
 
 import helpers
 from helpers import REPO, copy_workflow, run_cli
-from repro import aggregate, checkpoint, contracts, done_rule, experiments, metrics_io, plots, provenance, publishing, run_json, run_layout, run_request, training
-from repro import config as run_config
+from repro.pipeline import aggregate, plots, provenance
+from repro.runs import checkpoint, done_rule, metrics_io, publishing, run_json, run_layout, run_request
+from repro import contracts
+from repro.registry import experiments
+from repro.driver import training
+from repro.registry import config as run_config
 
 # Every test here compiles or trains for minutes on 2 cores: outside `pytest -m "not slow"`.
 pytestmark = pytest.mark.slow
@@ -353,7 +357,7 @@ def test_second_writer_is_refused_by_the_lock(tmp_path, capsys, no_compile):
     holder = subprocess.Popen(
         [sys.executable, "-c", textwrap.dedent("""
             import sys, time
-            from repro import publishing
+            from repro.runs import publishing
             with publishing.locked(sys.argv[1]):
                 print("locked", flush=True)
                 time.sleep(120)

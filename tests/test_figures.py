@@ -1,12 +1,13 @@
-"""A figure is one spec (repro.figures.Figure: experiments, layout, caption): the registry's
+"""A figure is one spec (repro.registry.figures.Figure: experiments, layout, caption): the registry's
 tables, the plot layouts, the captions and the report sections are derived from it."""
 
 from __future__ import annotations
 
 import pytest
 
-from repro import captions, experiments, figures, plots
-from repro.figures import Figure, Layout, Panel
+from repro.pipeline import captions, plots
+from repro.registry import experiments, figures
+from repro.registry.figures import Figure, Layout, Panel
 
 
 def test_every_table_of_figures_is_derived_from_the_specs():

@@ -19,7 +19,7 @@ import pytest
 
 from helpers import REPO, copy_workflow, snakemake
 
-from repro import done_rule
+from repro.runs import done_rule
 
 # Every test here compiles or trains for minutes on 2 cores: outside `pytest -m "not slow"`.
 pytestmark = pytest.mark.slow

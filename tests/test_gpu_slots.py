@@ -1,4 +1,4 @@
-"""GPU slots (repro.gpu). The throughput benchmark's CPU run is part of the first GPU call's
+"""GPU slots (repro.gpu.slots). The throughput benchmark's CPU run is part of the first GPU call's
 rehearsal (test_gpu_first_call.py)."""
 
 from __future__ import annotations
@@ -11,7 +11,8 @@ import time
 
 import pytest
 
-from repro import gpu, locks
+from repro.gpu import slots as gpu
+from repro.runs import locks
 
 
 def test_slots_fill_devices_breadth_first():
@@ -73,14 +74,14 @@ def test_wrapper_pins_the_device_and_sets_memory(tmp_path):
              "os.environ['XLA_PYTHON_CLIENT_PREALLOCATE'])")
     env = {k: v for k, v in os.environ.items() if k not in ("SLURM_JOB_ID",)}
     env["CUDA_VISIBLE_DEVICES"] = "3,5"
-    out = subprocess.run([sys.executable, "-m", "repro.gpu", "--slots-per-gpu", "2", "--lock-dir",
+    out = subprocess.run([sys.executable, "-m", "repro.gpu.slots", "--slots-per-gpu", "2", "--lock-dir",
                           str(tmp_path), "--", sys.executable, "-c", probe],
                          capture_output=True, text=True, env=env, timeout=60)
     assert out.returncode == 0, out.stderr
     assert out.stdout.split() == ["3", "false"]
     # No GPU: the command runs as it is (only the memory setting is added).
     env["CUDA_VISIBLE_DEVICES"] = ""
-    out = subprocess.run([sys.executable, "-m", "repro.gpu", "--lock-dir", str(tmp_path), "--",
+    out = subprocess.run([sys.executable, "-m", "repro.gpu.slots", "--lock-dir", str(tmp_path), "--",
                           sys.executable, "-c", probe], capture_output=True, text=True, env=env,
                          timeout=60)
     assert out.returncode == 0, out.stderr

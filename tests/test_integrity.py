@@ -12,8 +12,12 @@ from pathlib import Path
 
 import pytest
 
-from repro import (calibration, cli, contracts, done_rule, experiments, metrics_io, publishing,
-                   run_json, run_layout, run_plan, training)
+from repro.gpu import calibration
+from repro import cli, contracts
+from repro.runs import done_rule, metrics_io, publishing, run_json, run_layout
+from repro.registry import experiments
+from repro.pipeline import run_plan
+from repro.driver import training
 from repro.contracts import Identity
 
 SCALE = "smoke"
@@ -89,7 +93,7 @@ def rewrite_record(folder: Path, **fields) -> None:
 DROP = object()
 
 
-# FAULT: run.json with `files` "abc" or a list, `config` [1, 2], `config.experiment` not a mapping, no `files` nor `num_evals`, `num_evals` "3", `seed` "0", a `columns` entry metrics.csv lacks | `invalid` naming run.json's field; `repro status`, `python -m repro.done_rule` and the dry run keep going
+# FAULT: run.json with `files` "abc" or a list, `config` [1, 2], `config.experiment` not a mapping, no `files` nor `num_evals`, `num_evals` "3", `seed` "0", a `columns` entry metrics.csv lacks | `invalid` naming run.json's field; `repro status`, `python -m repro.runs.done_rule` and the dry run keep going
 @pytest.mark.parametrize("fields, says", [
     ({"files": "abc"}, "files 'abc' is not a mapping"),
     ({"files": ["metrics.csv"]}, "is not a mapping"),
@@ -110,7 +114,7 @@ def test_malformed_run_json_is_invalid_never_a_crash(tmp_path, fields, says, cap
     status = done_rule.inspect_run(folder)
     assert status.state == "invalid" and says in "; ".join(status.reasons), status.reasons
     assert done_rule.main([str(folder)]) == 1 and "invalid" in capsys.readouterr().out
-    from repro import status as status_table
+    from repro.pipeline import status as status_table
 
     assert "| smoke |" in status_table.table(tmp_path / "results")
 
@@ -132,7 +136,7 @@ def test_rates_outside_0_1_are_invalid(tmp_path, column, value):
 def test_a_nan_in_any_column_marks_the_seed_diverged_everywhere(tmp_path):
     import math
 
-    from repro import aggregate, provenance
+    from repro.pipeline import aggregate, provenance
 
     budget = experiments.SCALES[SCALE].env_steps
     folders = []
@@ -174,7 +178,7 @@ def test_a_nan_in_any_column_marks_the_seed_diverged_everywhere(tmp_path):
     ("experiment=x", "not settable"),
 ])
 def test_set_values_outside_their_range_stop_at_the_door(tmp_path, capsys, monkeypatch, item, says):
-    from repro import training
+    from repro.driver import training
 
     monkeypatch.chdir(tmp_path)
     monkeypatch.setattr(training, "make_agent", lambda *a, **k: pytest.fail("an agent was built"))
@@ -200,7 +204,7 @@ def test_a_run_folder_inside_a_run_folder_is_refused(tmp_path, capsys, monkeypat
 
 
 def test_every_registry_config_is_inside_the_set_ranges():
-    from repro import config, experiments
+    from repro.registry import config, experiments
     from repro.agents import registry
 
     for name in registry.AGENTS:
@@ -229,7 +233,7 @@ def test_seed_ranges_are_checked_before_expansion(tmp_path, capsys, monkeypatch,
 
 
 def test_a_campaign_seed_count_is_capped(capsys):
-    from repro import campaign
+    from repro.gpu import campaign
 
     with pytest.raises(SystemExit) as exit_:
         campaign.main(["--scale", SCALE, "--experiments", EXPERIMENT, "--seeds", "30000000",
@@ -414,7 +418,7 @@ def _import_in_child(archive: Path, root: Path) -> int:
 
 # FAULT: the campaign adopting a finished job into a run folder whose lock a live `repro train` holds (it renamed and deleted the folder, checkpoint included) | the folder is kept as it is, the job reports it; adoption writes under the same lock as `repro train`
 def test_adopt_never_touches_a_locked_folder(tmp_path):
-    from repro import campaign
+    from repro.gpu import campaign
 
     root = tmp_path / "results"
     staging = root / SCALE / ".campaign" / "job"
@@ -434,7 +438,8 @@ def test_adopt_never_touches_a_locked_folder(tmp_path):
 FAKE_JOB = """
 import json, os, sys, time
 from pathlib import Path
-from repro import contracts, publishing
+from repro import contracts
+from repro.runs import publishing
 out, experiment, pid_file, config = sys.argv[1], sys.argv[2], sys.argv[3], json.loads(sys.argv[4])
 Path(pid_file).write_text(str(os.getpid()))
 if experiment == "crl_1c_pd5":
@@ -457,8 +462,8 @@ def test_sigterm_stops_the_children_adopts_and_packs(tmp_path, monkeypatch):
     import threading
     import time
 
-    from repro import campaign
-    from repro import config as run_config
+    from repro.gpu import campaign
+    from repro.registry import config as run_config
 
     root = tmp_path / "results"
     pids = tmp_path / "pids"
@@ -499,7 +504,7 @@ def test_sigterm_stops_the_children_adopts_and_packs(tmp_path, monkeypatch):
 def test_a_malformed_calibration_is_ignored_with_a_warning(tmp_path):
     import json
 
-    from repro import campaign
+    from repro.gpu import campaign
 
     good = {"shape": campaign._shape(EXPERIMENT, SCALE), "seeds": 1, "compile_s": 1.0,
             "eval_s_per_eval": 0.1, "sps_per_seed": 100.0, "overhead_s": 0.0}
@@ -585,8 +590,9 @@ class Built(Exception):
 def test_resume_under_other_code_is_refused_unless_allowed(tmp_path, monkeypatch):
     import numpy as np
 
-    from repro import checkpoint, training
-    from repro import config as run_config
+    from repro.runs import checkpoint
+    from repro.driver import training
+    from repro.registry import config as run_config
 
     def build(*args, **kwargs):
         raise Built
@@ -626,14 +632,14 @@ def test_resume_under_other_code_is_refused_unless_allowed(tmp_path, monkeypatch
 
 
 def test_the_source_hash_counts_an_uncommitted_change(tmp_path, monkeypatch):
-    from repro import training
+    from repro.driver import training
 
     before = training.source_hash()
     assert before.startswith("sha256:") and len(before) == 71
     package = tmp_path / "repro"
-    package.mkdir()
+    (package / "driver").mkdir(parents=True)
     (package / "training.py").write_text("a = 1\n")
-    monkeypatch.setattr(training, "__file__", str(package / "training.py"))
+    monkeypatch.setattr(training, "__file__", str(package / "driver" / "training.py"))
     training.source_hash.cache_clear()
     try:
         first = training.source_hash()
@@ -648,7 +654,7 @@ def test_the_source_hash_counts_an_uncommitted_change(tmp_path, monkeypatch):
 def test_a_full_disk_is_a_clear_message(tmp_path, capsys, monkeypatch):
     import errno
 
-    from repro import training
+    from repro.driver import training
 
     def full(*args, **kwargs):
         raise OSError(errno.ENOSPC, "No space left on device", str(tmp_path / "variant/.staging/metrics.csv"))
@@ -683,7 +689,7 @@ def fault_table() -> str:
 
 
 def ranges_table() -> str:
-    from repro import config
+    from repro.registry import config
 
     lines = ["| field | allowed |", "|---|---|"]
     for name, rule in config.RANGES.items():

@@ -1,5 +1,5 @@
 """docs/interfaces.md states signatures, fields and columns only in its generated section
-(`python -m repro.interface_docs`), so a change of the code that the page does not follow
+(`python -m repro.docgen.interface_docs`), so a change of the code that the page does not follow
 fails here."""
 
 from __future__ import annotations
@@ -8,13 +8,14 @@ import subprocess
 import sys
 from pathlib import Path
 
-from repro import contracts, generated, interface_docs
+from repro import contracts, generated
+from repro.docgen import interface_docs
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "interfaces.md"
 
 
 def test_the_generated_section_is_current():
-    done = subprocess.run([sys.executable, "-m", "repro.interface_docs", "--check", str(DOC)],
+    done = subprocess.run([sys.executable, "-m", "repro.docgen.interface_docs", "--check", str(DOC)],
                           capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr[-3000:]
 
@@ -31,7 +32,7 @@ def test_the_section_states_what_the_code_has():
 def test_a_stale_section_fails_the_check(tmp_path):
     stale = tmp_path / "interfaces.md"
     stale.write_text(DOC.read_text().replace("`diverged`", "`divergence`", 1))
-    done = subprocess.run([sys.executable, "-m", "repro.interface_docs", "--check", str(stale)],
+    done = subprocess.run([sys.executable, "-m", "repro.docgen.interface_docs", "--check", str(stale)],
                           capture_output=True, text=True, timeout=300)
     assert done.returncode == 1 and "--write" in done.stderr
 

@@ -16,28 +16,28 @@ ALLOWED_LOCAL = {
     # The command line checks a request before anything heavy is imported: the train, eval,
     # render, campaign and bench commands import JAX (and render MuJoCo, after setting
     # MUJOCO_GL) only once their arguments are known to be good.
-    ("repro.cli", "repro.training"), ("repro.cli", "repro.config"),
-    ("repro.cli", "repro.policy"), ("repro.cli", "repro.campaign"), ("repro.cli", "repro.bench"),
+    ("repro.cli", "repro.driver.training"), ("repro.cli", "repro.registry.config"),
+    ("repro.cli", "repro.driver.policy"), ("repro.cli", "repro.gpu.campaign"), ("repro.cli", "repro.bench.throughput"),
     # Asks whether JAX already initialised its backends, without importing JAX itself (the
     # module runs before JAX is imported, to set XLA_FLAGS).
     ("repro._xla_flags", "jax._src"),
     # An optional dependency (an .mp4 needs imageio with ffmpeg; a .gif only pillow).
-    ("repro.policy", "imageio.v3"),
+    ("repro.driver.policy", "imageio.v3"),
 }
 """(module, imported) pairs allowed inside a function."""
 
-LIGHT = ("repro.cli", "repro.contracts", "repro.done_rule", "repro.publishing", "repro.run_plan",
-         "repro.run_request", "repro.preflight", "repro.archive", "repro.calibration",
-         "repro.experiments", "repro.figures", "repro.captions", "repro.agents.agent_config",
-         "repro.task", "repro.run_json",
-         "repro.status")
+LIGHT = ("repro.cli", "repro.contracts", "repro.runs.done_rule", "repro.runs.publishing", "repro.pipeline.run_plan",
+         "repro.runs.run_request", "repro.runs.preflight", "repro.gpu.archive", "repro.gpu.calibration",
+         "repro.registry.experiments", "repro.registry.figures", "repro.pipeline.captions", "repro.agents.agent_config",
+         "repro.task", "repro.runs.run_json",
+         "repro.pipeline.status")
 """Modules the Snakefile, the fast commands and the GPU slot wrapper import: no JAX, MuJoCo,
 flax or pandas behind them."""
 
 
-def modules(src: Path = SRC) -> dict[str, Path]:
+def modules(src: Path = SRC, package: str | None = None) -> dict[str, Path]:
     out = {}
-    for path in sorted(src.rglob("*.py")):
+    for path in sorted((src / package if package else src).rglob("*.py")):
         parts = path.relative_to(src).with_suffix("").parts
         if parts[-1] == "__init__":
             parts = parts[:-1]
@@ -66,10 +66,12 @@ def _targets(name: str, is_package: bool, node, known: dict) -> list[str]:
     return out
 
 
-def import_graph(src: Path = SRC) -> tuple[dict[str, set[str]], list[tuple[str, str, int]]]:
+def import_graph(src: Path = SRC, package: str | None = None
+                 ) -> tuple[dict[str, set[str]], list[tuple[str, str, int]]]:
     """(module -> the package modules it imports anywhere in it, and every import inside a
-    function or class body as (module, imported name, line))."""
-    known = modules(src)
+    function or class body as (module, imported name, line)); `package`: only that folder of
+    `src`."""
+    known = modules(src, package)
     graph: dict[str, set[str]] = {name: set() for name in known}
     local = []
     for name, path in known.items():
@@ -147,7 +149,7 @@ def _path(graph: dict[str, set[str]], component: set[str]) -> list[str]:
 
 def test_no_import_circle():
     graph, _ = import_graph()
-    assert len(graph) > 40 and "repro.done_rule" in graph["repro.publishing"]  # it sees the package
+    assert len(graph) > 40 and "repro.runs.done_rule" in graph["repro.runs.publishing"]  # it sees the package
     found = cycles(graph)
     assert not found, "import circles:\n" + "\n".join(" -> ".join(c) for c in found)
 
@@ -193,3 +195,69 @@ def test_the_env_layer_imports_only_the_task_and_the_contracts():
             outside = {m for m in imported if not m.startswith("repro.stacking")} - allowed
             assert not outside, f"{module} imports {sorted(outside)}"
     assert graph["repro.task"] <= {"repro.contracts"}
+
+
+def stage_of(module: str) -> tuple[int, str] | None:
+    """(index in repro.LAYERS, the stage's name) of a package module; None if it has none."""
+    import repro
+
+    found = None
+    for index, names in enumerate(repro.LAYERS):
+        for name in names:
+            if module == name or (name != "repro" and module.startswith(name + ".")):
+                found = (index, name)
+    return found
+
+
+def _folders(index: int) -> bool:
+    """Whether an entry of repro.LAYERS is stage folders side by side (gpu and bench), which
+    do not import each other; an entry of single modules (the base) imports itself freely."""
+    import repro
+
+    return all((SRC / Path(*name.split("."))).is_dir() for name in repro.LAYERS[index])
+
+
+def layer_violations(graph: dict[str, set[str]]) -> list[str]:
+    """Imports that climb: a module importing one of a later entry of repro.LAYERS, or of
+    another stage of its own entry."""
+    out = []
+    for module, imported in sorted(graph.items()):
+        mine = stage_of(module)
+        if mine is None:
+            out.append(f"{module} is in no stage of repro.LAYERS")
+            continue
+        for target in sorted(imported):
+            theirs = stage_of(target)
+            if theirs is None or theirs[0] > mine[0] or (theirs[0] == mine[0] and theirs[1] != mine[1]
+                                                         and _folders(mine[0])):
+                out.append(f"{module} ({mine[1]}) imports {target} "
+                           f"({theirs[1] if theirs else 'no stage'})")
+    return out
+
+
+def test_every_import_goes_down_the_stages():
+    graph, _ = import_graph()
+    assert "repro.runs.done_rule" in graph and "repro.registry.experiments" in graph["repro.runs.done_rule"]
+    assert layer_violations(graph) == []
+
+
+def test_a_climbing_import_is_found():
+    """The test above can fail: the run folder importing the driver, or gpu importing bench."""
+    graph = {"repro.runs.done_rule": {"repro.driver.training", "repro.contracts"},
+             "repro.gpu.campaign": {"repro.bench.throughput", "repro.pipeline.run_plan"},
+             "repro.driver.training": {"repro.runs.done_rule"}}
+    assert layer_violations(graph) == [
+        "repro.gpu.campaign (repro.gpu) imports repro.bench.throughput (repro.bench)",
+        "repro.runs.done_rule (repro.runs) imports repro.driver.training (repro.driver)"]
+
+
+def test_the_top_of_the_package_is_its_stages_and_a_few_base_modules():
+    top = sorted(p.name for p in (SRC / "repro").glob("*.py"))
+    assert len(top) <= 8, top
+
+
+def test_paper_checks_has_no_import_circle():
+    graph, _ = import_graph(SRC.parent, "paper_checks")
+    assert "paper_checks.data" in graph["paper_checks.claims"]  # it sees the package
+    found = cycles(graph)
+    assert not found, "import circles:\n" + "\n".join(" -> ".join(c) for c in found)

@@ -1,7 +1,7 @@
-"""Seeds trained as one vmapped program (repro.multiseed, `repro train --seeds`): each seed's
+"""Seeds trained as one vmapped program (repro.driver.multiseed, `repro train --seeds`): each seed's
 folder holds the files a single-seed run writes, with the same numbers.
 
-The reference is `repro.training.run` of the same seed (the single-seed driver), the
+The reference is `repro.driver.training.run` of the same seed (the single-seed driver), the
 smoke run test_policy.py uses too (smoke_runs.py).
 """
 
@@ -14,8 +14,12 @@ import math
 import pytest
 
 import smoke_runs
-from repro import contracts, evaluation, experiments, multiseed, policy, run_request, training
-from repro import config as run_config
+from repro import contracts
+from repro.agents import evaluation
+from repro.registry import experiments
+from repro.driver import multiseed, policy, training
+from repro.runs import run_request
+from repro.registry import config as run_config
 
 # Every test here compiles or trains for minutes on 2 cores: outside `pytest -m "not slow"`.
 pytestmark = pytest.mark.slow

@@ -7,7 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from repro import nets
+from repro.agents import nets
 from repro.agents.crl import networks as crl_nets
 
 
@@ -133,7 +133,7 @@ def test_crl_parameter_counts_match_hand_formula(arch, width, depth):
     assert nets.count_parameters(params.actor) == actor
     assert nets.count_parameters(params.sa_encoder) == sa
     assert nets.count_parameters(params.goal_encoder) == g
-    from repro import experiments
+    from repro.registry import experiments
 
     why = experiments.get_experiment("crl_4c_pd5_res16x256").why
     total = f"{actor + sa + g:,}"

@@ -44,7 +44,7 @@ from paper_checks.stats import bh, floor_sd, variance_outcome, variance_ratio
 from claim_worlds import (GPU, PAPER, curve, needed, paper_spread, paper_world, reverse, steps_of,
                           verdicts_by_id, write_bench, write_figures, write_runs)
 from repro import contracts
-from repro.experiments import FIGURES, SCALES, get_experiment
+from repro.registry.experiments import FIGURES, SCALES, get_experiment
 
 ROOT = Path(__file__).resolve().parents[1]
 CLAIMS = claims_for("paper")  # the paper's own claims (a scale's analogues are judged there)
@@ -430,8 +430,8 @@ def test_figure_csv_fallback_supports_and_contradicts(tmp_path, claim):
 
 
 def test_the_pipelines_own_figure_csvs_give_the_same_verdicts(world_dir, tmp_path):
-    """Contract with repro.aggregate: its figN.csv alone yields the run folders' verdicts."""
-    aggregate = pytest.importorskip("repro.aggregate")
+    """Contract with repro.pipeline.aggregate: its figN.csv alone yields the run folders' verdicts."""
+    aggregate = pytest.importorskip("repro.pipeline.aggregate")
     scale_dir = tmp_path / PAPER.name
     scale_dir.mkdir(parents=True)
     for fig, exps in FIGURES.items():
@@ -486,7 +486,7 @@ def test_unfinished_runs_are_not_testable(tmp_path):
 
 
 def test_a_diverged_seed_carries_its_last_finite_value_and_is_named(tmp_path):
-    """repro.metrics_io's divergence rule, as in the figure CSVs: not dropped, not silently kept."""
+    """repro.runs.metrics_io's divergence rule, as in the figure CSVs: not dropped, not silently kept."""
     claim = BY_ID["fig7_r12_gt_entropy"]
     bad = curve(0.6, steps_of(PAPER))
     bad[-1] = float("nan")

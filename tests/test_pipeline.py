@@ -23,11 +23,13 @@ import pandas as pd
 import pytest
 
 from helpers import copy_workflow, snakemake
-from repro import contracts, publishing, run_plan
-from repro.aggregate import COLUMNS
-from repro.plots import LAYOUTS
-from repro.run_plan import planned_runs
-from repro.experiments import (ALL_FIGURES, EXPERIMENTS, FIGURES, SCALES, experiments_for,
+from repro import contracts
+from repro.runs import publishing
+from repro.pipeline import run_plan
+from repro.pipeline.aggregate import COLUMNS
+from repro.pipeline.plots import LAYOUTS
+from repro.pipeline.run_plan import planned_runs
+from repro.registry.experiments import (ALL_FIGURES, EXPERIMENTS, FIGURES, SCALES, experiments_for,
                                figures_for, seeds_for)
 
 TRAIN_JOB = re.compile(r"rule train:.*?wildcards: scale=(\w+), experiment=(\w+), seed=(\d+)", re.S)
@@ -207,7 +209,7 @@ def test_fig2_fails_clearly_until_the_benchmark_exists(tmp_path):
 
 
 def test_every_figure_has_a_claim_caption_and_provenance_reads_run_json(tmp_path):
-    from repro import captions, provenance
+    from repro.pipeline import captions, provenance
 
     assert set(captions.CAPTIONS) == set(ALL_FIGURES)
     with pytest.raises(ValueError, match="allowed"):
@@ -225,7 +227,7 @@ def test_every_figure_has_a_claim_caption_and_provenance_reads_run_json(tmp_path
 
 
 def _training_available() -> bool:
-    needed = ("repro.cli", "repro.training", "repro.agents.ppo.train", "repro.agents.crl.train")
+    needed = ("repro.cli", "repro.driver.training", "repro.agents.ppo.train", "repro.agents.crl.train")
     return all(importlib.util.find_spec(m) is not None for m in needed)
 
 

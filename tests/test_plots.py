@@ -1,4 +1,4 @@
-"""repro.plots on synthetic figure CSVs: panels, curves, dashes, PDFs, sidecars, Figure 2."""
+"""repro.pipeline.plots on synthetic figure CSVs: panels, curves, dashes, PDFs, sidecars, Figure 2."""
 
 import json
 
@@ -7,9 +7,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from repro import plots
-from repro.aggregate import COLUMNS
-from repro.experiments import FIGURES
+from repro.pipeline import plots
+from repro.pipeline.aggregate import COLUMNS
+from repro.registry.experiments import FIGURES
 
 
 def synthetic_table(experiments, steps=(0, 1000, 2000)):

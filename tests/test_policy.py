@@ -1,4 +1,4 @@
-"""Kept policies (repro.policy): a finished run keeps policy.msgpack, `repro eval` rebuilds
+"""Kept policies (repro.driver.policy): a finished run keeps policy.msgpack, `repro eval` rebuilds
 it from the file alone and reproduces the run's last metrics.csv row, `repro render`
 writes a video of one episode.
 
@@ -18,7 +18,10 @@ import sys
 import pytest
 
 import smoke_runs
-from repro import cli, contracts, experiments, policy, preflight, run_layout
+from repro import cli, contracts
+from repro.registry import experiments
+from repro.driver import policy
+from repro.runs import preflight, run_layout
 
 # Every test here compiles or trains for minutes on 2 cores: outside `pytest -m "not slow"`.
 pytestmark = pytest.mark.slow

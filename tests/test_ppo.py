@@ -11,8 +11,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from repro import experiments
-from repro import config as run_config
+from repro.registry import experiments
+from repro.registry import config as run_config
 from repro.agents.ppo import losses
 from repro.agents.ppo import networks as ppo_networks
 from repro.agents.ppo.config import PPOConfig, config_for
@@ -123,7 +123,7 @@ def test_gae_lambda_one_is_the_discounted_return():
 
 
 def _numpy_mlp(params, x):
-    """Forward pass of a repro.nets.MLP without LayerNorm, from its parameter tree."""
+    """Forward pass of a repro.agents.nets.MLP without LayerNorm, from its parameter tree."""
     layers = params["params"]
     names = sorted(layers, key=lambda n: int(n.split("_")[-1]))
     for i, name in enumerate(names):
@@ -371,9 +371,9 @@ def test_first_state_auto_reset_and_hard_reset_schedule():
 
 
 def test_a_seed_group_program_equals_its_seeds_own_programs(point_agent):
-    """The device part of a run (repro.multiseed.Program): the vmapped program of a seed group
+    """The device part of a run (repro.driver.multiseed.Program): the vmapped program of a seed group
     evaluates and trains each seed as that seed's own program does, chunk by chunk."""
-    from repro import multiseed
+    from repro.driver import multiseed
 
     _, agent = point_agent
     seeds = [5, 6]

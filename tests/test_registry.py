@@ -10,7 +10,8 @@ from pathlib import Path
 import pytest
 import yaml
 
-from repro import contracts, experiments
+from repro import contracts
+from repro.registry import experiments
 from repro.agents import registry
 
 SCHEMA = Path(__file__).resolve().parents[1] / "config" / "schema.yaml"
@@ -41,15 +42,15 @@ def test_schema_enums_equal_the_registry():
 
 
 def test_schema_registry_block_is_generated(tmp_path):
-    """config/schema.yaml's scales, seed bound and figures are `python -m repro.config_schema`'s
+    """config/schema.yaml's scales, seed bound and figures are `python -m repro.docgen.config_schema`'s
     output; a schema that lists a figure the registry lacks (or lacks one it has) fails."""
-    check = [sys.executable, "-m", "repro.config_schema", "--check"]
+    check = [sys.executable, "-m", "repro.docgen.config_schema", "--check"]
     done = subprocess.run(check + [str(SCHEMA)], capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     stale = tmp_path / "schema.yaml"
     stale.write_text(SCHEMA.read_text().replace(", cpu_trends]", "]"))
     done = subprocess.run(check + [str(stale)], capture_output=True, text=True, timeout=120)
     assert done.returncode == 1 and "--write" in done.stderr, done.stderr
-    assert subprocess.run([sys.executable, "-m", "repro.config_schema", "--write", str(stale)],
+    assert subprocess.run([sys.executable, "-m", "repro.docgen.config_schema", "--write", str(stale)],
                           capture_output=True, timeout=120).returncode == 0
     assert stale.read_text() == SCHEMA.read_text()

@@ -1,8 +1,8 @@
 """The report puts the paper's figures under "Figures" and this package's own under
-"Beyond the paper" (rules/plot.smk reads repro.captions.section)."""
+"Beyond the paper" (rules/plot.smk reads repro.pipeline.captions.section)."""
 
-from repro.experiments import FIGURES
-from repro.captions import BEYOND_THE_PAPER, caption, section
+from repro.registry.experiments import FIGURES
+from repro.pipeline.captions import BEYOND_THE_PAPER, caption, section
 
 
 def test_every_figure_has_a_section_and_the_extension_its_own():

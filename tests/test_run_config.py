@@ -1,4 +1,4 @@
-"""The one run config (repro.config): derived once, one JSON round trip, typed `--set`
+"""The one run config (repro.registry.config): derived once, one JSON round trip, typed `--set`
 overrides that are recorded, refused in the results layout and never read as the
 registry's experiment."""
 
@@ -10,8 +10,11 @@ from pathlib import Path
 
 import pytest
 
-from repro import cli, contracts, done_rule, experiments, publishing, run_json, run_layout, training
-from repro import config as run_config
+from repro import cli, contracts
+from repro.runs import done_rule, publishing, run_json, run_layout
+from repro.registry import experiments
+from repro.driver import training
+from repro.registry import config as run_config
 from repro.agents import registry
 from repro.agents.crl.config import CRLConfig
 from repro.agents.ppo.config import PPOConfig

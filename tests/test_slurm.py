@@ -34,7 +34,8 @@ from pathlib import Path
 
 import pytest
 
-from repro import experiments, run_layout
+from repro.registry import experiments
+from repro.runs import run_layout
 
 REPO = Path(__file__).resolve().parents[1]
 FIGURE = os.environ.get("REPRO_SLURM_TEST_FIGURE", "fig4")

@@ -1,4 +1,4 @@
-"""repro.status: the README's status table, counted from run folders of known states, and
+"""repro.pipeline.status: the README's status table, counted from run folders of known states, and
 its --check / --write round trip; the committed README's table is the generated one."""
 
 import math
@@ -6,9 +6,11 @@ from pathlib import Path
 
 import pytest
 
-from repro import contracts, publishing, status
+from repro import contracts
+from repro.runs import publishing
+from repro.pipeline import status
 from repro.contracts import Identity
-from repro.experiments import FIGURES, SCALES
+from repro.registry.experiments import FIGURES, SCALES
 
 ROOT = Path(__file__).resolve().parents[1]
 BUDGET = SCALES["smoke"].env_steps
@@ -103,4 +105,4 @@ def test_check_refuses_a_file_without_one_block(tmp_path, text, capsys):
 def test_committed_readme_table_is_generated():
     text = (ROOT / "README.md").read_text()
     assert status.BLOCK.of(text) == status.table(ROOT / contracts.RESULTS), (
-        "README.md's status table is stale: run `python -m repro.status --write README.md`")
+        "README.md's status table is stale: run `python -m repro.pipeline.status --write README.md`")

@@ -17,8 +17,11 @@ from pathlib import Path
 import pytest
 
 from helpers import run_cli
-from repro import cli, contracts, done_rule, experiments, run_layout, training
-from repro import config as run_config
+from repro import cli, contracts
+from repro.runs import done_rule, run_layout
+from repro.registry import experiments
+from repro.driver import training
+from repro.registry import config as run_config
 
 # Every test here compiles or trains for minutes on 2 cores: outside `pytest -m "not slow"`.
 pytestmark = pytest.mark.slow
@@ -123,7 +126,7 @@ def test_cli_round_trip_files_columns_and_determinism(tiny_ppo_config, tiny_ppo_
     out = tmp_path / "run"
     assert cli.main(["train", "--experiment", "ppo_3c_pd5", "--seed", "0", "--scale", "smoke",
                      "--out", str(out)]) == 0
-    # No checkpoint, staging area or lock left; the kept policy where repro.policy exists.
+    # No checkpoint, staging area or lock left; the kept policy where repro.driver.policy exists.
     assert set(published(out)) - {"policy.msgpack"} == {"metrics.csv", "run.json"}
     assert done_rule.inspect_run(out, contracts.Identity("smoke", "ppo_1c_pd5_tiny", 0)).done
     columns, rows = read_csv(out / "metrics.csv")

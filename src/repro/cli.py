@@ -3,16 +3,16 @@
     python -m repro train --experiment NAME --seed K --scale SCALE [--out DIR]
     python -m repro train --experiment NAME --seeds 0-2 --scale SCALE [--out-root DIR]
     python -m repro list
-    python -m repro eval --run DIR [--episodes N] [--seed K]     (repro.policy)
+    python -m repro eval --run DIR [--episodes N] [--seed K]     (repro.driver.policy)
     python -m repro render --run DIR --out video.gif [--seed K]
-    python -m repro campaign --scale gpu --figures fig6,fig3 --budget-minutes 9   (repro.campaign)
-    python -m repro import campaign.tar.gz [--root results] [--force]   (repro.archive)
-    python -m repro bench-env ... / python -m repro bench ...   (repro.bench)
+    python -m repro campaign --scale gpu --figures fig6,fig3 --budget-minutes 9   (repro.gpu.campaign)
+    python -m repro import campaign.tar.gz [--root results] [--force]   (repro.gpu.archive)
+    python -m repro bench-env ... / python -m repro bench ...   (repro.bench.throughput)
 
 Bad arguments (unknown experiment or scale, a seed outside 0 <= seed < 2**32, an --out that
 is a file, cannot be written or names another run's folder) print an error naming the
 allowed values and exit with status 2, as argparse does for its own errors, before anything
-is compiled or created. So does a refused run folder (repro.publishing): one that holds a complete
+is compiled or created. So does a refused run folder (repro.runs.publishing): one that holds a complete
 run or a checkpoint of another config (`--force` overrides), or that another process is
 writing.
 """
@@ -24,8 +24,11 @@ import os
 import sys
 from pathlib import Path
 
-from repro import (archive, atomic, contracts, experiments, preflight, run_layout, run_request,
-                   status)
+from repro.gpu import archive
+from repro import atomic, contracts
+from repro.registry import experiments
+from repro.runs import preflight, run_layout, run_request
+from repro.pipeline import status
 
 EXIT_USAGE = 2
 SEED_RANGE = "an integer 0 <= seed < 2**32 (4294967296) is allowed"
@@ -72,7 +75,7 @@ def cmd_train(args, parser: argparse.ArgumentParser) -> int:
                      "(use --seed K)")
     config = _run_config(args, parser)
     request = _run_request(args, parser, config)
-    from repro import training  # imports JAX: only for commands that train
+    from repro.driver import training  # imports JAX: only for commands that train
 
     progress = None if args.quiet else training.print_to_stderr
     try:
@@ -92,7 +95,7 @@ def cmd_train(args, parser: argparse.ArgumentParser) -> int:
 def _run_config(args, parser):
     """The run config of `train`'s arguments, with its `--set` overrides (usage errors name
     the field and what it takes)."""
-    from repro import config as run_config  # imports the agent table, hence JAX
+    from repro.registry import config as run_config  # imports the agent table, hence JAX
 
     try:
         return run_config.resolve(args.experiment, args.scale, args.set or ())
@@ -101,7 +104,7 @@ def _run_config(args, parser):
 
 
 def _run_request(args, parser, config) -> run_request.RunRequest:
-    """The checked request of `train`'s arguments (repro.run_request): one seed into --out
+    """The checked request of `train`'s arguments (repro.runs.run_request): one seed into --out
     (default: its folder of the results layout), or a seed group (`--seeds A-B`, one
     vmapped program) into --out-root; usage errors before anything is compiled or created."""
     try:
@@ -158,21 +161,21 @@ def cmd_list(args, parser) -> int:
     return 0
 
 
-# ---------------------------------------------------------------- bench (repro.bench)
+# ---------------------------------------------------------------- bench (repro.bench.throughput)
 
 
 def _bench_command(function: str):
-    """Dispatch to repro.bench.<function>(args), imported only when the command runs."""
+    """Dispatch to repro.bench.throughput.<function>(args), imported only when the command runs."""
 
     def run(args, parser) -> int:
-        from repro import bench  # imports JAX and MuJoCo: only when a benchmark runs
+        from repro.bench import throughput as bench  # imports JAX and MuJoCo: only when a benchmark runs
 
         return int(getattr(bench, function)(args) or 0)
 
     return run
 
 
-# ---------------------------------------------------------------- eval, render (repro.policy)
+# ---------------------------------------------------------------- eval, render (repro.driver.policy)
 
 
 def _run_folder(args, parser) -> Path:
@@ -203,7 +206,7 @@ def cmd_eval(args, parser) -> int:
         if problem:
             parser.error(problem)
     run = _run_folder(args, parser)
-    from repro import policy  # imports JAX: only once the request is checked
+    from repro.driver import policy  # imports JAX: only once the request is checked
 
     try:
         report = policy.eval_report(run, args.episodes, args.seed)
@@ -227,7 +230,7 @@ def cmd_render(args, parser) -> int:
               "on Debian install libegl1 and libegl-mesa0 (egl) or libosmesa6 (osmesa)", file=sys.stderr)
         return 1
     os.environ["MUJOCO_GL"] = backend
-    from repro import policy  # imports JAX and MuJoCo: only once MUJOCO_GL is set
+    from repro.driver import policy  # imports JAX and MuJoCo: only once MUJOCO_GL is set
 
     try:
         kept = policy.load(run)
@@ -242,7 +245,7 @@ def cmd_render(args, parser) -> int:
 
 
 def cmd_campaign(args, parser) -> int:
-    from repro import campaign
+    from repro.gpu import campaign
 
     return campaign.main(list(args.forwarded))
 
@@ -311,21 +314,21 @@ def build_parser() -> argparse.ArgumentParser:
     lister.set_defaults(handler=cmd_list, subparser=lister)
 
     campaign = sub.add_parser("campaign", add_help=False,
-                              help="train a figure's missing runs inside a time budget (repro.campaign)")
+                              help="train a figure's missing runs inside a time budget (repro.gpu.campaign)")
     campaign.add_argument("forwarded", nargs=argparse.REMAINDER)  # the campaign parses them
     campaign.set_defaults(handler=cmd_campaign, subparser=campaign)
 
     importer = sub.add_parser("import", add_help=False,
-                              help="bring run folders back from an archive, checked (repro.archive)")
+                              help="bring run folders back from an archive, checked (repro.gpu.archive)")
     importer.add_argument("forwarded", nargs=argparse.REMAINDER)
     importer.set_defaults(handler=cmd_import, subparser=importer)
 
     state = sub.add_parser("status", add_help=False,
-                           help="which runs each figure has, per scale (repro.status; --check/--write README.md)")
+                           help="which runs each figure has, per scale (repro.pipeline.status; --check/--write README.md)")
     state.add_argument("forwarded", nargs=argparse.REMAINDER)
     state.set_defaults(handler=cmd_status, subparser=state)
 
-    # The benchmarks own their arguments: everything after the command goes to repro.bench.
+    # The benchmarks own their arguments: everything after the command goes to repro.bench.throughput.
     for name, function, text in (
         ("bench-env", "main_env", "physics-only throughput of the environment"),
         ("bench", "main", "training throughput (Figure 2)"),

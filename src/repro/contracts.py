@@ -19,7 +19,7 @@ thing with itself only where that is true.
 - **Allowed values**: `AGENTS`, `CONTROLS`, `ARCHITECTURES`, `AUTO_RESETS`, `BACKENDS`,
   `RUN_STATES`, `CLAIM_OUTCOMES`; `check_choice` refuses anything else naming the allowed
   values.
-- **The done rule** is applied by `repro.done_rule` (`is_done`, `inspect_run`), which
+- **The done rule** is applied by `repro.runs.done_rule` (`is_done`, `inspect_run`), which
   imports this module.
 
 This module imports neither JAX nor pandas nor any other part of repro: the Snakefile
@@ -59,7 +59,7 @@ BACKENDS = get_args(Backend)
 """Physics backends: MJX on the accelerator, or native MuJoCo on the host (Figure 2);
 `repro.stacking.registry.ENV_CLASSES` holds their implementations."""
 RUN_STATES = ("complete", "incomplete", "invalid", "absent")
-"""States of a run folder under the done rule (repro.done_rule.inspect_run); only complete counts."""
+"""States of a run folder under the done rule (repro.runs.done_rule.inspect_run); only complete counts."""
 CLAIM_OUTCOMES = ("SUPPORTED", "CONTRADICTED", "NOT SHOWN", "NOT TESTABLE")
 """Verdicts of a claim of the paper (paper_checks; docs/statistics.md)."""
 
@@ -82,7 +82,7 @@ SEED_PREFIX = "seed"
 METRICS = "metrics.csv"
 MANIFEST = "run.json"
 POLICY = "policy.msgpack"
-"""A complete run's kept policy (repro.policy), listed in its run.json."""
+"""A complete run's kept policy (repro.driver.policy), listed in its run.json."""
 EPISODE = "episode.gif"
 """A rendered episode of a finished run (`repro campaign --render`)."""
 RUN_FILES = (METRICS, MANIFEST, POLICY, EPISODE)
@@ -245,14 +245,14 @@ TIMING_COLUMNS = ("sps",)
 for equality and when divergence is looked for."""
 
 FIGURE_COLUMNS = ("experiment", "env_steps", "metric", "mean", "std", "n_seeds", "diverged")
-"""A figure CSV (repro.aggregate), read by repro.plots and paper_checks: one row per
+"""A figure CSV (repro.pipeline.aggregate), read by repro.pipeline.plots and paper_checks: one row per
 (experiment, env_steps, metric)."""
 PER_SEED_COLUMNS = ("experiment", "seed", "env_steps", "metric", "value", "carried")
 """The per-seed long table a figure CSV is aggregated from."""
 
 BENCH_VERSION_COLUMNS = ("jax", "mujoco", "platform", "commit")
 """What every benchmark row ends with, so that a number names the software that made it
-(repro.bench.versions)."""
+(repro.bench.throughput.versions)."""
 BENCH_ENV_COLUMNS = (
     "device", "backend", "agent", "num_cubes", "control", "pd_steps", "num_envs",
     "solver_iterations", "ls_iterations", "decisions_per_s", "raw_steps_per_s",
@@ -273,7 +273,7 @@ without one of them is refused naming it."""
 PROVENANCE_COLUMNS = ("experiment", "seed", "status", "problem", "diverged", "git_commit",
                       "device", "wall_time_s", "compile_s", "env_steps", "final_success",
                       "versions", "path")
-"""provenance.csv (repro.provenance): one row per run a scale's figures need, whatever its state."""
+"""provenance.csv (repro.pipeline.provenance): one row per run a scale's figures need, whatever its state."""
 
 CLAIMS_COLUMNS = (
     "claim", "figure", "kind", "summary", "verdict", "label", "budget_fraction", "n_seeds",

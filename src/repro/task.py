@@ -8,7 +8,7 @@ It is turned into a dict only where a file is written or read (`to_dict`, `from_
 
 A new env setting is one field here plus its use in the env (`repro.stacking.env`);
 `--set`, run.json and the config's checks pick it up from the field. Its `--set` range
-lives in `repro.config.RANGES` beside the other fields'.
+lives in `repro.registry.config.RANGES` beside the other fields'.
 
 This module imports nothing of the package but `repro.contracts`, and no JAX: the
 registry, the Snakefile and the env layer all read it.

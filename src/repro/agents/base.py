@@ -6,7 +6,8 @@ from typing import Any, Callable, NamedTuple
 
 import jax
 
-from repro import evaluation, stacking
+from repro.agents import evaluation
+from repro import stacking
 
 TrainState = Any
 
@@ -50,7 +51,7 @@ def jitted_agent(cfg, env, init: Callable[[jax.Array], TrainState],
     """The Agent of pure `init` and `train_chunk` functions: both jitted (the chunk donates
     its state, so buffers update in place) and an `evaluate` that runs the deterministic
     policy act(policy_params(state), obs, goal) for `cfg.eval_episodes` episodes of the plain
-    `env` (repro.evaluation). The chunk sizes come from cfg's `iterations_per_chunk`,
+    `env` (repro.agents.evaluation). The chunk sizes come from cfg's `iterations_per_chunk`,
     `steps_per_iteration` and `num_chunks`."""
 
     def evaluate(state: TrainState, key: jax.Array) -> dict:

@@ -1,9 +1,9 @@
 """The agent table: one `AgentSpec` per agent name (`Experiment.agent`).
 
 Every caller that turns an agent name into a config or an agent (the training driver,
-`repro.config.resolve`, the policy loader and the benchmarks) looks the name up
+`repro.registry.config.resolve`, the policy loader and the benchmarks) looks the name up
 here, so adding an agent is one module plus one entry in `AGENTS` (docs/extending.md).
-Importing this module imports JAX (the agents' train modules); `repro.experiments` never
+Importing this module imports JAX (the agents' train modules); `repro.registry.experiments` never
 imports it, so the experiment registry stays importable without JAX (it validates agent
 names against the JAX-free `repro.contracts.AGENTS`, which a test keeps equal to `AGENTS`).
 """
@@ -53,7 +53,7 @@ def get(name: str) -> AgentSpec:
 
 
 def config_for(experiment, scale):
-    """The agent's frozen config for `experiment` (repro.experiments.Experiment) at `scale`."""
+    """The agent's frozen config for `experiment` (repro.registry.experiments.Experiment) at `scale`."""
     return get(experiment.agent).config_for(experiment, scale)
 
 

@@ -3,7 +3,7 @@ one run (paper Sections 3, 4.1-4.3).
 
 StableCRL is this config with `repetition_factor` 12 and `entropy_cost` 0.01 (paper Section
 4.2); StableCRL-Scaled adds 32 x 1024 residual towers (Section 4.3). The experiment registry
-(`repro.experiments`) names those settings. The task, budget, rollout and tower fields are
+(`repro.registry.experiments`) names those settings. The task, budget, rollout and tower fields are
 shared with every agent (`repro.agents.agent_config.AgentConfig`); `config_for(experiment,
 scale)` fills them (`agent_config.task_fields`, where a scale's reductions are applied) and
 adds the experiment's CRL settings.
@@ -112,7 +112,7 @@ class CRLConfig(AgentConfig):
 
 
 def config_for(experiment, scale) -> CRLConfig:
-    """The CRL config of `experiment` (repro.experiments.Experiment) at `scale` (Scale):
+    """The CRL config of `experiment` (repro.registry.experiments.Experiment) at `scale` (Scale):
     BuilderBench's defaults with the shared fields of `task_fields` (task, budget, tower,
     the scale's reductions, e.g. smoke's 16 x 16 rollout, 96-pair batches and 256-slot
     buffer, and a hard-reset interval keeping the authors' 3904 decisions per environment

@@ -1,6 +1,6 @@
 """CRL networks (paper Section 3; scaled towers of Sections 4.1 and 4.3).
 
-Three towers, each an `repro.nets.tower` (the BuilderBench MLP or the Wang et al. residual
+Three towers, each an `repro.agents.nets.tower` (the BuilderBench MLP or the Wang et al. residual
 tower) followed by a linear head:
 
 - state-action encoder phi(s, a) -> R^rep,
@@ -10,7 +10,7 @@ tower) followed by a linear head:
 As in BuilderBench's CRL the actor is conditioned on the goal *representation*, and the
 kernels use BuilderBench's lecun-uniform initialisation with zero biases. Residual towers
 can scale each block's branch by 1 / sqrt(blocks), set separately for the actor and for the
-two encoders (the authors' scripts differ there: see `repro.experiments`).
+two encoders (the authors' scripts differ there: see `repro.registry.experiments`).
 
 The log-density of the squashed action follows the authors' code: log N(u) - log(1 - tanh(u)^2
 + 1e-6); the 1e-6 caps the change-of-variables term at log(1e-6) per dimension once an
@@ -26,7 +26,7 @@ import flax.linen as nn
 import jax
 import jax.numpy as jnp
 
-from repro.nets import lecun_uniform, tower
+from repro.agents.nets import lecun_uniform, tower
 
 LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0
 TANH_JACOBIAN_EPSILON = 1e-6

@@ -80,7 +80,7 @@ class PPOConfig(AgentConfig):
 
 
 def config_for(experiment, scale) -> PPOConfig:
-    """The PPO config of `experiment` (repro.experiments.Experiment) at `scale` (Scale):
+    """The PPO config of `experiment` (repro.registry.experiments.Experiment) at `scale` (Scale):
     BuilderBench's defaults with the shared fields of `task_fields` (task, budget, tower,
     the scale's reductions, e.g. smoke's 16 x 16 rollout in 4 minibatches, and a hard-reset
     interval keeping the authors' 1920 decisions per environment between hard resets)."""

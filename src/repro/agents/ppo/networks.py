@@ -1,7 +1,7 @@
 """PPO's networks: a tanh-Gaussian policy and a value function on concat(obs, goal), with a
 running normaliser of that input (BuilderBench defaults, docs/agents_reference.md "PPO").
 
-The towers are `repro.nets` towers (4 x 256 swish by default). The policy head outputs the
+The towers are `repro.agents.nets` towers (4 x 256 swish by default). The policy head outputs the
 mean and a softplus-parameterised standard deviation of a Gaussian over pre-tanh actions
 u; the action is tanh(u) in [-1, 1]^5. Rollouts store u, so the PPO ratio needs no arctanh.
 """
@@ -16,7 +16,7 @@ import flax.struct
 import jax
 import jax.numpy as jnp
 
-from repro import nets
+from repro.agents import nets
 
 LOG_2PI = math.log(2.0 * math.pi)
 STD_MIN, STD_MAX = 1e-6, 1e6

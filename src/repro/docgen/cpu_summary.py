@@ -1,0 +1,121 @@
+"""The numbers of docs/cpu.md's "`cpu` scale" section, read from the committed cpu-scale runs.
+
+Per positive control (`experiments.FIGURES["cpu_controls"]`) and seed: the untrained easy
+success (the evaluation before training), and the final success and easy success (the last
+evaluation); per experiment of the cpu scale's figures: the decisions trained, the wall
+time of its run (one vmapped seed group) and its compile time; and the elapsed time from
+the first run's start to the last run's end; and the verdicts of the scale's analogue
+claims from its claims.csv. Everything comes from run.json and metrics.csv of complete
+runs (through paper_checks for the verdicts), so the page never holds a number no run
+produced:
+
+    python -m repro.docgen.cpu_summary                    # print the block
+    python -m repro.docgen.cpu_summary --check docs/cpu.md  # exit 1 when the page's block differs
+    python -m repro.docgen.cpu_summary --write docs/cpu.md  # replace the page's block
+"""
+
+from __future__ import annotations
+
+import csv
+import datetime
+import os
+from pathlib import Path
+
+from repro import contracts, generated
+from repro.runs import done_rule
+from repro.registry import experiments
+from repro.pipeline import run_plan
+
+BLOCK = generated.Block("cpu-summary")
+SCALE = "cpu"
+
+
+def _complete(scale: str, root) -> dict[tuple[str, int], done_rule.RunStatus]:
+    statuses = run_plan.survey(experiments.figures_for(scale), scale, root=root)
+    return {key: status for key, status in statuses.items() if status.state == "complete"}
+
+
+def _minutes(seconds: float) -> str:
+    return f"{seconds / 60:.1f} min"
+
+
+def block(root: str | os.PathLike = contracts.RESULTS, scale: str = SCALE) -> str:
+    """The markdown block (without the markers)."""
+    done = _complete(scale, root)
+    if not done:
+        return f"No complete run of the {scale} scale yet."
+    lines = ["Positive controls (1 cube, PD-5): easy success before training and success / "
+             "easy success at the last evaluation, per seed.", "",
+             "| experiment | seed | decisions | untrained easy success | final success | "
+             "final easy success |", "|---|---:|---:|---:|---:|---:|"]
+    for name in experiments.FIGURES["cpu_controls"]:
+        for seed in experiments.seeds_for(name, scale):
+            status = done.get((name, seed))
+            if status is None:
+                lines.append(f"| {name} | {seed} | not run | | | |")
+                continue
+            first, last = status.metrics.rows[0], status.metrics.rows[-1]
+            lines.append(f"| {name} | {seed} | {last['env_steps']:,} | {first['easy_success']:.3f} "
+                         f"| {last['success']:.3f} | {last['easy_success']:.3f} |")
+    lines += ["", "Training wall time per experiment (3 seeds as one vmapped program when "
+              "run.json names a group; compile included):", "",
+              "| figure | experiment | seeds | decisions per seed | wall | compile | device |",
+              "|---|---|---:|---:|---:|---:|---|"]
+    spans = []
+    for figure in experiments.figures_for(scale):
+        for name in experiments.experiments_for(figure):
+            statuses = [done[(name, s)] for s in experiments.seeds_for(name, scale) if (name, s) in done]
+            if not statuses:
+                lines.append(f"| {figure} | {name} | 0 | | not run | | |")
+                continue
+            groups = {}  # a seed group's folders share `started`; each records its own wall_s
+            for status in statuses:
+                record = status.record
+                start = datetime.datetime.fromisoformat(record["started"])
+                kept = groups.get(record["started"])
+                if kept is None or record["wall_s"] > kept[1]["wall_s"]:
+                    groups[record["started"]] = (start, record)
+            wall = sum(r["wall_s"] for _, r in groups.values())
+            compile_s = sum(r.get("compile_s") or 0.0 for _, r in groups.values())
+            for start, record in groups.values():
+                spans.append((start, start + datetime.timedelta(seconds=record["wall_s"])))
+            record = statuses[0].record
+            device = record.get("device", {})
+            where = f"{device.get('platform', '?')} ({device.get('host', '?')})"
+            lines.append(f"| {figure} | {name} | {len(statuses)} | "
+                         f"{statuses[0].metrics.rows[-1]['env_steps']:,} | {_minutes(wall)} | "
+                         f"{_minutes(compile_s)} | {where} |")
+    if spans:
+        first, last = min(s for s, _ in spans), max(e for _, e in spans)
+        busy = sum((e - s).total_seconds() for s, e in spans)
+        commits = sorted({s.record.get("git", {}).get("commit", "?")[:12] for s in done.values()})
+        lines += ["", f"Elapsed from the first run's start to the last run's end: "
+                  f"{_minutes((last - first).total_seconds())} ({first:%Y-%m-%d %H:%M} to "
+                  f"{last:%H:%M} UTC); the runs' wall times add up to {_minutes(busy)}. "
+                  f"Commit(s): {', '.join(commits)}."]
+    lines += _verdicts(root, scale)
+    return "\n".join(lines)
+
+
+def _verdicts(root, scale: str) -> list[str]:
+    """The analogue claims' verdicts from the scale's claims.csv (paper_checks), if written."""
+    path = Path(contracts.claims_csv(scale, root))
+    if not path.is_file():
+        return []
+    with path.open(newline="") as f:
+        rows = [r for r in csv.DictReader(f) if r["claim"].startswith(f"{scale}_")]
+    if not rows:
+        return []
+    out = ["", f"Analogue claims (`{path.as_posix()}`; `claims.md` beside it has the reasons):", "",
+           "| claim | verdict | compared |", "|---|---|---|"]
+    out += [f"| {r['summary']} | {r['verdict']} | {r['compared']} |" for r in rows]
+    return out
+
+
+def main(argv=None) -> int:
+    return generated.main(BLOCK, block, "python -m repro.docgen.cpu_summary", __doc__.splitlines()[0],
+                          contracts.RESULTS, argv)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

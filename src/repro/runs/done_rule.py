@@ -1,0 +1,215 @@
+"""What a run folder is, and when it counts: the one definition every stage uses.
+
+A run folder is `<root>/<scale>/runs/<experiment>/seed<k>/` (`repro.contracts.run_dir`); the path names the
+run, and its `run.json` must name the same one. The folder is in one of four states
+(`inspect_run`):
+
+- **complete** (done): `run.json` says `status: complete`; its experiment, seed and scale
+  equal the folder's; `metrics.csv` is the file `run.json` lists (same SHA-256, where
+  run.json has a manifest); and metrics.csv is well formed and reached the scale's budget
+  (its last `env_steps` >= `SCALES[scale].env_steps`, with every planned evaluation).
+  Only complete runs are aggregated, plotted, judged or listed as done.
+- **incomplete**: a run that was started and can be finished: a staged run, a checkpoint,
+  a `run.json` that says `running`, one of the pair missing, a budget not reached, a
+  metrics.csv that is not the one run.json lists. `repro train` (and the pipeline's train
+  rule) resumes it; nothing reads it as a result.
+- **invalid**: something that must not be trained over or read: a run.json of another
+  experiment, seed or scale than its folder, an unreadable run.json, or a metrics.csv
+  that is empty, has duplicated evaluations, lacks the shared columns or holds text where
+  numbers belong. Every consumer refuses it with the folder and the mismatch.
+- **absent**: nothing there (an empty folder, or one holding only a stale lock).
+
+Writing a run folder is `repro.runs.publishing`; metrics.csv is `repro.runs.metrics_io`, run.json
+`repro.runs.run_json`. `python -m repro.runs.done_rule FOLDER...` prints the state of folders.
+
+This module imports no JAX and no pandas: the Snakefile reads it at every start.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Mapping
+
+from repro.registry import experiments
+from repro.contracts import MANIFEST, METRICS, Identity, folder_of, identity_of
+from repro.runs.metrics_io import Divergence, Metrics, MetricsError, divergence, read_metrics
+from repro.runs.run_json import (as_mapping, identity_mismatch, read_record, record_identity,
+                            record_problems, sha256_file)
+from repro.runs.run_layout import CHECKPOINT_NAME, STAGING, RunError
+
+
+def overrides_problem(folder: str | os.PathLike, config: Mapping | None) -> str | None:
+    """Why a run of `config` (a run.json "config") must not be in `folder`, or None: a run
+    trained with `--set` overrides is not the registry's experiment, so it may not sit in
+    the results layout the pipeline reads. The one rule: `repro train` refuses to write such
+    a folder and `inspect_run` calls one found there invalid."""
+    overrides = config.get("overrides") if isinstance(config, Mapping) else None
+    if not overrides or identity_of(folder) is None:
+        return None
+    experiment = as_mapping(config.get("experiment")).get("name")
+    if not isinstance(overrides, Mapping):
+        return f"run.json's config.overrides {overrides!r} is not a mapping"
+    sets = ", ".join(f"{k}={v}" for k, v in overrides.items())
+    return (f"--set {sets}: a run with overrides is not the registry's {experiment}, so it "
+            f"cannot be {folder} (the results/<scale>/runs layout the pipeline reads); "
+            "give --out (or --out-root) outside it")
+
+
+@dataclass
+class RunStatus:
+    """What `inspect_run` found in a run folder."""
+
+    folder: str
+    state: str
+    reasons: list[str] = field(default_factory=list)
+    record: dict | None = None
+    metrics: Metrics | None = None
+    diverged: Divergence | None = None
+    published: bool = False
+    """Both metrics.csv and run.json are in the folder (whatever they say)."""
+    staged: bool = False
+    """A staged run (a publish that did not finish, or an unfinished run) is in .staging/."""
+    checkpoint: bool = False
+
+    @property
+    def done(self) -> bool:
+        return self.state == "complete"
+
+    def describe(self) -> str:
+        text = f"{self.folder}: {self.state}"
+        if self.reasons:
+            text += " (" + "; ".join(self.reasons) + ")"
+        if self.diverged:
+            text += f"; {self.diverged.describe()}"
+        return text
+
+
+def inspect_run(folder: str | os.PathLike, expect: Identity | None = None) -> RunStatus:
+    """The state of a run folder under the done rule (module docstring).
+
+    The run is the one the folder's path names (`identity_of`), or `expect` for a folder
+    outside the path contract; with neither, run.json is only checked for consistency."""
+    folder = Path(folder)
+    expected = expect or identity_of(folder)
+    status = RunStatus(str(folder), "absent")
+    if not folder.is_dir():
+        if folder.exists():
+            status.state, status.reasons = "invalid", [f"{folder} is not a folder"]
+        return status
+    manifest, metrics_path = folder / MANIFEST, folder / METRICS
+    status.checkpoint = (folder / CHECKPOINT_NAME).exists()
+    status.staged = (folder / STAGING / MANIFEST).exists()
+    status.published = manifest.is_file() and metrics_path.is_file()
+    resumable = [text for flag, text in ((status.staged, "a staged run in .staging/"),
+                                         (status.checkpoint, f"a checkpoint ({CHECKPOINT_NAME})")) if flag]
+
+    def incomplete(reason: str) -> RunStatus:
+        status.state = "incomplete"
+        status.reasons = [reason] + ([f"resumable from {' and '.join(resumable)}"] if resumable else [])
+        return status
+
+    if not manifest.is_file():
+        if metrics_path.is_file():
+            return incomplete("metrics.csv without run.json (an interrupted publish)")
+        if resumable:
+            return incomplete("not published yet")
+        return status  # absent: nothing, or a stale lock / empty staging folder
+    try:
+        record = read_record(manifest)
+    except RunError as err:
+        status.state, status.reasons = "invalid", [str(err)]
+        return status
+    status.record = record
+    found, problems = record_identity(record)
+    problems += record_problems(record) if record.get("status") == "complete" else []
+    if found is not None and expected is not None:
+        problems += [f"{m} (run.json != folder)" for m in identity_mismatch(found, expected)]
+    config = as_mapping(record.get("config"))
+    overrides = as_mapping(config.get("overrides"))
+    misplaced = overrides_problem(folder, config)
+    if misplaced:
+        problems.append(misplaced)
+    if problems:
+        status.state, status.reasons = "invalid", problems
+        return status
+    if record.get("status") != "complete":
+        return incomplete(f"run.json status {record.get('status')!r}")
+    if not metrics_path.is_file():
+        return incomplete("run.json without metrics.csv")
+    listed = record["files"][METRICS]
+    if sha256_file(metrics_path) != listed:
+        return incomplete("metrics.csv is not the file run.json lists (an interrupted publish, "
+                          "or an edit)")
+    try:
+        metrics = read_metrics(metrics_path)
+    except MetricsError as err:
+        status.state, status.reasons = "invalid", [str(err)]
+        return status
+    named = record.get("columns") or []
+    lacking = [c for c in named if c not in metrics.columns]
+    if lacking:
+        status.state = "invalid"
+        status.reasons = [f"{metrics_path}: lacks the columns {lacking} that run.json's columns name"]
+        return status
+    status.metrics, status.diverged = metrics, divergence(metrics)
+    scale_name = (found or expected).scale if (found or expected) else None
+    scale = experiments.SCALES.get(scale_name) if scale_name else None
+    if scale is None:
+        status.state = "invalid"
+        status.reasons = [f"unknown scale {scale_name!r}; allowed: {', '.join(experiments.SCALES)}"]
+        return status
+    last = metrics.rows[-1]["env_steps"]
+    budget = scale.env_steps
+    if "env_steps" in overrides:  # a run outside the layout, with its own budget
+        budget = overrides["env_steps"]
+        if isinstance(budget, bool) or not isinstance(budget, int) or budget < 1:
+            status.state = "invalid"
+            status.reasons = [f"{manifest}: config.overrides.env_steps {budget!r} is not a whole "
+                              "number >= 1"]
+            return status
+    if last < budget:
+        return incomplete(f"metrics.csv reached {last:,} of the {scale.name} scale's "
+                          f"{budget:,} steps")
+    planned = record["num_evals"]
+    if len(metrics.rows) < planned:
+        return incomplete(f"{len(metrics.rows)} of {planned} evaluations")
+    status.state = "complete"
+    return status
+
+
+def run_state(folder: str | os.PathLike, expect: Identity | None = None) -> str:
+    """The state (one of repro.contracts.RUN_STATES) of a run folder under the done rule."""
+    return inspect_run(folder, expect).state
+
+
+def is_done(folder: str | os.PathLike, expect: Identity | None = None) -> bool:
+    """Whether a run folder holds a complete run, the only kind any stage reads as a result.
+
+    The rule: run.json says `status: complete`; its experiment, seed and scale are the
+    ones the folder's path names (or `expect`, for a folder outside the layout); its
+    metrics.csv is the file run.json lists (same SHA-256); and metrics.csv is a well-formed
+    table that reached the scale's budget with every planned evaluation. `inspect_run`
+    applies it and says why a folder fails it.
+    """
+    return run_state(folder, expect) == "complete"
+
+
+def main(argv=None) -> int:
+    """`python -m repro.runs.done_rule FOLDER...`: the state of run folders under the done rule;
+    exit status 1 when any is not complete."""
+    parser = argparse.ArgumentParser(prog="python -m repro.runs.done_rule", description=main.__doc__.split(";")[0])
+    parser.add_argument("folders", nargs="+", help="run folders (or their metrics.csv / run.json)")
+    args = parser.parse_args(argv)
+    worst = 0
+    for path in args.folders:
+        status = inspect_run(folder_of(path))
+        print(status.describe())
+        worst = max(worst, 0 if status.done else 1)
+    return worst
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
