@@ -24,19 +24,33 @@ SCALE = "cpu"
 COMMITTED = REPO / contracts.RESULTS / SCALE / contracts.RUNS
 
 
-def test_cpu_scale_steps_native_mujoco_and_names_its_figures():
-    scale = experiments.get_scale(SCALE)
-    assert experiments.figures_for(SCALE) == ["cpu_controls", "cpu_trends"]
+@pytest.mark.parametrize("scale_name, figures, seeds", [
+    ("cpu", ["cpu_controls", "cpu_trends"], 3), ("cpu3", ["cpu3_fig1"], 5)])
+def test_cpu_scales_step_native_mujoco_and_name_their_figures(scale_name, figures, seeds):
+    scale = experiments.get_scale(scale_name)
+    assert experiments.figures_for(scale_name) == figures
     assert experiments.figures_for("gpu") == list(experiments.DEFAULT_FIGURES)
-    for figure in experiments.figures_for(SCALE):
+    for figure in experiments.figures_for(scale_name):
         for name in experiments.experiments_for(figure):
-            cfg = config.resolve(name, SCALE).agent
+            cfg = config.resolve(name, scale_name).agent
             assert cfg.task.backend == "host", name
             assert (cfg.depth, cfg.width) == (scale.max_depth, scale.max_width), name
-            assert experiments.seeds_for(name, SCALE) == [0, 1, 2]
-    # The other scales keep MJX: the cpu scale is the one documented exception.
+            assert experiments.seeds_for(name, scale_name) == list(range(seeds))
+            # the CPU scales share one table of rollout and batch sizes
+            assert scale.agent_overrides == experiments.CPU_AGENT_OVERRIDES
+    # The other scales keep MJX: the CPU scales are the one documented exception.
     for other in ("smoke", "gpu", "paper"):
         assert config.resolve("crl_2c_pd5", other).agent.task.backend == "mjx"
+
+
+def test_cpu3_trains_figure_1s_three_cube_panel_for_its_budget():
+    scale = experiments.get_scale("cpu3")
+    assert experiments.experiments_for("cpu3_fig1") == ["ppo_3c_pd5", "crl_3c_pd5", "stablecrl_3c_pd5"]
+    for name in experiments.experiments_for("cpu3_fig1"):
+        cfg = config.resolve(name, "cpu3").agent
+        assert (cfg.task.num_cubes, cfg.task.control, cfg.task.pd_steps) == (3, "pd", 5)
+        # whole evaluations: the budget is a whole number of iterations per chunk
+        assert cfg.iterations_per_chunk * cfg.num_chunks * cfg.steps_per_iteration == scale.env_steps
 
 
 def _complete_runs() -> list[tuple[str, int]]:

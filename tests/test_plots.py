@@ -97,6 +97,22 @@ def test_cli_writes_pdf_and_sidecar(tmp_path):
     assert record["curves"] == 6 and record["scale"] == "smoke"
 
 
+def test_a_figure_drawn_twice_is_the_same_bytes(tmp_path):
+    """A rebuild of committed figures leaves the tree clean: no creation date in the PDF (it
+    would differ at every draw), and the PNG and the sidecar are stable too."""
+    csv = tmp_path / "fig6.csv"
+    synthetic_table(FIGURES["fig6"]).to_csv(csv, index=False)
+    drawn = []
+    for k in (1, 2):
+        out = tmp_path / str(k)
+        assert plots.main(["--figure", "fig6", "--scale", "smoke", "--csv", str(csv), "--out",
+                           str(out / "fig6.pdf"), "--curves", str(out / "fig6.json"),
+                           "--png", str(out / "fig6.png")]) == 0
+        drawn.append({n: (out / n).read_bytes() for n in ("fig6.pdf", "fig6.png", "fig6.json")})
+    assert b"/CreationDate" not in drawn[0]["fig6.pdf"]
+    assert drawn[0] == drawn[1]
+
+
 def bench_table():
     rows = []
     for backend in ("mjx", "host"):

@@ -48,7 +48,7 @@ def test_schema_registry_block_is_generated(tmp_path):
     done = subprocess.run(check + [str(SCHEMA)], capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     stale = tmp_path / "schema.yaml"
-    stale.write_text(SCHEMA.read_text().replace(", cpu_trends]", "]"))
+    stale.write_text(SCHEMA.read_text().replace(", cpu_trends", ""))
     done = subprocess.run(check + [str(stale)], capture_output=True, text=True, timeout=120)
     assert done.returncode == 1 and "--write" in done.stderr, done.stderr
     assert subprocess.run([sys.executable, "-m", "repro.docgen.config_schema", "--write", str(stale)],

@@ -10,7 +10,7 @@ from repro import contracts
 from repro.runs import publishing
 from repro.pipeline import status
 from repro.contracts import Identity
-from repro.registry.experiments import FIGURES, SCALES
+from repro.registry.experiments import FIGURES, SCALES, figures_for
 
 ROOT = Path(__file__).resolve().parents[1]
 BUDGET = SCALES["smoke"].env_steps
@@ -58,16 +58,20 @@ NAMES = ("experiments", "seeds", "planned", "complete", "incomplete", "invalid",
 def test_rows_count_each_state(world):
     table = parse(status.table(world))
     assert {scale for scale, _ in table} == {"smoke"}  # gpu and paper have no run folders
-    assert [fig for _, fig in table] == [*FIGURES, status.ALL, status.NOT_PLANNED]
+    built = [f for f in figures_for("smoke") if f in FIGURES]  # not the cpu scales' figures
+    assert "cpu_controls" not in built and "fig6" in built
+    assert [fig for _, fig in table] == [*built, status.ALL, status.NOT_PLANNED]
     assert counts(table["smoke", "fig4"], *NAMES) == ("3", "2", "6", "2", "1", "1", "2", "1")
     assert counts(table["smoke", "fig7"], *NAMES) == ("4", "2", "8", "2", "0", "0", "6", "1")
     assert counts(table["smoke", "fig1"], *NAMES) == ("18", "2", "36", "2", "1", "0", "33", "1")
     assert counts(table["smoke", "fig8"], *NAMES) == ("12", "2", "24", "0", "0", "0", "24", "0")
-    planned = 2 * len({e for exps in FIGURES.values() for e in exps})
+    experiments = {e for f in built for e in FIGURES[f]}
     assert counts(table["smoke", status.ALL], *NAMES) == (
-        str(len(set().union(*FIGURES.values()))), "2", str(planned), "3", "1", "1", str(planned - 5), "1")
-    assert counts(table["smoke", "cpu_controls"], *NAMES)[3] == "1"  # ppo_1c_pd5 seed 0
-    assert counts(table["smoke", status.NOT_PLANNED], *NAMES) == ("1", "", "", "1", "0", "0", "", "0")
+        str(len(experiments)), "2", str(2 * len(experiments)), "2", "1", "1",
+        str(2 * len(experiments) - 4), "1")
+    # ppo_1c_pd5 is a cpu_controls run, which the smoke scale does not build: not planned,
+    # like the seed no figure plans
+    assert counts(table["smoke", status.NOT_PLANNED], *NAMES) == ("2", "", "", "2", "0", "0", "", "0")
 
 
 def test_no_runs_says_so(tmp_path):

@@ -243,7 +243,9 @@ def scale_problem(scale: str, csv: str, out: str) -> str | None:
 def _save(fig, record, out: str, curves: str | None, png: str | None = None):
     Path(out).parent.mkdir(parents=True, exist_ok=True)
     scale = record.get("scale")
-    fig.savefig(out, metadata={"Title": record["figure"],
+    # No creation date: a figure rebuilt from the same CSV is the same bytes, so a rebuild
+    # of committed figures leaves the tree clean.
+    fig.savefig(out, metadata={"Title": record["figure"], "CreationDate": None,
                                "Subject": f"scale {scale}" if scale else "benchmark"})
     if png:
         Path(png).parent.mkdir(parents=True, exist_ok=True)

@@ -1,6 +1,7 @@
 """How far the results tree is: per scale and figure, the planned runs by state.
 
-For every scale with run folders under `results/<scale>/runs/`, one row per figure: its
+For every scale with run folders under `results/<scale>/runs/`, one row per figure that the
+scale builds (`repro.registry.experiments.figures_for`): its
 experiments, seeds per experiment, the runs planned (experiments x seeds), and how many of
 them are complete, incomplete, invalid or absent under the done rule
 (`repro.runs.done_rule.is_done`, applied by `repro.runs.done_rule.inspect_run`), and how many complete ones
@@ -91,7 +92,7 @@ def rows(root: str | os.PathLike = contracts.RESULTS) -> list[Row]:
         found = run_folders(scale, root)
         if not found:
             continue
-        figures = list(experiments.FIGURES)
+        figures = [f for f in experiments.figures_for(scale) if f in experiments.FIGURES]
         statuses = run_plan.survey(figures, scale, root=root)
         for figure in figures:
             keys = run_plan.planned_runs([figure], scale)

@@ -298,11 +298,11 @@ def cpu_trends():
 
 @_figure(beyond_the_paper=True, default=False)
 def cpu3_fig1():
-    """Figure 1's 3-cube PD-5 panel on a CPU (the cpu3 scale): PPO (dashed, trained on the
-    dense reward), CRL (r = 1, entropy 0.1) and StableCRL (r = 12, entropy 0.01) on the
-    paper's own smallest task, with native MuJoCo and 2 x 256 towers for 2.56M decisions
-    (1.3% of the paper's budget). Success, easy success and reward; the paper's claims
-    (StableCRL above CRL and PPO, CRL near zero success) judged at this budget and size."""
+    """Beyond the paper's budget: Figure 1's 3-cube PD-5 panel on a 2-core CPU (the cpu3
+    scale). PPO (dashed, trained on the dense reward), CRL (r = 1, entropy 0.1) and StableCRL
+    (r = 12, entropy 0.01) on the paper's own smallest task, with native MuJoCo and 2 x 256
+    towers for 2.56M decisions (1.3% of the paper's). Success, easy success and reward; the
+    paper's Figure 1 claims judged at this budget and network size (paper_checks)."""
     exps = ["ppo_3c_pd5", "crl_3c_pd5", "stablecrl_3c_pd5"]
     return exps, Layout(_per_metric("3 cubes, PD-5", ("success", "easy_success", "reward"), exps),
                         ncols=3, dashed=frozenset({"ppo_3c_pd5"}))
