@@ -1,4 +1,5 @@
-"""Analogues of the paper's claims at 2 cubes on a CPU (the cpu scale's cpu_trends figure).
+"""Analogues of the paper's claims on a CPU: at 2 cubes (the cpu scale's cpu_trends figure)
+and on the paper's own 3-cube PD-5 task at a CPU budget (the cpu3 scale's cpu3_fig1).
 
 The cpu scale trains 2 x 256 towers on native MuJoCo for 122,880 decisions per run (issue
 25), so the paper's own claims, stated for 3-5 cubes, 4 x 1024 towers and 2e8 steps, are
@@ -12,9 +13,17 @@ a CPU budget, never about the paper's numbers.
 
 Left out: Figure 6's r = 6 and r = 48 (not trained at the cpu scale), Figure 1's long
 horizon (raw StableCRL) and Figure 4's critic diagnostics (logged, not claimed here).
+
+The cpu3 scale trains Figure 1's own 3-cube PD-5 arms, but with 2 x 256 towers and 1.3% of
+the paper's steps, so `claims.scale_problem` keeps the paper's own claims NOT TESTABLE
+there too; `cpu3_claims` states Figure 1's 3-cube PD-5 claims for that scale, each summary
+naming the budget fraction and the network size, with easy-success versions of the two
+comparisons (strict success, 0.02 m, may stay at its floor within the budget).
 """
 
 from __future__ import annotations
+
+from repro.registry.experiments import SCALES
 
 from . import claims as c
 
@@ -67,4 +76,39 @@ def analogue_claims() -> list:
     return out
 
 
-c.register(analogue_claims())
+
+CPU3 = "cpu3"
+CPU3_FIGURE = "cpu3_fig1"
+
+
+def cpu3_label() -> str:
+    """'3 cubes PD-5, 2 x 256, 1.3% of the paper's steps': what a cpu3 verdict is about."""
+    scale = SCALES[CPU3]
+    fraction = 100 * scale.env_steps / SCALES["paper"].env_steps
+    return (f"3 cubes PD-5, {scale.max_depth} x {scale.max_width}, {fraction:.1f}% of the "
+            "paper's steps")
+
+
+def cpu3_claims() -> list:
+    """Figure 1's 3-cube PD-5 claims at the cpu3 scale (budget and towers in each summary)."""
+    label, out = cpu3_label(), []
+    a, crl, ppo = "stablecrl_3c_pd5", "crl_3c_pd5", "ppo_3c_pd5"
+
+    def add(**kw):
+        kw.setdefault("control", c._rose(*(e for e in (kw.get("a"), kw.get("b")) if e)))
+        out.append(c.Claim(figure=CPU3_FIGURE, scales=(CPU3,), **kw))
+
+    for metric, tag, what in (("success", "", "success"), ("easy_success", "_easy", "easy success")):
+        add(id=f"cpu3_fig1_stablecrl_gt_crl{tag}", statement=c._S1_CRL, kind="greater",
+            summary=f"{label}: StableCRL > CRL, {what}", metric=metric, a=a, b=crl)
+        add(id=f"cpu3_fig1_stablecrl_gt_ppo{tag}", statement=c._S1_PPO, kind="greater",
+            summary=f"{label}: StableCRL > PPO, {what}", metric=metric, a=a, b=ppo)
+    add(id="cpu3_fig1_crl_none", statement=c._S1_HARD, kind="below",
+        summary=f"{label}: CRL success < 0.02", a=crl, bound=c.NO_PROGRESS, why=c._WHY_NONE,
+        control=c.Control(a, "easy_success", c.NO_PROGRESS,
+                          "the same CRL code on the same task and budget must reach easy "
+                          "success, else a broken CRL passes"))
+    return out
+
+
+c.register(analogue_claims() + cpu3_claims())

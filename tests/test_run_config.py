@@ -192,21 +192,41 @@ def test_a_config_of_the_layout_before_tasks_reads_as_today(name, scale):
         f"agent.task.num_cubes 2 != {cfg.agent.task.num_cubes}"]
 
 
-COMMITTED = sorted((Path(__file__).resolve().parents[1] / "results" / "cpu" / "runs").glob("*/seed*/run.json"))
+COMMITTED = sorted((Path(__file__).resolve().parents[1] / "results").glob("cpu*/runs/*/seed*/run.json"))
 
 
 @pytest.mark.skipif(not COMMITTED, reason="no committed cpu-scale runs")
 def test_the_committed_runs_read_as_their_registry_config():
-    """The runs in results/cpu/runs recorded the layout before the task was one value: each
-    reads back as the config the registry resolves today, with an equal fingerprint (so
-    `repro train` and the done rule see them as the same runs)."""
+    """The committed CPU runs (some recorded the layout before the task was one value) each
+    read back as the experiment and agent config the registry resolves today, with an equal
+    fingerprint (so `repro train` and the done rule see them as the same runs)."""
     for path in COMMITTED:
         record = json.loads(path.read_text())
         cfg = run_config.resolve(record["experiment"], record["scale"])
-        assert run_config.RunConfig.from_dict(record["config"]) == cfg, path
+        recorded = run_config.RunConfig.from_dict(record["config"])
+        assert (recorded.experiment, recorded.agent) == (cfg.experiment, cfg.agent), path
         wanted = run_json.fingerprint(cfg.to_dict(), record["seed"])
         assert run_json.config_diff(run_json.record_fingerprint(record), wanted) == [], path
         assert done_rule.inspect_run(path.parent).state == "complete", path
+
+
+def test_a_fingerprint_holds_what_one_run_computes():
+    """Another agent's batch, the seeds planned, the figures and the cluster requests of a
+    scale do not make a run another run; its own agent's overrides and the budget do."""
+    base = run_config.resolve("crl_2c_pd5", "cpu").to_dict()
+
+    def changed(**scale):
+        config = json.loads(json.dumps(base))
+        for key, value in scale.items():
+            config["scale"][key] = value
+        return run_json.config_diff(run_json.fingerprint(config, 0), run_json.fingerprint(base, 0))
+
+    overrides = base["scale"]["agent_overrides"]
+    assert changed(agent_overrides={**overrides, "ppo": {"num_envs": 4096}}) == []
+    assert changed(seeds=7, figures=["fig6"], runtime_minutes=1, mem_mb=1, doc="other") == []
+    assert changed(agent_overrides={**overrides, "crl": {**overrides["crl"], "batch_size": 8}}) == [
+        "scale.agent_overrides.crl.batch_size 8 != 256"]
+    assert changed(env_steps=1) == [f"scale.env_steps 1 != {base['scale']['env_steps']}"]
 
 
 @pytest.mark.parametrize("item, message", [

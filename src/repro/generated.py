@@ -63,39 +63,47 @@ class Block:
         return text[:start] + "\n" + block + "\n" + text[end:]
 
 
-def main(block: Block, make: Callable[[str | None], str], prog: str, description: str,
-         default_root: str | None, argv=None) -> int:
+def main(block: Block | tuple[Block, ...], make: Callable[[str | None], str | tuple[str, ...]],
+         prog: str, description: str, default_root: str | None, argv=None) -> int:
     """The generator's command line: `make(root)` gives the block's current text (a block
-    generated from the code, not from a results tree, has no `--root`: None)."""
+    generated from the code, not from a results tree, has no `--root`: None). A generator of
+    several blocks of one page passes them as a tuple and `make` returns their texts in
+    that order; `--check` and `--write` then cover every one."""
+    blocks = block if isinstance(block, tuple) else (block,)
     parser = argparse.ArgumentParser(prog=prog, description=description)
     if default_root is not None:
         parser.add_argument("--root", default=default_root, help=f"results tree (default {default_root})")
     what = parser.add_mutually_exclusive_group()
-    what.add_argument("--check", metavar="FILE",
-                      help=f"exit 1 when FILE's block (between {block.begin} and {block.end}) differs")
-    what.add_argument("--write", metavar="FILE", help="replace FILE's block with the current one")
+    names = " and ".join(f"{b.begin} ... {b.end}" for b in blocks)
+    what.add_argument("--check", metavar="FILE", help=f"exit 1 when FILE's block(s) ({names}) differ")
+    what.add_argument("--write", metavar="FILE", help="replace FILE's block(s) with the current text")
     args = parser.parse_args(argv)
-
-    current = make(getattr(args, "root", None))
+    made = make(getattr(args, "root", None))
+    currents = made if isinstance(made, tuple) else (made,)
     path = args.check or args.write
     if path is None:
-        print(current)
+        print("\n\n".join(currents))
         return 0
     try:
         text = Path(path).read_text()
+        new = text
+        for b, current in zip(blocks, currents):
+            if args.check:
+                if b.of(text, path) != current.strip("\n"):
+                    print(f"{path}: the {b.name} block differs from what it is generated from; run "
+                          f"`{prog} --write {path}`. Current block:\n{current}", file=sys.stderr)
+                    return 1
+            else:
+                new = b.replace(new, current, path)
         if args.check:
-            if block.of(text, path) == current.strip("\n"):
-                print(f"{path}: the {block.name} block is current", file=sys.stderr)
-                return 0
-            print(f"{path}: the {block.name} block differs from what it is generated from; run "
-                  f"`{prog} --write {path}`. Current block:\n{current}", file=sys.stderr)
-            return 1
-        new = block.replace(text, current, path)
+            print(f"{path}: the {', '.join(b.name for b in blocks)} block is current", file=sys.stderr)
+            return 0
     except (OSError, BlockError) as err:
         parser.exit(2, f"{prog}: error: {err}\n")
+    names = ", ".join(b.name for b in blocks)
     if new != text:
         atomic_write_text(path, new)
-        print(f"{path}: {block.name} block updated", file=sys.stderr)
+        print(f"{path}: {names} block updated", file=sys.stderr)
     else:
-        print(f"{path}: the {block.name} block is current", file=sys.stderr)
+        print(f"{path}: the {names} block is current", file=sys.stderr)
     return 0

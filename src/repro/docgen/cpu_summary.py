@@ -1,12 +1,14 @@
-"""The numbers of docs/cpu.md's "`cpu` scale" section, read from the committed cpu-scale runs.
+"""The numbers of docs/cpu.md's `cpu` and `cpu3` sections, read from the committed runs.
 
 Per positive control (`experiments.FIGURES["cpu_controls"]`) and seed: the untrained easy
 success (the evaluation before training), and the final success and easy success (the last
 evaluation); per experiment of the cpu scale's figures: the decisions trained, the wall
 time of its run (one vmapped seed group) and its compile time; and the elapsed time from
 the first run's start to the last run's end; and the verdicts of the scale's analogue
-claims from its claims.csv. Everything comes from run.json and metrics.csv of complete
-runs (through paper_checks for the verdicts), so the page never holds a number no run
+claims from its claims.csv. For the cpu3 scale (Figure 1's 3-cube PD-5 task), per run:
+the final success, easy success and reward, the peak reward and whether the last reward is
+within 20% of it, the wall time, device and commit; and its claims' verdicts. Everything
+comes from run.json and metrics.csv of complete runs (through paper_checks for the verdicts), so the page never holds a number no run
 produced:
 
     python -m repro.docgen.cpu_summary                    # print the block
@@ -28,6 +30,10 @@ from repro.pipeline import run_plan
 
 BLOCK = generated.Block("cpu-summary")
 SCALE = "cpu"
+BLOCK3 = generated.Block("cpu3-summary")
+SCALE3 = "cpu3"
+PEAK_TOLERANCE = 0.2
+"""A run 'holds its peak' when its last reward is within 20% of its best (issue 31)."""
 
 
 def _complete(scale: str, root) -> dict[tuple[str, int], done_rule.RunStatus]:
@@ -97,6 +103,33 @@ def block(root: str | os.PathLike = contracts.RESULTS, scale: str = SCALE) -> st
     return "\n".join(lines)
 
 
+def block3(root: str | os.PathLike = contracts.RESULTS, scale: str = SCALE3) -> str:
+    """The cpu3 block (without the markers): one row per planned run, then the verdicts."""
+    done = _complete(scale, root)
+    lines = ["Per run (the last evaluation; peak = the best evaluation reward; holds = the last "
+             f"reward within {PEAK_TOLERANCE:.0%} of the peak):", "",
+             "| experiment | seed | decisions | success | easy success | reward | peak reward "
+             "| holds | wall | device | commit |", "|---|---:|---:|---:|---:|---:|---:|---|---:|---|---|"]
+    for figure in experiments.figures_for(scale):
+        for name in experiments.experiments_for(figure):
+            for seed in experiments.seeds_for(name, scale):
+                status = done.get((name, seed))
+                if status is None:
+                    lines.append(f"| {name} | {seed} | not complete | | | | | | | | |")
+                    continue
+                rows, record = status.metrics.rows, status.record
+                last, peak = rows[-1], max(r["reward"] for r in rows)
+                holds = last["reward"] >= (1 - PEAK_TOLERANCE) * peak
+                device = record.get("device", {})
+                lines.append(
+                    f"| {name} | {seed} | {last['env_steps']:,} | {last['success']:.3f} | "
+                    f"{last['easy_success']:.3f} | {last['reward']:.1f} | {peak:.1f} | "
+                    f"{'yes' if holds else 'no'} | {_minutes(record['wall_s'])} | "
+                    f"{device.get('platform', '?')} ({device.get('host', '?')}) | "
+                    f"{record.get('git', {}).get('commit', '?')[:12]} |")
+    return "\n".join(lines + _verdicts(root, scale))
+
+
 def _verdicts(root, scale: str) -> list[str]:
     """The analogue claims' verdicts from the scale's claims.csv (paper_checks), if written."""
     path = Path(contracts.claims_csv(scale, root))
@@ -112,9 +145,13 @@ def _verdicts(root, scale: str) -> list[str]:
     return out
 
 
+def blocks(root: str | os.PathLike = contracts.RESULTS) -> tuple[str, str]:
+    return block(root), block3(root)
+
+
 def main(argv=None) -> int:
-    return generated.main(BLOCK, block, "python -m repro.docgen.cpu_summary", __doc__.splitlines()[0],
-                          contracts.RESULTS, argv)
+    return generated.main((BLOCK, BLOCK3), blocks, "python -m repro.docgen.cpu_summary",
+                          __doc__.splitlines()[0], contracts.RESULTS, argv)
 
 
 if __name__ == "__main__":
