@@ -132,6 +132,29 @@ def test_rates_outside_0_1_are_invalid(tmp_path, column, value):
     assert f"line 4, column {column}" in status.reasons[0] and "[0, 1]" in status.reasons[0]
 
 
+# FAULT: a complete seed whose last evaluation has an empty `reward` cell (what pandas writes for NaN; manifest hash kept true) was read as "missing": the figure's last point fell from 3 seeds to 2, nothing said | `invalid` naming the file, line and column; no figure, status or aggregate reads it as complete
+@pytest.mark.parametrize("column", ["reward", "success", "easy_success", "raw_steps"])
+def test_an_empty_shared_metric_cell_is_invalid(tmp_path, column):
+    from repro.pipeline import aggregate
+
+    folder = complete_run(tmp_path)
+    text = metrics_io.metrics_csv(rows(), list(contracts.SHARED_COLUMNS)).splitlines()
+    header = text[0].split(",")
+    last = text[-1].split(",")
+    last[header.index(column)] = ""
+    (folder / contracts.METRICS).write_text("\n".join(text[:-1] + [",".join(last)]) + "\n")
+    rewrite_record(folder, files={contracts.METRICS: run_json.sha256_file(folder / contracts.METRICS)})
+    status = done_rule.inspect_run(folder)
+    assert status.state == "invalid", status.reasons
+    assert f"metrics.csv: line 4, column {column}: empty" in status.reasons[0]
+    with pytest.raises(Exception, match=f"line 4, column {column}"):
+        aggregate.figure_table_and_notes("fig4", [folder])
+    # the row before training may leave sps empty: that is "not measured", not broken
+    table = rows()
+    assert table[0]["sps"] is None and metrics_io.parse_metrics(
+        metrics_io.metrics_csv(table, list(contracts.SHARED_COLUMNS))).rows[0]["sps"] is None
+
+
 # FAULT: a complete seed whose last evaluation has `reward` NaN (manifest updated) | named diverged in every metric of the figure CSV, the log, and provenance
 def test_a_nan_in_any_column_marks_the_seed_diverged_everywhere(tmp_path):
     import math

@@ -240,6 +240,10 @@ BENCH_CSV = bench_csv()
 
 SHARED_COLUMNS = ("env_steps", "raw_steps", "reward", "success", "easy_success", "sps")
 """The first columns of every metrics.csv, in order; the agent's chunk metrics follow."""
+MEASURED_COLUMNS = ("raw_steps", "reward", "success", "easy_success")
+"""Shared columns every evaluation row measures, the one before training included: an empty
+cell there is not "not measured" but a broken file (only `sps` and the agent's chunk metrics
+are empty before training)."""
 TIMING_COLUMNS = ("sps",)
 """metrics.csv columns that depend on the machine's speed: left out when runs are compared
 for equality and when divergence is looked for."""

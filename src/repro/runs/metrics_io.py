@@ -2,7 +2,8 @@
 metrics; written by `metrics_csv`, read back and checked by `parse_metrics` / `read_metrics`.
 
 An empty cell is a value that was not measured (the chunk metrics and `sps` of the row
-before training); a non-finite measured value is written `nan`, `inf` or `-inf`, so a
+before training); every evaluation measures `MEASURED_COLUMNS`, so an empty cell there makes
+the file malformed (naming line and column), never a silently missing point; a non-finite measured value is written `nan`, `inf` or `-inf`, so a
 diverged run is visible as such (`divergence`, and the rule `carry_forward`).
 
 This module imports no JAX and no pandas: the Snakefile reads it at every start.
@@ -17,7 +18,7 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
-from repro.contracts import METRICS, SHARED_COLUMNS, TIMING_COLUMNS
+from repro.contracts import MEASURED_COLUMNS, METRICS, SHARED_COLUMNS, TIMING_COLUMNS
 from repro.runs.run_layout import RunError
 
 RATE_COLUMNS = ("success", "easy_success")
@@ -107,6 +108,11 @@ def parse_metrics(text: str, path: str | os.PathLike = METRICS) -> Metrics:
         if len(cells) != len(header):
             raise MetricsError(f"{path}: line {line} has {len(cells)} cells, the header {len(header)}")
         row = {c: _number(v, path, line, c) for c, v in zip(header, cells)}
+        empty = [c for c in MEASURED_COLUMNS if row[c] is None]
+        if empty:
+            raise MetricsError(f"{path}: line {line}, column {empty[0]}: empty, but every "
+                               f"evaluation measures {', '.join(MEASURED_COLUMNS)} (a value "
+                               "that is not finite is written nan or inf)")
         steps = row["env_steps"]
         if steps is None or not math.isfinite(steps) or steps != int(steps) or steps < 0:
             raise MetricsError(f"{path}: line {line}: env_steps {cells[header.index('env_steps')]!r} "
