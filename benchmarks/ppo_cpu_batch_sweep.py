@@ -1,15 +1,19 @@
 """PPO's batch on a CPU (issue 31): which rollout and minibatch sizes keep PPO from
 collapsing, measured at 2 cubes PD-5 with the cpu scale's networks and native MuJoCo.
 
-    python benchmarks/ppo_cpu_batch_sweep.py run --source /tmp/train-tree [VARIANT ...]
-    python benchmarks/ppo_cpu_batch_sweep.py summarize      # table + results/bench/ppo_cpu_batch_sweep.csv
+    python benchmarks/ppo_cpu_batch_sweep.py run --source /tmp/train-tree [--seeds 0,1,2] [VARIANT ...]
+    python benchmarks/ppo_cpu_batch_sweep.py summarize                     # print the table
+    python benchmarks/ppo_cpu_batch_sweep.py summarize --write docs/cpu.md  # + the CSV, the page's block
+    python benchmarks/ppo_cpu_batch_sweep.py summarize --check docs/cpu.md  # exit 1 when stale
 
 A variant changes only what a CPU scale may change (envs, unroll length, minibatches,
 epochs; never a loss or a coefficient); the hard-reset interval follows the unroll length so
 every variant keeps the authors' 1,920 decisions per environment between hard resets. Each
 (variant, seed) is one `repro train --set ...` run folder under
 results/bench/ppo_batch_sweep/<variant>/seed<k>/ (its run.json names commit, config and
-device; the policy file is not kept). `summarize` reads their metrics.csv: a seed is
+device; the policy file is not kept). `summarize` reads their metrics.csv (and, for the
+old batch, the committed cpu runs of ppo_2c_pd5), writes results/bench/ppo_cpu_batch_sweep.csv
+(one row per run) and docs/cpu.md's `ppo-sweep` block (one row per variant). A seed is
 *stable* when its last evaluation's reward and easy success are both within 20% of that
 seed's peak (issue 31's rule), judged at the cpu scale's budget (102,400 decisions) and at
 the sweep's end; the chosen batch is the cheapest (least training time) at which every
@@ -27,6 +31,8 @@ import time
 from pathlib import Path
 
 import pandas as pd
+
+from repro import generated
 
 REPO = Path(__file__).resolve().parents[1]
 ROOT = REPO / "results" / "bench" / "ppo_batch_sweep"
@@ -50,6 +56,9 @@ VARIANTS: dict[str, dict[str, int]] = {
     "e256_u40_m4_x2": dict(num_envs=256, unroll_length=40, num_minibatches=4, num_epochs=2),
     "e64_u40_m4_x1": dict(num_envs=64, unroll_length=40, num_minibatches=4, num_epochs=1),
     "e256_u40_m4_x1": dict(num_envs=256, unroll_length=40, num_minibatches=4, num_epochs=1),
+    # BuilderBench's minibatch size (10,240 transitions)
+    "e1024_u40_m4_x2": dict(num_envs=1024, unroll_length=40, num_minibatches=4, num_epochs=2),
+    "e1024_u40_m4_x8": dict(num_envs=1024, unroll_length=40, num_minibatches=4, num_epochs=8),
 }
 BASELINE = dict(num_envs=64, unroll_length=40, num_minibatches=4, num_epochs=8)
 """BASELINE is the cpu scale's batch before issue 31 (BuilderBench: 2048 x 160, 32 minibatches,
@@ -58,7 +67,9 @@ BASELINE = dict(num_envs=64, unroll_length=40, num_minibatches=4, num_epochs=8)
 
 def sets(variant: str) -> list[str]:
     v = VARIANTS[variant]
-    fields = dict(v, env_steps=ENV_STEPS, num_evals=NUM_EVALS,
+    # at most one evaluation per iteration (1024 envs: 40,960 decisions, 11 evaluations)
+    chunks = min(NUM_EVALS - 1, ENV_STEPS // (v["num_envs"] * v["unroll_length"]))
+    fields = dict(v, env_steps=ENV_STEPS, num_evals=chunks + 1,
                   hard_reset_interval=max(1, round(HARD_RESET_DECISIONS / v["unroll_length"])))
     return [item for k, val in fields.items() for item in ("--set", f"{k}={val}")]
 
@@ -108,7 +119,7 @@ def rows() -> pd.DataFrame:
                 continue
             record = json.loads((path / "run.json").read_text())
             m = pd.read_csv(path / "metrics.csv")
-            row = dict(variant=variant, seed=seed, **v,
+            row = dict(variant=variant, seed=seed, **v, decisions=int(m.env_steps.iloc[-1]),
                        decisions_per_update=v["num_envs"] * v["unroll_length"] // v["num_minibatches"],
                        updates_per_iteration=v["num_minibatches"] * v["num_epochs"],
                        train_s=round(record["train_s"], 1), wall_s=round(record["wall_s"], 1),
@@ -127,36 +138,60 @@ def rows() -> pd.DataFrame:
     return pd.DataFrame(out)
 
 
-def summarize() -> None:
-    table = rows()
-    if table.empty:
-        raise SystemExit(f"no complete sweep runs under {ROOT}")
-    table.to_csv(CSV, index=False)
-    per = table.groupby("variant", sort=False).agg(
-        seeds=("seed", "count"), stable=("stable", "all"), train_s=("train_s", "mean"),
-        reward_last=("reward_last_end", "mean"), easy_last=("easy_success_last_end", "mean"),
-        easy_peak=("easy_success_peak_end", "mean"), max_kl=("max_approx_kl", "max"))
-    print(per.round(3).to_markdown())
-    print(f"wrote {CSV.relative_to(REPO)}")
+BLOCK = generated.Block("ppo-sweep")
 
 
-def main() -> int:
+def table(frame: pd.DataFrame) -> str:
+    """The ppo-sweep block: one row per variant, means over its seeds."""
+    if frame.empty:
+        return f"No complete sweep run under {ROOT.relative_to(REPO)} yet."
+    lines = [f"PPO, 2 cubes PD-5, cpu networks; per variant the mean over its seeds; 'stable': "
+             f"every seed's last reward and easy success within {TOLERANCE:.0%} of its peak, at "
+             f"{CPU_BUDGET:,} decisions (the cpu budget) and at the run's end. The baseline row "
+             "is the cpu scale's batch before issue 31: its committed runs (102,400 decisions, "
+             "one vmapped group of 3 seeds, so its train time is the group's). Source: "
+             f"{CSV.relative_to(REPO)}.", "",
+             "| variant | envs x unroll | minibatches x epochs | updates per iteration | seeds "
+             "| decisions | updates in all | peak easy success | last easy success | "
+             "last / peak reward | stable at 102k | stable at end | train time | device |",
+             "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---|---|---:|---|"]
+    for variant, rows in frame.groupby("variant", sort=False):
+        first = rows.iloc[0]
+        decisions = int(rows["decisions"].max())
+        updates = decisions // (first.num_envs * first.unroll_length) * first.updates_per_iteration
+        ratio = (rows["reward_last_end"] / rows["reward_peak_end"]).mean()
+        stable_cpu = all(rows.reward_stable_cpu & rows.easy_success_stable_cpu)
+        lines.append(
+            f"| {variant} | {first.num_envs} x {first.unroll_length} | {first.num_minibatches} x "
+            f"{first.num_epochs} | {first.updates_per_iteration} | {len(rows)} | {decisions:,} | "
+            f"{updates:,} | {rows.easy_success_peak_end.mean():.2f} | "
+            f"{rows.easy_success_last_end.mean():.2f} | {ratio:.2f} | "
+            f"{'yes' if stable_cpu else 'no'} | {'yes' if rows.stable.all() else 'no'} | "
+            f"{rows.train_s.mean() / 60:.1f} min | {first.device} |")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv[:1] == ["summarize"]:
+        frame = rows()
+        if "--check" not in argv[1:]:
+            frame.to_csv(CSV, index=False)
+        return generated.main(BLOCK, lambda _root: table(frame),
+                              "python benchmarks/ppo_cpu_batch_sweep.py summarize",
+                              __doc__.splitlines()[0], None, argv[1:])
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="cmd", required=True)
     r = sub.add_parser("run")
     r.add_argument("--source", required=True, type=Path)
     r.add_argument("--seeds", default="0,1,2", help="comma-separated seeds (default 0,1,2)")
     r.add_argument("variants", nargs="*", help=f"default all: {', '.join(VARIANTS)}")
-    sub.add_parser("summarize")
-    args = parser.parse_args()
-    if args.cmd == "run":
-        unknown = sorted(set(args.variants) - set(VARIANTS))
-        if unknown:
-            parser.error(f"unknown variant(s) {', '.join(unknown)}; allowed: {', '.join(VARIANTS)}")
-        run(args.source.resolve(), args.variants or list(VARIANTS),
-            [int(x) for x in args.seeds.split(",")])
-    else:
-        summarize()
+    sub.add_parser("summarize", help="the table (--check FILE / --write FILE: docs/cpu.md's block)")
+    args = parser.parse_args(argv)
+    unknown = sorted(set(args.variants) - set(VARIANTS))
+    if unknown:
+        parser.error(f"unknown variant(s) {', '.join(unknown)}; allowed: {', '.join(VARIANTS)}")
+    run(args.source.resolve(), args.variants or list(VARIANTS), [int(x) for x in args.seeds.split(",")])
     return 0
 
 

@@ -248,3 +248,22 @@ def test_set_of_a_task_field_changes_the_task_only():
     assert dataclasses.replace(cfg.agent, task=base.agent.task) == base.agent
     assert cfg.experiment == base.experiment and cfg.agent.task.num_cubes == 2
     assert dict(cfg.overrides) == {"num_cubes": 2, "early_termination": True}
+
+
+def test_one_typed_loader_reads_every_part_of_the_record():
+    """contracts.to_record / from_record are the one serialisation of run.json's config:
+    each part (task, experiment, scale, agent config) reads back equal from its JSON round
+    trip, lists back as tuples, nested dataclasses rebuilt; unknown fields are refused."""
+    cfg = run_config.resolve("stablecrl_3c_pd5", "cpu3")
+    for part in (cfg.agent.task, cfg.experiment, cfg.scale, cfg.agent):
+        record = json.loads(json.dumps(contracts.to_record(part)))
+        assert isinstance(record, dict) and contracts.from_record(type(part), record) == part
+    scale = contracts.from_record(experiments.Scale, json.loads(json.dumps(contracts.to_record(cfg.scale))))
+    assert scale.figures == ("cpu3_fig1",)
+    agent = contracts.from_record(type(cfg.agent), json.loads(json.dumps(contracts.to_record(cfg.agent))))
+    assert isinstance(agent.task, Task)
+    with pytest.raises(ValueError, match=r"unknown Task fields \['cubes'\]; allowed: num_cubes"):
+        contracts.from_record(Task, {"cubes": 3})
+    with pytest.raises(ValueError, match="a Task is a mapping of num_cubes"):
+        contracts.from_record(Task, [3])
+    assert run_config.RunConfig.from_dict(json.loads(json.dumps(cfg.to_dict()))) == cfg

@@ -19,6 +19,10 @@ thing with itself only where that is true.
 - **Allowed values**: `AGENTS`, `CONTROLS`, `ARCHITECTURES`, `AUTO_RESETS`, `BACKENDS`,
   `RUN_STATES`, `CLAIM_OUTCOMES`; `check_choice` refuses anything else naming the allowed
   values.
+- **Records**: a config dataclass is written as `to_record` (`dataclasses.asdict`) and read
+  back by `from_record`, the one typed loader of run.json's config (task, experiment, scale,
+  agent config): nested dataclasses from their annotations, JSON lists back to tuples,
+  unknown fields refused naming the allowed ones.
 - **The done rule** is applied by `repro.runs.done_rule` (`is_done`, `inspect_run`), which
   imports this module.
 
@@ -28,9 +32,12 @@ imports it at every start, and the modules above import it at their top.
 
 from __future__ import annotations
 
+import dataclasses
 import operator
 import os
 import re
+import typing
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable, Literal, get_args
@@ -286,3 +293,38 @@ CLAIMS_COLUMNS = (
     "alpha", "control", "control_verdict", "scale", "source", "section", "statement", "reason",
 )
 """claims.csv (paper_checks): one row per claim of the paper; `verdict` is a CLAIM_OUTCOMES."""
+
+
+# ---------------------------------------------------------------- records
+
+
+def to_record(value) -> dict:
+    """The JSON form of a config dataclass as run.json records it: every field, nested
+    dataclasses as mappings (`dataclasses.asdict`)."""
+    return dataclasses.asdict(value)
+
+
+def from_record(cls, data):
+    """The `cls` (a dataclass) a `to_record` wrote, or its JSON round trip: nested
+    dataclasses are rebuilt from the field annotations and JSON lists become the tuples a
+    frozen config holds. An instance of `cls` comes back as it is; a value that is not a
+    mapping, or a field `cls` lacks, is a ValueError naming the allowed fields."""
+    if isinstance(data, cls):
+        return data
+    names = [f.name for f in dataclasses.fields(cls)]
+    if not isinstance(data, Mapping):
+        raise ValueError(f"a {cls.__name__} is a mapping of {', '.join(names)}; got {data!r}")
+    unknown = sorted(set(data) - set(names))
+    if unknown:
+        raise ValueError(f"unknown {cls.__name__} fields {unknown}; allowed: {', '.join(names)}")
+    hints = typing.get_type_hints(cls)
+    return cls(**{name: _typed(hints[name], value) for name, value in data.items()})
+
+
+def _typed(hint, value):
+    nested = [h for h in (hint, *typing.get_args(hint)) if dataclasses.is_dataclass(h)]
+    if nested and isinstance(value, Mapping):
+        return from_record(nested[0], value)
+    if isinstance(value, list):
+        return tuple(_typed(None, v) for v in value)
+    return value

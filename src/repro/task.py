@@ -80,20 +80,12 @@ class Task:
         return "raw" if self.control == "raw" else f"PD-{self.pd_steps}"
 
     def to_dict(self) -> dict:
-        return dataclasses.asdict(self)
+        return contracts.to_record(self)
 
     @classmethod
     def from_dict(cls, fields: Mapping) -> "Task":
-        """The task a `to_dict` (or its JSON round trip) wrote; unknown fields raise a
-        ValueError naming the allowed ones."""
-        if isinstance(fields, Task):
-            return fields
-        if not isinstance(fields, Mapping):
-            raise ValueError(f"a task is a mapping of {', '.join(FIELDS)}; got {fields!r}")
-        unknown = set(fields) - set(FIELDS)
-        if unknown:
-            raise ValueError(f"unknown task fields {sorted(unknown)}; allowed: {', '.join(FIELDS)}")
-        return cls(**fields)
+        """The task a `to_dict` (or its JSON round trip) wrote (`contracts.from_record`)."""
+        return contracts.from_record(cls, fields)
 
 
 FIELDS: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(Task))

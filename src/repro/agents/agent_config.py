@@ -119,28 +119,14 @@ class AgentConfig:
 
     def to_dict(self) -> dict:
         """The JSON form run.json records: every field, the task as a mapping."""
-        return dataclasses.asdict(self)
+        return contracts.to_record(self)
 
     @classmethod
     def from_dict(cls, d: dict):
-        """Rebuild from `to_dict` output or its JSON round trip (lists become the tuples a
-        frozen config holds), in today's layout or the one before the task was one value
-        (its fields among the agent's: `repro.task.nest`); unknown fields raise a ValueError
-        naming the allowed."""
-        d = task_module.nest(d)
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = set(d) - names
-        if unknown:
-            raise ValueError(f"unknown {cls.__name__} fields {sorted(unknown)}; allowed: {sorted(names)}")
-        fields = {k: _tuples(v) for k, v in d.items() if k != "task"}
-        return cls(task=Task.from_dict(d["task"]), **fields)
-
-
-def _tuples(value):
-    """JSON turns tuples into lists; frozen configs want them back (hashable)."""
-    if isinstance(value, list):
-        return tuple(_tuples(v) for v in value)
-    return value
+        """Rebuild from `to_dict` output or its JSON round trip (`contracts.from_record`), in
+        today's layout or the one before the task was one value (its fields among the
+        agent's: `repro.task.nest`)."""
+        return contracts.from_record(cls, task_module.nest(d))
 
 
 def task_fields(experiment, scale, base: AgentConfig) -> dict:

@@ -49,7 +49,7 @@ class RunConfig:
         registry run's config is the same as before overrides existed); the experiment's
         and the agent's task are mappings of their own ("task")."""
         out = {"experiment": self.experiment.to_dict(),
-               "scale": dataclasses.asdict(self.scale),
+               "scale": contracts.to_record(self.scale),
                "agent": self.agent.to_dict()}
         if self.overrides:
             out["overrides"] = dict(self.overrides)
@@ -67,7 +67,7 @@ class RunConfig:
             if not isinstance(d.get(key), Mapping):
                 raise ValueError(f"a run config needs {key!r} (a mapping); got keys {sorted(d)}")
         exp = experiments.Experiment.from_dict(d["experiment"])
-        scale = _build(experiments.Scale, d["scale"])
+        scale = contracts.from_record(experiments.Scale, d["scale"])
         spec = registry.get(exp.agent)
         fields = task_module.nest(d.get("agent") or {})
         names = {f.name for f in dataclasses.fields(spec.config_class)}
@@ -231,14 +231,6 @@ def settable_values(agent) -> dict[str, object]:
     """Every field of an agent config by its `settable_names` name, with its value."""
     return {name: getattr(agent.task if name in task_module.FIELDS else agent, name)
             for name in settable_names(type(agent))}
-
-
-def _build(cls, fields: Mapping):
-    names = {f.name for f in dataclasses.fields(cls)}
-    unknown = set(fields) - names
-    if unknown:
-        raise ValueError(f"unknown {cls.__name__} fields {sorted(unknown)}; allowed: {sorted(names)}")
-    return cls(**fields)
 
 
 def parse_sets(agent: str, sets: Iterable[str]) -> dict[str, object]:

@@ -87,7 +87,7 @@ class Experiment:
 
     def to_dict(self) -> dict:
         """The JSON form run.json records (the task as a mapping)."""
-        return dataclasses.asdict(self)
+        return contracts.to_record(self)
 
     @classmethod
     def from_dict(cls, fields: Mapping) -> "Experiment":
@@ -100,12 +100,7 @@ class Experiment:
             if fields.get("early_termination", False) is None:
                 del fields["early_termination"]
             return experiment(**fields)
-        fields = task_module.nest(fields)
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = set(fields) - names
-        if unknown:
-            raise ValueError(f"unknown Experiment fields {sorted(unknown)}; allowed: {sorted(names)}")
-        return cls(**{**fields, "task": Task.from_dict(fields["task"])})
+        return contracts.from_record(cls, task_module.nest(fields))
 
 
 def experiment(**fields) -> Experiment:
