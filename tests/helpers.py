@@ -1,7 +1,7 @@
-"""How the tests drive the package from outside: `repro`'s command line in-process, and
+"""How the tests drive the package from outside: `repro`'s command line in-process,
 Snakemake in a temporary copy of the workflow files (so that no test sees, locks or writes
-the repository's own results/). Imported as a module (`import helpers`): pytest puts tests/
-on sys.path.
+the repository's own results/), and run folders of known states at the smoke scale
+(`write_smoke_run`). Imported as a module (`import helpers`): pytest puts tests/ on sys.path.
 """
 
 from __future__ import annotations
@@ -31,6 +31,28 @@ def run_cli(capsys, *argv) -> tuple[int, str]:
     except SystemExit as exit_:
         code = exit_.code
     return code, capsys.readouterr().err
+
+
+def write_smoke_run(root, experiment, seed, steps=None, reward_last=0.5, named_seed=None) -> str:
+    """A run folder of the smoke scale under the results root `root`, published by
+    `repro.runs.publishing.write_run`: its evaluations at `steps` (default: 0, half the
+    budget and the budget, a complete run; stopping short, an incomplete one); `named_seed`
+    makes run.json name another seed (invalid)."""
+    from repro import contracts  # here: the Snakemake tests need not import the package
+    from repro.registry.experiments import SCALES
+    from repro.runs import publishing
+
+    if steps is None:
+        budget = SCALES["smoke"].env_steps
+        steps = (0, budget // 2, budget)
+
+    rows = [{"env_steps": s, "raw_steps": 5 * s, "reward": reward_last if i == len(steps) - 1 else 0.1,
+             "success": 0.0, "easy_success": 0.0, "sps": None if i == 0 else 100.0}
+            for i, s in enumerate(steps)]
+    folder = contracts.run_dir("smoke", experiment, seed, root)
+    identity = contracts.Identity("smoke", experiment, seed if named_seed is None else named_seed)
+    publishing.write_run(folder, identity, rows)
+    return folder
 
 
 def copy_workflow(dest: Path) -> Path:

@@ -6,24 +6,13 @@ from pathlib import Path
 
 import pytest
 
+from helpers import write_smoke_run as write
 from repro import contracts
-from repro.runs import publishing
 from repro.pipeline import status
-from repro.contracts import Identity
 from repro.registry.experiments import FIGURES, SCALES, figures_for
 
 ROOT = Path(__file__).resolve().parents[1]
 BUDGET = SCALES["smoke"].env_steps
-
-
-def write(root, experiment, seed, steps=(0, BUDGET // 2, BUDGET), reward_last=0.5, named_seed=None):
-    """A run folder of the smoke scale; `named_seed` makes run.json name another seed (invalid)."""
-    rows = [{"env_steps": s, "raw_steps": 5 * s, "reward": reward_last if i == len(steps) - 1 else 0.1,
-             "success": 0.0, "easy_success": 0.0, "sps": None if i == 0 else 100.0}
-            for i, s in enumerate(steps)]
-    folder = contracts.run_dir("smoke", experiment, seed, root)
-    publishing.write_run(folder, Identity("smoke", experiment, seed if named_seed is None else named_seed), rows)
-    return folder
 
 
 @pytest.fixture(scope="module")
