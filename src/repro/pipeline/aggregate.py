@@ -30,7 +30,8 @@ import numpy as np
 import pandas as pd
 
 from repro import contracts
-from repro.runs import done_rule, metrics_io, run_json, run_layout
+from repro.runs import metrics_io, run_json, run_layout
+from repro.runs.folder import RunFolder
 from repro.atomic import atomic_write_text
 from repro.registry.experiments import ALL_FIGURES, experiments_for
 
@@ -49,7 +50,7 @@ def load_runs(paths, scale: str | None = None) -> tuple[pd.DataFrame, list[str]]
     frames, notes, seen, scales = [], [], {}, set()
     for path in paths:
         folder = contracts.folder_of(path)
-        status = done_rule.inspect_run(folder)
+        status = RunFolder(folder).inspect()
         if not status.done:
             raise run_layout.RunError(f"not a complete run: {status.describe()}")
         found, _ = run_json.record_identity(status.record)

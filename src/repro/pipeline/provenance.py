@@ -17,7 +17,7 @@ import argparse
 import pandas as pd
 
 from repro import contracts
-from repro.runs import done_rule
+from repro.runs.folder import RunFolder
 from repro.pipeline import run_plan
 from repro.atomic import atomic_write_text
 from repro.registry.experiments import ALL_FIGURES
@@ -39,9 +39,9 @@ def _first(record: dict, *keys, default=""):
 
 
 def provenance_row(scale: str, experiment: str, seed: int, root: str = contracts.RESULTS) -> dict:
-    """One row of the provenance table from a run folder (repro.runs.done_rule.inspect_run)."""
+    """One row of the provenance table from a run folder (its state: RunFolder.inspect)."""
     folder = contracts.run_dir(scale, experiment, seed, root)
-    status = done_rule.inspect_run(folder, contracts.Identity(scale, experiment, seed))
+    status = RunFolder(folder, contracts.Identity(scale, experiment, seed)).inspect()
     row = dict.fromkeys(PROVENANCE_COLUMNS, "")
     row.update(experiment=experiment, seed=seed, path=folder,
                status=PROVENANCE_STATUS[status.state], problem="; ".join(status.reasons),

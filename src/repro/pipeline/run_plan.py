@@ -9,8 +9,8 @@ import os
 from typing import Iterable
 
 from repro.registry import experiments
-from repro.contracts import RESULTS, Identity, run_dir
-from repro.runs.done_rule import RunStatus, inspect_run
+from repro.contracts import RESULTS
+from repro.runs.folder import RunFolder, RunStatus
 
 MAX_SEEDS = 1000
 """The most seeds per experiment a plan may ask for (`planned_seeds`; the paper uses 3 or 10)."""
@@ -39,7 +39,7 @@ def planned_runs(figures, scale: str, seeds: int | None = None) -> list[tuple[st
 def survey(figures, scale: str, seeds: int | None = None,
            root: str | os.PathLike = RESULTS) -> dict[tuple[str, int], "RunStatus"]:
     """The state of every run the figures need."""
-    return {(e, s): inspect_run(run_dir(scale, e, s, root), Identity(scale, e, s))
+    return {(e, s): RunFolder.of(scale, e, s, root).inspect()
             for e, s in planned_runs(figures, scale, seeds)}
 
 

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from repro import contracts, generated
-from repro.runs import done_rule
+from repro.runs.folder import RunFolder, RunStatus
 from repro.registry import experiments
 from repro.pipeline import run_plan
 
@@ -69,7 +69,7 @@ def _seeds(counts: list[int]) -> str:
     return str(lo) if lo == hi else f"{lo}-{hi}"
 
 
-def _row(scale: str, figure: str, statuses: dict[tuple[str, int], done_rule.RunStatus],
+def _row(scale: str, figure: str, statuses: dict[tuple[str, int], RunStatus],
          planned: bool = True) -> Row:
     states = [s.state for s in statuses.values()]
     per_experiment: dict[str, int] = {}
@@ -103,7 +103,7 @@ def rows(root: str | os.PathLike = contracts.RESULTS) -> list[Row]:
             identity = contracts.Identity(scale, folder.parent.name, contracts.seed_of_dir(folder.name))
             key = (identity.experiment, identity.seed)
             if key not in statuses:
-                status = done_rule.inspect_run(folder, identity)
+                status = RunFolder(folder, identity).inspect()
                 if status.state != "absent":
                     extra[key] = status
         if extra:
