@@ -40,7 +40,7 @@ from repro.agents import evaluation
 from repro.agents import registry
 from repro.atomic import atomic_write_bytes
 from repro.registry.config import RunConfig
-from repro.contracts import METRICS, POLICY
+from repro.runs.folder import RunFolder
 from repro.runs.preflight import VIDEO_SUFFIXES, PolicyError
 from repro.stacking import env as stacking_env
 from repro.stacking import scene as stacking_scene
@@ -103,7 +103,7 @@ def load(path: str | os.PathLike, env=None) -> KeptPolicy:
     """
     path = Path(path)
     if path.is_dir():
-        path = path / POLICY
+        path = RunFolder(path).policy_path
     try:
         raw = flax.serialization.msgpack_restore(path.read_bytes())
     except FileNotFoundError:
@@ -290,7 +290,7 @@ def describe(kept: KeptPolicy) -> str:
 def last_row(run_dir: Path) -> dict | None:
     """The last metrics.csv row of a run folder as floats (None where it has none)."""
     try:
-        with open(run_dir / METRICS, newline="") as f:
+        with open(RunFolder(run_dir).metrics_path, newline="") as f:
             rows = list(csv.DictReader(f))
     except FileNotFoundError:
         return None

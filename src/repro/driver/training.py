@@ -50,14 +50,14 @@ from typing import Callable
 import jax
 import numpy as np
 
-from repro.runs import checkpoint, publishing, run_json, run_layout, run_request
+from repro.runs import checkpoint, run_json, run_layout, run_request
 from repro.driver import multiseed, policy
 from repro.agents import registry
 from repro.agents.base import Agent
 from repro.registry.config import RunConfig, as_run_config
 from repro.contracts import METRICS, POLICY, SHARED_COLUMNS, TIMING_COLUMNS
-from repro.runs.metrics_io import metrics_csv, read_metrics
-from repro.runs.run_layout import CHECKPOINT_NAME
+from repro.runs.folder import RunFolder
+from repro.runs.metrics_io import metrics_csv
 
 VERSIONED_PACKAGES = ("repro", "jax", "jaxlib", "flax", "optax", "mujoco", "mujoco-mjx", "numpy")
 
@@ -343,17 +343,21 @@ def train(request: run_request.RunRequest, progress: Callable[[str], None] | Non
     say = progress or (lambda line: None)
     with contextlib.ExitStack() as stack:
         stack.enter_context(run_layout.disk_full_is_an_error(request.where))
-        for seed, folder in request.folders.items():
-            stack.enter_context(publishing.locked(folder))
-            publishing.claim(folder, request.identity(seed), run_json.fingerprint(request.config, seed),
-                             force=force)
-        if all([publishing.finish_publish(folder) for folder in request.folders.values()]):
-            for seed, folder in request.folders.items():  # a kill interrupted the publish
+        runs = _run_folders(request)
+        for seed, run in runs.items():
+            stack.enter_context(run.locked())
+            run.claim(run_json.fingerprint(request.config, seed), force=force)
+        if all([run.finish_publish() for run in runs.values()]):
+            for seed, run in runs.items():  # a kill interrupted the publish
                 say(f"[{request.experiment} seed {seed}] published the finished run staged in "
-                    f"{run_layout.staging_dir(folder)}")
-            return {seed: [dict(r) for r in read_metrics(folder / METRICS).rows]
-                    for seed, folder in request.folders.items()}
+                    f"{run.staging_dir}")
+            return {seed: [dict(r) for r in run.metrics().rows] for seed, run in runs.items()}
         return _train(request, say, checkpoint_every, force, allow_code_change)
+
+
+def _run_folders(request: run_request.RunRequest) -> dict[int, RunFolder]:
+    """seed -> the run folder a request writes, expecting the request's run."""
+    return {seed: RunFolder(folder, request.identity(seed)) for seed, folder in request.folders.items()}
 
 
 def _resume(request, checkpoint_every: int, force: bool, allow_code_change: bool):
@@ -363,7 +367,7 @@ def _resume(request, checkpoint_every: int, force: bool, allow_code_change: bool
     if not checkpoint_every:
         return None, None, None
     seed = request.seeds[0]
-    path = request.folders[seed] / CHECKPOINT_NAME
+    path = RunFolder(request.folders[seed]).checkpoint_path
     config_hash = checkpoint.config_hash({"config": request.config, "seed": seed})
     history = check_checkpoint(path, run_json.fingerprint(request.config, seed), config_hash,
                                force, allow_code_change)
@@ -375,7 +379,7 @@ def _train(request, say, checkpoint_every: int, force: bool,
     """The host loop of every run, one seed or a group, holding the folders' locks: evaluate
     before training and after every chunk, stage the rows after every evaluation but the
     last (and checkpoint a one-seed run), publish every seed's files at the end."""
-    resolved, seeds, folders = request.config, request.seeds, request.folders
+    resolved, seeds, folders = request.config, request.seeds, _run_folders(request)
     wall_start = time.perf_counter()
     started = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
     cache_dir = configure_compilation_cache()
@@ -459,7 +463,7 @@ def _train(request, say, checkpoint_every: int, force: bool,
 
     def stage() -> None:
         for s in seeds:
-            publishing.stage(folders[s], {METRICS: metrics_csv(rows[s], columns)}, record(s))
+            folders[s].stage({METRICS: metrics_csv(rows[s], columns)}, record(s))
 
     if not rows[seeds[0]]:
         evaluate_rows(state, 0, None, None)
@@ -489,5 +493,5 @@ def _train(request, say, checkpoint_every: int, force: bool,
         files = {METRICS: metrics_csv(rows[s], columns)}
         files.update(kept_files(resolved, s, program.seed_state(state, i), agent.num_chunks,
                                 rows[s][-1]["env_steps"]))
-        publishing.publish(folders[s], files, record(s))  # removes the checkpoint
+        folders[s].publish(files, record(s))  # removes the checkpoint
     return rows
