@@ -28,6 +28,7 @@ from repro.gpu import archive
 from repro import atomic, contracts
 from repro.registry import experiments
 from repro.runs import preflight, run_layout, run_request
+from repro.runs.folder import RunFolder
 from repro.pipeline import status
 
 EXIT_USAGE = 2
@@ -36,7 +37,7 @@ SEED_RANGE = "an integer 0 <= seed < 2**32 (4294967296) is allowed"
 
 def default_out_dir(experiment: str, scale: str, seed: int) -> Path:
     """The run folder of the pipeline's path contract (repro.contracts.run_dir)."""
-    return Path(contracts.run_dir(scale, experiment, seed))
+    return RunFolder.of(scale, experiment, seed).path
 
 
 def _seed(text: str) -> int:
@@ -87,8 +88,8 @@ def cmd_train(args, parser: argparse.ArgumentParser) -> int:
         if request.batched:
             print(f"wrote {len(request.seeds)} run folders under {request.where}", file=sys.stderr)
         else:
-            out = request.folders[args.seed]
-            print(f"wrote {out / contracts.METRICS} and {out / contracts.MANIFEST}", file=sys.stderr)
+            out = RunFolder(request.folders[args.seed])
+            print(f"wrote {out.metrics_path} and {out.record_path}", file=sys.stderr)
     return 0
 
 

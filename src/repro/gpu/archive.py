@@ -40,7 +40,8 @@ from dataclasses import dataclass, field
 from pathlib import Path, PurePosixPath
 
 from repro import atomic, contracts
-from repro.runs import done_rule, publishing, run_json, run_layout
+from repro.runs import run_json, run_layout
+from repro.runs.folder import RunFolder
 from repro.registry import experiments
 from repro.gpu.calibration import CALIBRATION, valid_calibration
 from repro.contracts import EPISODE, POLICY, RUN_FILES
@@ -142,7 +143,7 @@ def check_members(tar: tarfile.TarFile) -> list[tarfile.TarInfo]:
 
 def staged_problem(folder: Path, identity: contracts.Identity) -> str | None:
     """Why a staged run folder may not be imported (None: it may)."""
-    status = done_rule.inspect_run(folder, identity)
+    status = RunFolder(folder, identity).inspect()
     if not status.done:
         return f"not a complete run: {'; '.join(status.reasons) or status.state}"
     listed = status.record["files"]
@@ -168,10 +169,11 @@ def _files(folder: Path) -> dict[str, bytes]:
 def install(staged: Path, dst: Path, identity: contracts.Identity, force: bool) -> Outcome:
     """Write the verified run `staged` into `dst` under its lock (module doc, 4)."""
     new = _files(staged)
+    run = RunFolder(dst, identity)
     try:
-        with publishing.locked(dst):
-            status = done_rule.inspect_run(dst, identity)
-            if status.done and (dst / contracts.MANIFEST).read_bytes() == new[contracts.MANIFEST]:
+        with run.locked():
+            status = run.inspect()
+            if status.done and run.record_path.read_bytes() == new[contracts.MANIFEST]:
                 added = [n for n in new if not (dst / n).is_file()]
                 for name in added:  # the same run: only files it lacked (a policy left out before)
                     atomic.atomic_write_bytes(dst / name, new[name])
@@ -180,7 +182,7 @@ def install(staged: Path, dst: Path, identity: contracts.Identity, force: bool) 
             if status.state in ("complete", "invalid") and not force:
                 what = "a complete run of other files" if status.done else f"an invalid folder ({'; '.join(status.reasons)})"
                 return Outcome(str(dst), "refused", f"holds {what}; pass --force to replace it")
-            _replace(dst, new)
+            _replace(run, new)
             action = "replaced" if status.state in ("complete", "invalid") else "imported"
             detail = "" if POLICY in new else f"its {POLICY} was left out of the archive"
             return Outcome(str(dst), action, detail)
@@ -188,23 +190,23 @@ def install(staged: Path, dst: Path, identity: contracts.Identity, force: bool) 
         return Outcome(str(dst), "refused", str(err))
 
 
-def _replace(dst: Path, new: dict[str, bytes]) -> None:
-    """The files of `dst` become `new`, run.json last (holding the folder's lock)."""
-    staging = run_layout.staging_dir(dst)
+def _replace(run: RunFolder, new: dict[str, bytes]) -> None:
+    """The files of `run` become `new`, run.json last (holding the folder's lock)."""
+    dst, staging = run.path, run.staging_dir
     shutil.rmtree(staging, ignore_errors=True)
     for name, data in new.items():
         if name != contracts.MANIFEST:
             atomic.atomic_write_bytes(staging / name, data)
     atomic.atomic_write_bytes(staging / contracts.MANIFEST, new[contracts.MANIFEST])
     with contextlib.suppress(FileNotFoundError):
-        os.unlink(dst / contracts.MANIFEST)  # from here the folder is not complete
+        os.unlink(run.record_path)  # from here the folder is not complete
     for path in dst.iterdir():  # the old run's files: policy, checkpoint, episode, ...
-        if path.is_file() and path.name not in (run_layout.LOCK,):
+        if path.is_file() and path != run.lock_path:
             path.unlink()
     for name, data in new.items():
         if name != contracts.MANIFEST:
             atomic.atomic_write_bytes(dst / name, data)
-    atomic.atomic_write_bytes(dst / contracts.MANIFEST, new[contracts.MANIFEST])
+    atomic.atomic_write_bytes(run.record_path, new[contracts.MANIFEST])
     shutil.rmtree(staging, ignore_errors=True)
 
 

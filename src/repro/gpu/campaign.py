@@ -44,7 +44,8 @@ import zlib
 from pathlib import Path
 
 from repro import atomic, contracts
-from repro.runs import done_rule
+from repro.runs.folder import RunFolder
+from repro.runs.run_layout import RunError
 from repro.registry import experiments
 from repro.gpu import slots as gpu
 from repro.pipeline import run_plan
@@ -96,8 +97,7 @@ def plan(figures: list[str], scale: str, root: str | os.PathLike, seeds: int | N
     missing: dict[str, list[int]] = {}
     notes = []
     for experiment, seed in planned:
-        status = done_rule.inspect_run(contracts.run_dir(scale, experiment, seed, root),
-                              contracts.Identity(scale, experiment, seed))
+        status = RunFolder.of(scale, experiment, seed, root).inspect()
         if status.state == "complete":
             continue
         if status.state == "invalid":
@@ -134,10 +134,9 @@ def measure(job: Job, scale: str, staging: Path) -> dict | None:
     """A calibration entry from a finished job's run.json files."""
     records = []
     for seed in job.seeds:
-        path = staging / job.experiment / contracts.seed_dir_name(seed) / contracts.MANIFEST
         try:
-            records.append(json.loads(path.read_text()))
-        except (OSError, ValueError):
+            records.append(RunFolder(contracts.run_dir_in(staging, job.experiment, seed)).record())
+        except RunError:
             return None
     r = records[0]
     steps = int(r["config"]["agent"].get("env_steps") or _steps(job.experiment, scale))
@@ -211,7 +210,7 @@ def adopt(job: Job, scale: str, staging: Path, root: Path) -> list[str]:
     for seed in job.seeds:
         src = staging / job.experiment / contracts.seed_dir_name(seed)
         identity = contracts.Identity(scale, job.experiment, seed)
-        status = done_rule.inspect_run(src, identity)
+        status = RunFolder(src, identity).inspect()
         if not status.done:
             problems.append(status.describe())
             continue
@@ -378,14 +377,14 @@ def pack(jobs: list[Job], scale: str, root: Path, archive: Path, summary: dict,
     folders = []
     for job in sorted((j for j in jobs if j.state == "done"), key=lambda j: j.priority):
         for seed in job.seeds:
-            folder = Path(contracts.run_dir(scale, job.experiment, seed, root))
-            if done_rule.inspect_run(folder).done:
-                folders.append(folder)
-    base_files = [f / name for f in folders for name in (contracts.METRICS, contracts.MANIFEST)]
-    base_files += [f / contracts.EPISODE for f in folders if (f / contracts.EPISODE).is_file()]
+            run = RunFolder(contracts.run_dir(scale, job.experiment, seed, root))
+            if run.done:
+                folders.append(run)
+    base_files = [path for f in folders for path in (f.metrics_path, f.record_path)]
+    base_files += [f.episode_path for f in folders if f.episode_path.is_file()]
     if (root / scale / CALIBRATION).is_file():
         base_files.append(root / scale / CALIBRATION)
-    policies = [f / contracts.POLICY for f in folders if (f / contracts.POLICY).is_file()]
+    policies = [f.policy_path for f in folders if f.policy_path.is_file()]
     # Compressed sizes, for choosing the policies; the final archive is checked again.
     budget = max_bytes - 64 * 1024  # tar headers, campaign.json, gzip framing
     used = sum(len(zlib.compress(p.read_bytes(), 6)) + 1024 for p in base_files)
@@ -398,7 +397,7 @@ def pack(jobs: list[Job], scale: str, root: Path, archive: Path, summary: dict,
         else:
             left_out.append(str(p))
     while True:
-        contents = {"runs": [str(f) for f in folders], "policies_left_out": left_out, **summary}
+        contents = {"runs": [str(f.path) for f in folders], "policies_left_out": left_out, **summary}
         data = _tar_gz(base_files + kept, root, json.dumps(contents, indent=2))
         if len(data) <= max_bytes or not kept:
             break
