@@ -36,8 +36,11 @@ def test_cpu_scales_step_native_mujoco_and_name_their_figures(scale_name, figure
             assert cfg.task.backend == "host", name
             assert (cfg.depth, cfg.width) == (scale.max_depth, scale.max_width), name
             assert experiments.seeds_for(name, scale_name) == list(range(seeds))
-            # the CPU scales share one table of rollout and batch sizes
-            assert scale.agent_overrides == experiments.CPU_AGENT_OVERRIDES
+            # the CPU scales share CRL's sizes; PPO's batch keeps its steps under the limit
+            assert scale.agent_overrides["crl"] == experiments.CPU_CRL_OVERRIDES
+            if cfg.task and name.startswith("ppo"):
+                steps = cfg.num_minibatches * cfg.num_epochs * cfg.iterations_per_chunk * cfg.num_chunks
+                assert 0.5 * experiments.CPU_PPO_MAX_UPDATES <= steps <= experiments.CPU_PPO_MAX_UPDATES, name
     # The other scales keep MJX: the CPU scales are the one documented exception.
     for other in ("smoke", "gpu", "paper"):
         assert config.resolve("crl_2c_pd5", other).agent.task.backend == "mjx"

@@ -162,15 +162,32 @@ class Scale:
             object.__setattr__(self, "figures", tuple(self.figures))
 
 
-CPU_AGENT_OVERRIDES: dict = {
-    # 2,560 decisions per iteration: 4 minibatches of 640 (BuilderBench: 32 of 10,240).
-    "ppo": dict(backend="host", num_envs=64, unroll_length=40, num_minibatches=4),
+CPU_CRL_OVERRIDES: dict = dict(
     # 16 gradient steps of 256 pairs per iteration; 2,000 slots, 200 before learning.
-    "crl": dict(backend="host", num_envs=64, unroll_length=40, batch_size=256,
-                gradient_steps_per_iteration=16, buffer_capacity=2000, min_replay_size=200),
-}
-"""Rollout, batch and replay sizes of every CPU scale (`cpu`, `cpu3`): native MuJoCo
-(backend=host), batch and budget sizes only (losses, coefficients and r are the registry's)."""
+    backend="host", num_envs=64, unroll_length=40, batch_size=256,
+    gradient_steps_per_iteration=16, buffer_capacity=2000, min_replay_size=200)
+"""CRL's rollout, batch and replay sizes in every CPU scale (`cpu`, `cpu3`): native MuJoCo
+(backend=host); batch and budget sizes only (losses, coefficients and r are the registry's)."""
+
+CPU_PPO_MAX_UPDATES = 200
+"""The most PPO gradient steps (minibatches x epochs x iterations) a CPU scale's budget may
+hold. Measured at 2 cubes PD-5 (benchmarks/ppo_cpu_batch_sweep.py, docs/cpu.md "PPO's
+batch on a CPU"): at every batch tried, from 64 x 40 decisions in minibatches of 640 to
+1024 x 40 in minibatches of 10,240, with 1 to 8 epochs, PPO's evaluation peaks after about
+160-350 Adam steps and then collapses (entropy and reward fall, at 2 cubes below the
+untrained policy's), whatever the decisions per step; the old cpu batch took 1,280 steps in
+its 102,400 decisions. So each CPU scale sizes PPO's batch to its budget (envs, unroll,
+minibatches, epochs: never a loss or a coefficient) so that the whole run stays under this
+many steps, near where the sweep's curves peak."""
+
+
+def _cpu_overrides(ppo_envs: int, ppo_epochs: int) -> dict:
+    """A CPU scale's agent_overrides: CRL's shared sizes; PPO with `ppo_envs` x 40 decisions
+    an iteration in 4 minibatches, `ppo_epochs` epochs (its budget's share of
+    CPU_PPO_MAX_UPDATES)."""
+    return {"ppo": dict(backend="host", num_envs=ppo_envs, unroll_length=40, num_minibatches=4,
+                        num_epochs=ppo_epochs),
+            "crl": dict(CPU_CRL_OVERRIDES)}
 
 
 SCALES: dict[str, Scale] = {
@@ -252,7 +269,10 @@ SCALES: dict[str, Scale] = {
             runtime_minutes=30,
             mem_mb=8000,
             figures=("cpu_controls", "cpu_trends"),
-            agent_overrides=CPU_AGENT_OVERRIDES,
+            # PPO: 8 iterations (one per evaluation) of 320 x 40, 4 minibatches x 4 epochs =
+            # 128 steps (the old 64 x 40 x 8 epochs took 1,280 and collapsed after about 40k
+            # decisions).
+            agent_overrides=_cpu_overrides(ppo_envs=320, ppo_epochs=4),
             doc=("native MuJoCo (backend=host) and 2 x 256 towers, 102,400 decisions, 3 seeds, "
                  "64 evaluation episodes: "
                  "the agents learning on a 2-core CPU and the paper's trends at 2 cubes, as "
@@ -275,7 +295,8 @@ SCALES: dict[str, Scale] = {
             runtime_minutes=90,
             mem_mb=8000,
             figures=("cpu3_fig1",),
-            agent_overrides=CPU_AGENT_OVERRIDES,
+            # PPO: 50 iterations of 1,280 x 40, 4 minibatches x 1 epoch = 200 steps.
+            agent_overrides=_cpu_overrides(ppo_envs=1280, ppo_epochs=1),
             doc=("the paper's 3-cube PD-5 task (Figure 1) on native MuJoCo with 2 x 256 towers, "
                  "2.56M decisions (1.3% of the paper's), 5 seeds, 64 evaluation episodes"),
         ),
