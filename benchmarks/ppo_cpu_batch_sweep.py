@@ -12,7 +12,7 @@ every variant keeps the authors' 1,920 decisions per environment between hard re
 (variant, seed) is one `repro train --set ...` run folder under
 results/bench/ppo_batch_sweep/<variant>/seed<k>/ (its run.json names commit, config and
 device; the policy file is not kept). `summarize` reads their metrics.csv (and, for the
-old batch, the committed cpu runs of ppo_2c_pd5), writes results/bench/ppo_cpu_batch_sweep.csv
+old batch, the cpu scale's ppo_2c_pd5 runs of that batch), writes results/bench/ppo_cpu_batch_sweep.csv
 (one row per run) and docs/cpu.md's `ppo-sweep` block (one row per variant). A seed is
 *stable* when its last evaluation's reward and easy success are both within 20% of that
 seed's peak (issue 31's rule), judged at the cpu scale's budget (102,400 decisions) and at
@@ -61,8 +61,11 @@ VARIANTS: dict[str, dict[str, int]] = {
     "e1024_u40_m4_x8": dict(num_envs=1024, unroll_length=40, num_minibatches=4, num_epochs=8),
 }
 BASELINE = dict(num_envs=64, unroll_length=40, num_minibatches=4, num_epochs=8)
+BASELINE_NAME = "baseline_e64_u40_m4_x8"
 """BASELINE is the cpu scale's batch before issue 31 (BuilderBench: 2048 x 160, 32 minibatches,
-8 epochs); its row is read from the committed cpu runs of ppo_2c_pd5 (102,400 decisions)."""
+8 epochs); its folders under ROOT are the cpu scale's ppo_2c_pd5 runs of that batch (102,400
+decisions, one vmapped group of 3 seeds, commit 625bf31), copied there when the cpu scale's
+PPO runs were retrained with the new batch."""
 
 
 def sets(variant: str) -> list[str]:
@@ -111,10 +114,9 @@ def _within(series: pd.Series) -> tuple[float, float, bool]:
 
 def rows() -> pd.DataFrame:
     out = []
-    committed = REPO / "results" / SCALE / "runs" / EXPERIMENT
-    for variant, v in [("baseline_e64_u40_m4_x8", BASELINE), *VARIANTS.items()]:
+    for variant, v in [(BASELINE_NAME, BASELINE), *VARIANTS.items()]:
         for seed in SEEDS:
-            path = committed / f"seed{seed}" if variant.startswith("baseline") else folder(variant, seed)
+            path = folder(variant, seed)
             if not complete(path):
                 continue
             record = json.loads((path / "run.json").read_text())

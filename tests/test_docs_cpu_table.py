@@ -18,3 +18,24 @@ def test_docs_cpu_table_is_generated_from_the_committed_csvs():
                          capture_output=True, text=True, timeout=120, check=True).stdout
     assert block.strip() == out.strip(), (
         "docs/cpu.md's CPU table is stale: paste the output of `python benchmarks/cpu_table.py --per-cpu`")
+
+
+def test_ppo_sweep_table_and_csv_are_generated_from_the_sweep_runs():
+    """docs/cpu.md's ppo-sweep block and results/bench/ppo_cpu_batch_sweep.csv are what
+    `python benchmarks/ppo_cpu_batch_sweep.py summarize --write docs/cpu.md` makes of the
+    committed sweep run folders (results/bench/ppo_batch_sweep/) and cpu runs."""
+    import pandas as pd
+
+    check = subprocess.run([sys.executable, "benchmarks/ppo_cpu_batch_sweep.py", "summarize",
+                            "--check", "docs/cpu.md"], cwd=ROOT, capture_output=True, text=True,
+                           timeout=120)
+    assert check.returncode == 0, check.stderr[-2000:]
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    try:
+        import ppo_cpu_batch_sweep as sweep
+    finally:
+        sys.path.pop(0)
+    committed = pd.read_csv(sweep.CSV)
+    rebuilt = sweep.rows()
+    assert len(rebuilt) == len(committed) > 0
+    pd.testing.assert_frame_equal(rebuilt.reset_index(drop=True), committed, check_dtype=False)
