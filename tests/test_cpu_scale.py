@@ -66,6 +66,9 @@ def test_docs_cpu_summary_is_generated_from_the_committed_runs():
     out = subprocess.run([sys.executable, "-m", "repro.docgen.cpu_summary", "--check", "docs/cpu.md"],
                          cwd=REPO, capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
+    out = subprocess.run([sys.executable, "-m", "repro.docgen.cpu_summary", "readme", "--check",
+                          "README.md"], cwd=REPO, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
 
 
 @pytest.mark.slow

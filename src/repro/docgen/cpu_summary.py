@@ -14,6 +14,7 @@ produced:
     python -m repro.docgen.cpu_summary                    # print the block
     python -m repro.docgen.cpu_summary --check docs/cpu.md  # exit 1 when the page's block differs
     python -m repro.docgen.cpu_summary --write docs/cpu.md  # replace the page's block
+    python -m repro.docgen.cpu_summary readme --write README.md  # the README's cpu3 line
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from __future__ import annotations
 import csv
 import datetime
 import os
+import sys
 from pathlib import Path
 
 from repro import contracts, generated
@@ -145,11 +147,35 @@ def _verdicts(root, scale: str) -> list[str]:
     return out
 
 
+README_BLOCK = generated.Block("cpu3-verdicts")
+
+
+def readme_line(root: str | os.PathLike = contracts.RESULTS, scale: str = SCALE3) -> str:
+    """The README's one line on the cpu3 scale: runs complete and each claim's verdict."""
+    planned = run_plan.planned_runs(experiments.figures_for(scale), scale)
+    done = _complete(scale, root)
+    path = Path(contracts.claims_csv(scale, root))
+    verdicts = []
+    if path.is_file():
+        with path.open(newline="") as f:
+            verdicts = [f"{r['summary'].split(': ', 1)[-1]}: **{r['verdict']}**"
+                        for r in csv.DictReader(f) if r["claim"].startswith(f"{scale}_")]
+    sc = experiments.get_scale(scale)
+    fraction = 100 * sc.env_steps / experiments.get_scale("paper").env_steps
+    head = (f"`{scale}` (Figure 1's 3-cube PD-5 task, {sc.max_depth} x {sc.max_width} towers, "
+            f"{fraction:.1f}% of the paper's steps): {len(done)} of {len(planned)} runs complete")
+    return head + ("; " + "; ".join(verdicts) if verdicts else "; no claims judged yet") + "."
+
+
 def blocks(root: str | os.PathLike = contracts.RESULTS) -> tuple[str, str]:
     return block(root), block3(root)
 
 
 def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv[:1] == ["readme"]:
+        return generated.main(README_BLOCK, readme_line, "python -m repro.docgen.cpu_summary readme",
+                              "the README's line on the cpu3 scale", contracts.RESULTS, argv[1:])
     return generated.main((BLOCK, BLOCK3), blocks, "python -m repro.docgen.cpu_summary",
                           __doc__.splitlines()[0], contracts.RESULTS, argv)
 
