@@ -56,10 +56,10 @@ def test_cpu3_trains_figure_1s_three_cube_panel_for_its_budget():
         assert cfg.iterations_per_chunk * cfg.num_chunks * cfg.steps_per_iteration == scale.env_steps
 
 
-def _complete_runs() -> list[tuple[str, int]]:
-    return [(e, s) for f in experiments.figures_for(SCALE) for e in experiments.experiments_for(f)
-            for s in experiments.seeds_for(e, SCALE)
-            if done_rule.inspect_run(contracts.run_dir(SCALE, e, s, REPO / contracts.RESULTS)).state == "complete"]
+def _complete_runs(scale: str = SCALE) -> list[tuple[str, int]]:
+    return [(e, s) for f in experiments.figures_for(scale) for e in experiments.experiments_for(f)
+            for s in experiments.seeds_for(e, scale)
+            if done_rule.inspect_run(contracts.run_dir(scale, e, s, REPO / contracts.RESULTS)).state == "complete"]
 
 
 def test_docs_cpu_summary_is_generated_from_the_committed_runs():
@@ -72,27 +72,38 @@ def test_docs_cpu_summary_is_generated_from_the_committed_runs():
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(not COMMITTED.is_dir(), reason="no committed cpu-scale runs")
-def test_committed_cpu_runs_rebuild_the_figures_and_claims_without_training(tmp_path):
-    done = _complete_runs()
-    planned = sum(len(experiments.seeds_for(e, SCALE)) for f in experiments.figures_for(SCALE)
+@pytest.mark.parametrize("scale", ["cpu", "cpu3"])
+def test_committed_cpu_runs_rebuild_the_figures_and_claims_without_training(tmp_path, scale):
+    """`snakemake --config scale=<scale> train=false` over the committed runs rebuilds the
+    committed CSVs, claims and figures byte for byte (a rebuild leaves the tree clean). The
+    cpu scale's runs are all complete; cpu3's are trained over sessions, so it rebuilds what
+    is there."""
+    committed_runs = REPO / contracts.RESULTS / scale / contracts.RUNS
+    if not committed_runs.is_dir():
+        pytest.skip(f"no committed {scale} runs")
+    done = _complete_runs(scale)
+    planned = sum(len(experiments.seeds_for(e, scale)) for f in experiments.figures_for(scale)
                   for e in experiments.experiments_for(f))
-    assert len(done) == planned, f"{planned - len(done)} cpu runs are not complete"
+    if scale == SCALE:
+        assert len(done) == planned, f"{planned - len(done)} cpu runs are not complete"
     work = copy_workflow(tmp_path / "w")
-    shutil.copytree(COMMITTED, work / contracts.RESULTS / SCALE / contracts.RUNS)
-    result = snakemake(work, "--cores", "2", "--config", f"scale={SCALE}", "train=false",
+    shutil.copytree(committed_runs, work / contracts.RESULTS / scale / contracts.RUNS)
+    result = snakemake(work, "--cores", "2", "--config", f"scale={scale}", "train=false",
                        timeout=900)
     assert result.returncode == 0, result.stderr[-3000:]
-    for figure in experiments.figures_for(SCALE):
+    for figure in experiments.figures_for(scale):
         for ext in ("pdf", "png", "json"):
-            assert (work / "figures" / SCALE / f"{figure}.{ext}").is_file(), (figure, ext)
-        rebuilt = pd.read_csv(work / contracts.figure_csv(SCALE, figure))
-        committed = pd.read_csv(REPO / contracts.figure_csv(SCALE, figure))
+            rebuilt = work / "figures" / scale / f"{figure}.{ext}"
+            assert rebuilt.is_file(), (figure, ext)
+            assert rebuilt.read_bytes() == (REPO / "figures" / scale / f"{figure}.{ext}").read_bytes(), (
+                f"figures/{scale}/{figure}.{ext} is not what the committed runs draw")
+        rebuilt = pd.read_csv(work / contracts.figure_csv(scale, figure))
+        committed = pd.read_csv(REPO / contracts.figure_csv(scale, figure))
         key = ["experiment", "env_steps", "metric"]
         pd.testing.assert_frame_equal(rebuilt.sort_values(key).reset_index(drop=True),
                                       committed.sort_values(key).reset_index(drop=True))
     claims = ["claim", "verdict"]
-    rebuilt = pd.read_csv(work / contracts.claims_csv(SCALE))[claims]
-    committed = pd.read_csv(REPO / contracts.claims_csv(SCALE))[claims]
+    rebuilt = pd.read_csv(work / contracts.claims_csv(scale))[claims]
+    committed = pd.read_csv(REPO / contracts.claims_csv(scale))[claims]
     pd.testing.assert_frame_equal(rebuilt, committed)
-    assert rebuilt["claim"].str.startswith("cpu_").any(), "the cpu analogue claims are judged"
+    assert rebuilt["claim"].str.startswith(f"{scale}_").any(), f"the {scale} analogue claims are judged"
