@@ -4,7 +4,8 @@ from run folders, CSVs or the code, so no page holds a number, name or signature
 hand.
 
 One command line for each block's generator (`python -m repro.pipeline.status`,
-`python -m repro.docgen.cpu_summary`, `python -m repro.docgen.config_schema`, `python -m repro.interfaces`):
+`python -m repro.docgen.cpu_summary`, `python -m repro.docgen.config_schema`,
+`python -m repro.docgen.interface_docs`):
 
     python -m MODULE                  # print the block
     python -m MODULE --check FILE     # exit 1 when FILE's block differs
