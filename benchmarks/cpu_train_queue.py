@@ -11,8 +11,10 @@ trained). `--source` is a clean checkout of the commit to train (a `git worktree
 run.json names a commit without uncommitted changes and the code under training does not
 change while the working tree does; the run folders are written into `--repo`'s
 results/<scale>/runs/ and committed there, the results alone (`--no-commit`: not at all).
-Processes run under `nice`; `--latest-start HH:MM` starts no job after that time, so the
-queue ends inside a session.
+Processes run under `nice`, each pinned to a core of its own (`taskset`; `--no-pin` leaves
+them free): two unpinned runs on the 2-core machine trained at 520-660 decisions per second
+each, pinned at 1,000-1,300 (December 2026, StableCRL 3 cubes). `--latest-start HH:MM`
+starts no job after that time, so the queue ends inside a session.
 """
 
 from __future__ import annotations
@@ -65,6 +67,7 @@ def main() -> int:
     parser.add_argument("--scale", required=True)
     parser.add_argument("--parallel", type=int, default=2)
     parser.add_argument("--no-commit", action="store_true")
+    parser.add_argument("--no-pin", action="store_true", help="do not pin each job to a core")
     parser.add_argument("--latest-start", metavar="HH:MM",
                         help="start no job after this local time (the rest are listed as skipped)")
     parser.add_argument("jobs", nargs="+", type=parse_job)
@@ -77,6 +80,8 @@ def main() -> int:
     env = {**os.environ, "PYTHONPATH": str(source / "src"),
            "REPRO_JAX_CACHE": str(repo / ".jax_cache" / args.scale)}
     running: dict[tuple[str, str], subprocess.Popen] = {}
+    cores: dict[tuple[str, str], int] = {}
+    ncpu = os.cpu_count() or 1
     started = time.time()
     while queue or running:
         while queue and len(running) < args.parallel:
@@ -86,6 +91,10 @@ def main() -> int:
                 break
             name, seeds = queue.pop(0)
             cmd = ["nice", "-n", "5", *command(name, seeds, args.scale, out_root)]
+            if not args.no_pin:
+                core = min(set(range(ncpu)) - set(cores.values()), default=0)
+                cores[(name, seeds)] = core
+                cmd = ["taskset", "-c", str(core), *cmd]
             log(f"start {name}:{seeds}: {' '.join(cmd)}")
             running[(name, seeds)] = subprocess.Popen(
                 cmd, cwd=source, env=env, stdout=open(logs / f"{name}_{seeds}.log", "w"),
@@ -95,6 +104,7 @@ def main() -> int:
             if proc.poll() is None:
                 continue
             del running[(name, seeds)]
+            cores.pop((name, seeds), None)
             log(f"{name}:{seeds} exited {proc.returncode} after {(time.time() - started) / 60:.1f} min")
             if proc.returncode == 0 and not args.no_commit:
                 commit(repo, args.scale, name, seeds)
