@@ -33,6 +33,9 @@ from pathlib import Path
 import pandas as pd
 
 from repro import generated
+from repro.agents.agent_config import hard_reset_iterations, reference_hard_reset_decisions
+from repro.agents.ppo.config import PPOConfig
+from repro.registry.experiments import PEAK_TOLERANCE
 
 REPO = Path(__file__).resolve().parents[1]
 ROOT = REPO / "results" / "bench" / "ppo_batch_sweep"
@@ -46,8 +49,7 @@ NUM_EVALS = 21
 the cpu budget is the fifth."""
 SEEDS = (0, 1, 2)
 CPU_BUDGET = 102_400
-TOLERANCE = 0.2
-HARD_RESET_DECISIONS = 1920
+TOLERANCE = PEAK_TOLERANCE
 
 VARIANTS: dict[str, dict[str, int]] = {
     # name: num_envs, unroll_length, num_minibatches, num_epochs
@@ -73,7 +75,9 @@ def sets(variant: str) -> list[str]:
     # at most one evaluation per iteration (1024 envs: 40,960 decisions, 11 evaluations)
     chunks = min(NUM_EVALS - 1, ENV_STEPS // (v["num_envs"] * v["unroll_length"]))
     fields = dict(v, env_steps=ENV_STEPS, num_evals=chunks + 1,
-                  hard_reset_interval=max(1, round(HARD_RESET_DECISIONS / v["unroll_length"])))
+                  hard_reset_interval=hard_reset_iterations(
+                      reference_hard_reset_decisions(PPOConfig.num_envs, PPOConfig.unroll_length),
+                      v["unroll_length"]))
     return [item for k, val in fields.items() for item in ("--set", f"{k}={val}")]
 
 

@@ -23,7 +23,7 @@ comparisons (strict success, 0.02 m, may stay at its floor within the budget).
 
 from __future__ import annotations
 
-from repro.registry.experiments import SCALES
+from repro.registry.experiments import budget_label
 
 from . import claims as c
 
@@ -82,11 +82,8 @@ CPU3_FIGURE = "cpu3_fig1"
 
 
 def cpu3_label() -> str:
-    """'3 cubes PD-5, 2 x 256, 1.3% of the paper's steps': what a cpu3 verdict is about."""
-    scale = SCALES[CPU3]
-    fraction = 100 * scale.env_steps / SCALES["paper"].env_steps
-    return (f"3 cubes PD-5, {scale.max_depth} x {scale.max_width}, {fraction:.1f}% of the "
-            "paper's steps")
+    """'3 cubes PD-5, 2 x 256 towers, 1.3% of the paper's steps': what a cpu3 verdict is about."""
+    return f"3 cubes PD-5, {budget_label(CPU3)}"
 
 
 def cpu3_claims() -> list:

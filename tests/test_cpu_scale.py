@@ -38,7 +38,7 @@ def test_cpu_scales_step_native_mujoco_and_name_their_figures(scale_name, figure
             assert experiments.seeds_for(name, scale_name) == list(range(seeds))
             # the CPU scales share CRL's sizes; PPO's batch keeps its steps under the limit
             assert scale.agent_overrides["crl"] == experiments.CPU_CRL_OVERRIDES
-            if cfg.task and name.startswith("ppo"):
+            if experiments.get_experiment(name).agent == "ppo":
                 steps = cfg.num_minibatches * cfg.num_epochs * cfg.iterations_per_chunk * cfg.num_chunks
                 assert 0.5 * experiments.CPU_PPO_MAX_UPDATES <= steps <= experiments.CPU_PPO_MAX_UPDATES, name
     # The other scales keep MJX: the CPU scales are the one documented exception.

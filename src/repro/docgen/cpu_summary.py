@@ -34,8 +34,7 @@ BLOCK = generated.Block("cpu-summary")
 SCALE = "cpu"
 BLOCK3 = generated.Block("cpu3-summary")
 SCALE3 = "cpu3"
-PEAK_TOLERANCE = 0.2
-"""A run 'holds its peak' when its last reward is within 20% of its best (issue 31)."""
+PEAK_TOLERANCE = experiments.PEAK_TOLERANCE
 
 
 def _complete(scale: str, root) -> dict[tuple[str, int], done_rule.RunStatus]:
@@ -160,10 +159,8 @@ def readme_line(root: str | os.PathLike = contracts.RESULTS, scale: str = SCALE3
         with path.open(newline="") as f:
             verdicts = [f"{r['summary'].split(': ', 1)[-1]}: **{r['verdict']}**"
                         for r in csv.DictReader(f) if r["claim"].startswith(f"{scale}_")]
-    sc = experiments.get_scale(scale)
-    fraction = 100 * sc.env_steps / experiments.get_scale("paper").env_steps
-    head = (f"`{scale}` (Figure 1's 3-cube PD-5 task, {sc.max_depth} x {sc.max_width} towers, "
-            f"{fraction:.1f}% of the paper's steps): {len(done)} of {len(planned)} runs complete")
+    head = (f"`{scale}` (Figure 1's 3-cube PD-5 task, {experiments.budget_label(scale)}): "
+            f"{len(done)} of {len(planned)} runs complete")
     return head + ("; " + "; ".join(verdicts) if verdicts else "; no claims judged yet") + "."
 
 

@@ -181,6 +181,11 @@ minibatches, epochs: never a loss or a coefficient) so that the whole run stays 
 many steps, near where the sweep's curves peak."""
 
 
+PEAK_TOLERANCE = 0.2
+"""A run holds its peak when its last evaluation is within 20% of its best (issue 31's rule
+for PPO on a CPU; the sweep and docs/cpu.md's cpu3 table apply it)."""
+
+
 def _cpu_overrides(ppo_envs: int, ppo_epochs: int) -> dict:
     """A CPU scale's agent_overrides: CRL's shared sizes; PPO with `ppo_envs` x 40 decisions
     an iteration in 4 minibatches, `ppo_epochs` epochs (its budget's share of
@@ -278,30 +283,38 @@ SCALES: dict[str, Scale] = {
                  "the agents learning on a 2-core CPU and the paper's trends at 2 cubes, as "
                  "analogues"),
         ),
-        # The paper's own smallest task (Figure 1, 3 cubes PD-5) on the same machine and
-        # networks as `cpu` (issue 31). A one-seed probe of StableCRL's settings reached easy
-        # success 0.03 at 1.0M decisions and 0.27-0.31 at 2.3-2.5M (about 17 minutes alone on
-        # the 2-core machine), so the budget is 1,000 iterations of 64 envs x 40 decisions;
-        # 11 evaluations, one every 100 iterations. 5 seeds, the fewest at which a difference
-        # of two learning arms can clear Benjamini-Hochberg (docs/statistics.md).
-        Scale(
-            name="cpu3",
-            env_steps=2_560_000,
-            num_evals=11,
-            eval_episodes=64,
-            seeds=5,
-            max_width=256,
-            max_depth=2,
-            runtime_minutes=90,
-            mem_mb=8000,
-            figures=("cpu3_fig1",),
-            # PPO: 50 iterations of 1,280 x 40, 4 minibatches x 1 epoch = 200 steps.
-            agent_overrides=_cpu_overrides(ppo_envs=1280, ppo_epochs=1),
-            doc=("the paper's 3-cube PD-5 task (Figure 1) on native MuJoCo with 2 x 256 towers, "
-                 "2.56M decisions (1.3% of the paper's), 5 seeds, 64 evaluation episodes"),
-        ),
     )
 }
+
+# The paper's own smallest task (Figure 1, 3 cubes PD-5) on the cpu scale's machine settings
+# (issue 31): native MuJoCo, 2 x 256 towers, CRL's rollout, batch and replay, 64 evaluation
+# episodes. A one-seed probe of StableCRL's settings reached easy success 0.03 at 1.0M
+# decisions and 0.27-0.31 at 2.3-2.5M (about 17 minutes alone on the 2-core machine), so the
+# budget is 1,000 CRL iterations of 64 envs x 40 decisions, 11 evaluations (one every 100
+# iterations); 5 seeds (the issue's minimum for CRL and StableCRL).
+SCALES["cpu3"] = dataclasses.replace(
+    SCALES["cpu"],
+    name="cpu3",
+    env_steps=2_560_000,
+    num_evals=11,
+    seeds=5,
+    runtime_minutes=90,
+    figures=("cpu3_fig1",),
+    # PPO: 50 iterations of 1,280 x 40, 4 minibatches x 1 epoch = 200 steps.
+    agent_overrides=_cpu_overrides(ppo_envs=1280, ppo_epochs=1),
+    doc=("the paper's 3-cube PD-5 task (Figure 1) on native MuJoCo with 2 x 256 towers, "
+         "2.56M decisions (1.3% of the paper's), 5 seeds, 64 evaluation episodes"),
+)
+
+
+def budget_label(scale: str) -> str:
+    """'2 x 256 towers, 1.3% of the paper's steps': the network cap and budget fraction a
+    verdict at a reduced scale is about."""
+    sc, paper = SCALES[scale], SCALES["paper"]
+    return (f"{sc.max_depth} x {sc.max_width} towers, "
+            f"{100 * sc.env_steps / paper.env_steps:.1f}% of the paper's steps")
+
+
 
 
 def _stablecrl(**kw) -> dict:
