@@ -19,7 +19,7 @@ Two sources, in this order of preference:
 Whether a seed's run counts is `repro.runs.done_rule`'s rule (the one definition every stage uses):
 only a **complete** run folder is read (`seed_problem` says why another is not). A seed
 that diverged keeps its last finite values in place of its later non-finite ones
-(`repro.runs.metrics_io.carry_forward`, as the figure CSVs do), and the verdict's reason names it.
+(`repro.runs.formats.carry_forward`, as the figure CSVs do), and the verdict's reason names it.
 
 Besides final performance, `Results.arm(..., at="start")` gives the arm at its first
 evaluation (before training): a positive control "learns" when its final value is
@@ -35,7 +35,7 @@ from pathlib import Path
 import pandas as pd
 
 from repro import contracts
-from repro.runs import done_rule, metrics_io
+from repro.runs import done_rule, formats
 from repro.registry.experiments import Scale, figures_of
 
 from .stats import LOG_METRICS, RULE, Arm, Rule, final_window, on_scale, safe_mean, summarise
@@ -134,7 +134,7 @@ class Results:
         for seed, status in sorted(seeds.items()):
             why = seed_problem(status, metric)
             if not why:
-                metrics, flags = metrics_io.carry_forward(status.metrics)
+                metrics, flags = formats.carry_forward(status.metrics)
                 pairs = [(r["env_steps"], r[metric], f) for r, f in
                          zip(metrics.rows, flags.get(metric, [False] * len(metrics.rows)))]
                 pairs = [p for p in pairs if p[1] is not None]

@@ -20,7 +20,7 @@ import pandas as pd
 from paper_checks import RULE, final_window, power
 from paper_checks.stats import ACCURACY_METRICS, RATE_METRICS, floor_sd
 from repro import contracts
-from repro.runs import metrics_io, publishing
+from repro.runs import formats, publishing
 from repro.registry.experiments import FIGURES, SCALES, seeds_for
 
 PAPER = SCALES["paper"]
@@ -84,7 +84,7 @@ def publish(root: Path, scale, name: str, seed: int, columns: dict[str, list[flo
     # Synthetic files need no durability: skipping fsync makes a world ~10x faster to write.
     with mock.patch.object(os, "fsync", lambda fd: None):
         publishing.publish(contracts.run_dir(scale.name, name, seed, root),
-                     {contracts.METRICS: metrics_io.metrics_csv(rows, order)},
+                     {contracts.METRICS: formats.metrics_csv(rows, order)},
                      {"scale": scale.name, "experiment": name, "seed": seed, "num_evals": len(steps)})
 
 

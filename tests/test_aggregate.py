@@ -7,7 +7,7 @@ import pytest
 
 from repro.pipeline import aggregate, run_plan
 from repro import contracts
-from repro.runs import publishing, run_layout
+from repro.runs import formats, publishing
 from repro.registry.experiments import EXPERIMENTS, FIGURES, SCALES, experiments_for, seeds_for
 
 SMOKE = SCALES["smoke"]
@@ -121,15 +121,15 @@ def test_diverged_seed_keeps_its_last_finite_value_and_is_named(tmp_path, capsys
 
 def test_only_complete_runs_of_one_scale_each_once(tmp_path):
     good = write_run(tmp_path, "smoke", "crl_4c_pd5", 0)
-    with pytest.raises(run_layout.RunError, match="given twice"):
+    with pytest.raises(formats.RunError, match="given twice"):
         aggregate.figure_table("fig6", [good, f"{good}/metrics.csv"])
     other = write_run(tmp_path, "gpu", "crl_4c_pd5", 1, steps=[0, 1000, SCALES["gpu"].env_steps])
-    with pytest.raises(run_layout.RunError, match="several scales"):
+    with pytest.raises(formats.RunError, match="several scales"):
         aggregate.figure_table("fig6", [good, other])
-    with pytest.raises(run_layout.RunError, match="of scale gpu, not smoke"):
+    with pytest.raises(formats.RunError, match="of scale gpu, not smoke"):
         aggregate.figure_table("fig6", [other], scale="smoke")
     short = write_run(tmp_path, "smoke", "crl_4c_pd5", 2, steps=[0, 1000], done=False)  # budget
-    with pytest.raises(run_layout.RunError, match=r"incomplete.*reached 1,000 of the smoke scale's 4,000"):
+    with pytest.raises(formats.RunError, match=r"incomplete.*reached 1,000 of the smoke scale's 4,000"):
         aggregate.figure_table("fig6", [good, short])
 
 

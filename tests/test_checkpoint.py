@@ -23,7 +23,7 @@ import numpy as np
 import optax
 import pytest
 
-from repro.runs import checkpoint, run_layout
+from repro.runs import checkpoint, formats
 from repro import contracts
 from repro.runs.checkpoint import CheckpointWarning
 
@@ -289,7 +289,7 @@ def _finish(experiment: str, out, env) -> str:
 
 
 def _kill_after_first_checkpoint(experiment: str, out, env) -> None:
-    ckpt = out / run_layout.CHECKPOINT_NAME
+    ckpt = out / formats.CHECKPOINT_NAME
     proc = subprocess.Popen(_train_command(experiment, out), env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 1800
@@ -327,20 +327,20 @@ def test_killed_run_resumes_to_the_same_metrics(tmp_path, experiment):
     _kill_after_first_checkpoint(experiment, resumed, env)
     # A killed run publishes nothing: its rows so far are staged (repro.runs.publishing).
     assert not (resumed / "run.json").exists()
-    header, rows = _metrics_rows(run_layout.staging_dir(resumed))
-    assert json.loads((run_layout.staging_dir(resumed) / "run.json").read_text())["status"] == "running"
+    header, rows = _metrics_rows(formats.staging_dir(resumed))
+    assert json.loads((formats.staging_dir(resumed) / "run.json").read_text())["status"] == "running"
     expected_header, expected_rows = _metrics_rows(uninterrupted)
     assert len(rows) < len(expected_rows), "killed too late: nothing left to resume"
     # The same killed folder, with its checkpoint cut short (a partial write).
     shutil.copytree(resumed, restarted)
-    ckpt = restarted / run_layout.CHECKPOINT_NAME
+    ckpt = restarted / formats.CHECKPOINT_NAME
     ckpt.write_bytes(ckpt.read_bytes()[: ckpt.stat().st_size // 2])
 
     log = _finish(experiment, resumed, env)
     assert "resumed after chunk" in log, log[-3000:]
     assert json.loads((resumed / "run.json").read_text())["resumed_from_chunk"] == len(rows) - 1
     assert _without_timing(*_metrics_rows(resumed)) == _without_timing(expected_header, expected_rows)
-    assert not (resumed / run_layout.CHECKPOINT_NAME).exists()  # removed once the run is complete
+    assert not (resumed / formats.CHECKPOINT_NAME).exists()  # removed once the run is complete
 
     log = _finish(experiment, restarted, env)
     assert "CheckpointWarning" in log and "not used" in log, log[-3000:]

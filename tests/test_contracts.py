@@ -14,7 +14,7 @@ import pytest
 import yaml
 
 from repro import contracts
-from repro.runs import done_rule, metrics_io, publishing
+from repro.runs import done_rule, formats, publishing
 from repro.registry import experiments
 from repro.contracts import Identity, RunPathError
 
@@ -196,10 +196,10 @@ def test_bench_rows_carry_the_version_columns():
 def test_metrics_csv_starts_with_the_shared_columns(tmp_path):
     rows = [{"env_steps": 0, "raw_steps": 0, "reward": 0.0, "success": 0.0, "easy_success": 0.0,
              "sps": None, "extra": 1.0}]
-    text = metrics_io.metrics_csv(rows, [*contracts.SHARED_COLUMNS, "extra"])
+    text = formats.metrics_csv(rows, [*contracts.SHARED_COLUMNS, "extra"])
     assert text.splitlines()[0].split(",")[:len(contracts.SHARED_COLUMNS)] == list(contracts.SHARED_COLUMNS)
-    with pytest.raises(metrics_io.MetricsError, match="lacks the shared columns"):
-        metrics_io.parse_metrics("env_steps,reward\n0,1\n")
+    with pytest.raises(formats.MetricsError, match="lacks the shared columns"):
+        formats.parse_metrics("env_steps,reward\n0,1\n")
 
 
 # ---------------------------------------------------------------- the done rule

@@ -50,7 +50,7 @@ import pytest
 import helpers
 from helpers import REPO, copy_workflow, run_cli
 from repro.pipeline import aggregate, plots, provenance
-from repro.runs import checkpoint, done_rule, metrics_io, publishing, run_json, run_layout, run_request
+from repro.runs import checkpoint, done_rule, formats, publishing, run_request
 from repro import contracts
 from repro.registry import experiments
 from repro.driver import training
@@ -167,15 +167,15 @@ def fig4_world(tmp_path_factory) -> Path:
     synthetic(work, "crl_4c_pd1", 0, identity=contracts.Identity(SCALE, "crl_4c_pd5", 1))
     staged = Path(contracts.run_dir(SCALE, "crl_4c_pd1", 1, work / "results"))
     with publishing.locked(staged):
-        publishing.stage(staged, {contracts.METRICS: metrics_io.metrics_csv(smoke_rows()[:2], list(contracts.SHARED_COLUMNS))},
+        publishing.stage(staged, {contracts.METRICS: formats.metrics_csv(smoke_rows()[:2], list(contracts.SHARED_COLUMNS))},
                    {"experiment": "crl_4c_pd1", "seed": 1, "scale": SCALE})
-    (staged / run_layout.CHECKPOINT_NAME).write_bytes(b"state")
+    (staged / formats.CHECKPOINT_NAME).write_bytes(b"state")
     legacy = Path(contracts.run_dir(SCALE, "crl_4c_raw", 0, work / "results"))
     legacy.mkdir(parents=True)
-    (legacy / "metrics.csv").write_text(metrics_io.metrics_csv(smoke_rows()[:2], list(contracts.SHARED_COLUMNS)))
+    (legacy / "metrics.csv").write_text(formats.metrics_csv(smoke_rows()[:2], list(contracts.SHARED_COLUMNS)))
     (legacy / "run.json").write_text(json.dumps({"experiment": "crl_4c_raw", "seed": 0,
                                                  "scale": SCALE, "status": "running"}))
-    (legacy / run_layout.CHECKPOINT_NAME).write_bytes(b"state")
+    (legacy / formats.CHECKPOINT_NAME).write_bytes(b"state")
     synthetic(work, "crl_4c_raw", 1, rows=smoke_rows(reward=(0.3, math.nan, math.nan)))
     synthetic(work, "crl_4c_pd5", 0)
     synthetic(work, "crl_4c_pd5", 1, rows=smoke_rows(reward=(0.2, 0.5, 1.1)))
@@ -285,7 +285,7 @@ def test_diverged_seed_is_named_in_provenance_and_figure(tmp_path):
     folders = [synthetic(tmp_path, "crl_4c_pd5", 0),
                synthetic(tmp_path, "crl_4c_pd5", 1, rows=smoke_rows(reward=(0.2, math.inf, math.nan)))]
     status = done_rule.inspect_run(folders[1])
-    assert status.done and status.diverged == metrics_io.Divergence(BUDGET // 2, ("reward",))
+    assert status.done and status.diverged == formats.Divergence(BUDGET // 2, ("reward",))
     table = aggregate.figure_table("fig5", folders)
     fig, record = plots.draw_training_figure("fig5", table, SCALE)
     assert record["diverged"] == ["crl_4c_pd5 seed 1"]
@@ -326,27 +326,27 @@ def test_checkpoint_of_another_config_is_refused_naming_the_fields(tmp_path, no_
     config = config_of()
     folder = tmp_path / "run"
     folder.mkdir()
-    ckpt = folder / run_layout.CHECKPOINT_NAME
+    ckpt = folder / formats.CHECKPOINT_NAME
     checkpoint.save(ckpt, {"w": np.zeros(3, np.float32)},
-                    {"fingerprint": run_json.fingerprint(resolved(config), 0), "chunks": 1})
+                    {"fingerprint": formats.fingerprint(resolved(config), 0), "chunks": 1})
     saved = ckpt.read_bytes()
-    with pytest.raises(run_layout.RunError, match=r"checkpoint of another config \(seed 0 != 1\)"):
+    with pytest.raises(formats.RunError, match=r"checkpoint of another config \(seed 0 != 1\)"):
         training.run(config, 1, folder, progress=None)
     wider = {**config, "agent": {**config["agent"], "width": 64}}
-    with pytest.raises(run_layout.RunError, match=r"agent\.width 32 != 64"):
+    with pytest.raises(formats.RunError, match=r"agent\.width 32 != 64"):
         training.run(wider, 0, folder, progress=None)
-    assert ckpt.read_bytes() == saved and not (folder / run_layout.LOCK).exists()
+    assert ckpt.read_bytes() == saved and not (folder / formats.LOCK).exists()
 
 
 def test_staged_run_of_another_config_is_refused(tmp_path):
     folder = tmp_path / "run"
     with publishing.locked(folder):
         publishing.stage(folder, {contracts.METRICS: "env_steps\n"}, {"config": config_of(), "seed": 3})
-        with pytest.raises(run_layout.RunError, match=r"staged run of another config \(seed 3 != 0"):
-            publishing.claim(folder, contracts.Identity(SCALE, EXPERIMENT, 0), run_json.fingerprint(config_of(), 0))
-        publishing.claim(folder, contracts.Identity(SCALE, EXPERIMENT, 0), run_json.fingerprint(config_of(), 0),
+        with pytest.raises(formats.RunError, match=r"staged run of another config \(seed 3 != 0"):
+            publishing.claim(folder, contracts.Identity(SCALE, EXPERIMENT, 0), formats.fingerprint(config_of(), 0))
+        publishing.claim(folder, contracts.Identity(SCALE, EXPERIMENT, 0), formats.fingerprint(config_of(), 0),
                    force=True)
-    assert not run_layout.staging_dir(folder).exists()
+    assert not formats.staging_dir(folder).exists()
 
 
 # ---------------------------------------------------------------- 5. one writer
@@ -367,7 +367,7 @@ def test_second_writer_is_refused_by_the_lock(tmp_path, capsys, no_compile):
         code, err = run_cli(capsys, "train", "--experiment", EXPERIMENT, "--seed", "0",
                             "--scale", SCALE, "--out", str(folder))
         assert code == 2 and f"being written by another process (pid {holder.pid})" in err
-        with pytest.raises(run_layout.RunLocked):
+        with pytest.raises(formats.RunLocked):
             with publishing.locked(folder):
                 pass
     finally:
@@ -375,7 +375,7 @@ def test_second_writer_is_refused_by_the_lock(tmp_path, capsys, no_compile):
         holder.wait(timeout=30)
     with publishing.locked(folder):  # released with its holder's death
         pass
-    assert not (folder / run_layout.LOCK).exists()
+    assert not (folder / formats.LOCK).exists()
 
 
 # ---------------------------------------------------------------- 6. seeds
@@ -431,15 +431,15 @@ def test_outputs_honour_the_umask(tmp_path, mask):
     ("", "empty (no header, no evaluations)"),
     (",".join(contracts.SHARED_COLUMNS) + "\n", "a header and no evaluations"),
     ("env_steps,reward\n0,1.0\n", "lacks the shared columns"),
-    (metrics_io.metrics_csv(smoke_rows() + smoke_rows()[-1:], list(contracts.SHARED_COLUMNS)),
+    (formats.metrics_csv(smoke_rows() + smoke_rows()[-1:], list(contracts.SHARED_COLUMNS)),
      "duplicated evaluations at env_steps [4000]"),
-    (metrics_io.metrics_csv(smoke_rows(), list(contracts.SHARED_COLUMNS)).replace("0.4", "lots"), "'lots' is not a number"),
+    (formats.metrics_csv(smoke_rows(), list(contracts.SHARED_COLUMNS)).replace("0.4", "lots"), "'lots' is not a number"),
 ], ids=["empty", "header-only", "columns", "duplicated-rows", "text"])
 def test_malformed_metrics_are_errors_naming_the_file(tmp_path, capsys, text, says):
     folder = synthetic(tmp_path, EXPERIMENT, 0)
     (folder / "metrics.csv").write_text(text)
     manifest = json.loads((folder / "run.json").read_text())
-    manifest["files"]["metrics.csv"] = run_json.sha256_file(folder / "metrics.csv")
+    manifest["files"]["metrics.csv"] = formats.sha256_file(folder / "metrics.csv")
     (folder / "run.json").write_text(json.dumps(manifest))
     status = done_rule.inspect_run(folder)
     assert status.state == "invalid" and says in status.reasons[0] and str(folder) in status.reasons[0]
@@ -450,13 +450,13 @@ def test_malformed_metrics_are_errors_naming_the_file(tmp_path, capsys, text, sa
 
 def test_a_seed_given_twice_counts_once_or_not_at_all(tmp_path):
     folder = synthetic(tmp_path, "crl_4c_pd5", 0)
-    with pytest.raises(run_layout.RunError, match="given twice"):
+    with pytest.raises(formats.RunError, match="given twice"):
         aggregate.figure_table("fig5", [folder, folder / "metrics.csv"])
 
 
 def test_edited_metrics_no_longer_match_the_manifest(tmp_path):
     folder = synthetic(tmp_path, EXPERIMENT, 0)
-    (folder / "metrics.csv").write_text(metrics_io.metrics_csv(smoke_rows(reward=(9, 9, 9)), list(contracts.SHARED_COLUMNS)))
+    (folder / "metrics.csv").write_text(formats.metrics_csv(smoke_rows(reward=(9, 9, 9)), list(contracts.SHARED_COLUMNS)))
     status = done_rule.inspect_run(folder)
     assert status.state == "incomplete" and "not the file run.json lists" in status.reasons[0]
 
@@ -550,7 +550,7 @@ def _state(folder: Path, expected: list[dict]) -> str:
     status = done_rule.inspect_run(folder, contracts.Identity(SCALE, EXPERIMENT, 0))
     assert status.state in ("absent", "incomplete", "complete"), status.describe()
     if status.done:
-        assert metrics_io.timing_free(status.metrics) == expected, "a complete run that differs"
+        assert formats.timing_free(status.metrics) == expected, "a complete run that differs"
     return status.state
 
 
@@ -562,7 +562,7 @@ def _next_is_recovery(folder: Path) -> bool:
 
 def test_kill_9_at_random_points_never_leaves_a_wrong_run(reference, hook_dir, tmp_path):
     ref_folder, events = reference
-    expected = metrics_io.timing_free(metrics_io.read_metrics(ref_folder / "metrics.csv"))
+    expected = formats.timing_free(formats.read_metrics(ref_folder / "metrics.csv"))
     # The publish step: from the staging of the final files to the last write into the folder.
     end = events.index("unlink checkpoint.ckpt")
     publish_at = max(i for i in range(end) if events[i] == "replace .staging/metrics.csv")
@@ -629,9 +629,9 @@ def test_publish_interrupted_anywhere_is_whole_or_recoverable(reference, tmp_pat
                                                               over_old_run):
     ref_folder, _ = reference
     files = {p.name: p.read_bytes() for p in ref_folder.iterdir() if p.name != contracts.MANIFEST}
-    record = {k: v for k, v in run_json.read_record(ref_folder / contracts.MANIFEST).items()
+    record = {k: v for k, v in formats.read_record(ref_folder / contracts.MANIFEST).items()
               if k not in ("status", "files")}
-    new = metrics_io.timing_free(metrics_io.read_metrics(ref_folder / contracts.METRICS))
+    new = formats.timing_free(formats.read_metrics(ref_folder / contracts.METRICS))
     old_rows = smoke_rows()
 
     def prepared(k: int) -> Path:
@@ -639,7 +639,7 @@ def test_publish_interrupted_anywhere_is_whole_or_recoverable(reference, tmp_pat
         if over_old_run:
             publishing.write_run(folder, contracts.Identity(SCALE, EXPERIMENT, 0), old_rows)
         folder.mkdir(parents=True, exist_ok=True)
-        (folder / run_layout.CHECKPOINT_NAME).write_bytes(b"state")
+        (folder / formats.CHECKPOINT_NAME).write_bytes(b"state")
         return folder
 
     counted = prepared(0)
@@ -658,9 +658,9 @@ def test_publish_interrupted_anywhere_is_whole_or_recoverable(reference, tmp_pat
         status = done_rule.inspect_run(folder)
         assert status.state in ("incomplete", "complete"), (k, status.describe())
         if status.done:  # the old run whole, or the new one whole: never a mix
-            assert metrics_io.timing_free(status.metrics) in (new, metrics_io.timing_free(
-                metrics_io.parse_metrics(metrics_io.metrics_csv(old_rows, list(contracts.SHARED_COLUMNS))))), k
+            assert formats.timing_free(status.metrics) in (new, formats.timing_free(
+                formats.parse_metrics(formats.metrics_csv(old_rows, list(contracts.SHARED_COLUMNS))))), k
         states.add(status.state)
         publishing.finish_publish(folder) or publishing.publish(folder, files, record)  # what a restart does
-        assert done_rule.inspect_run(folder).done and metrics_io.timing_free(done_rule.inspect_run(folder).metrics) == new, k
+        assert done_rule.inspect_run(folder).done and formats.timing_free(done_rule.inspect_run(folder).metrics) == new, k
     assert "incomplete" in states

@@ -14,7 +14,7 @@ import pytest
 
 from repro.gpu import calibration
 from repro import cli, contracts
-from repro.runs import done_rule, metrics_io, publishing, run_json, run_layout
+from repro.runs import done_rule, formats, publishing
 from repro.registry import experiments
 from repro.pipeline import run_plan
 from repro.driver import training
@@ -125,8 +125,8 @@ def test_rates_outside_0_1_are_invalid(tmp_path, column, value):
     folder = complete_run(tmp_path)
     table = rows()
     table[-1][column] = value
-    (folder / contracts.METRICS).write_text(metrics_io.metrics_csv(table, list(contracts.SHARED_COLUMNS)))
-    rewrite_record(folder, files={contracts.METRICS: run_json.sha256_file(folder / contracts.METRICS)})
+    (folder / contracts.METRICS).write_text(formats.metrics_csv(table, list(contracts.SHARED_COLUMNS)))
+    rewrite_record(folder, files={contracts.METRICS: formats.sha256_file(folder / contracts.METRICS)})
     status = done_rule.inspect_run(folder)
     assert status.state == "invalid"
     assert f"line 4, column {column}" in status.reasons[0] and "[0, 1]" in status.reasons[0]
@@ -138,12 +138,12 @@ def test_an_empty_shared_metric_cell_is_invalid(tmp_path, column):
     from repro.pipeline import aggregate
 
     folder = complete_run(tmp_path)
-    text = metrics_io.metrics_csv(rows(), list(contracts.SHARED_COLUMNS)).splitlines()
+    text = formats.metrics_csv(rows(), list(contracts.SHARED_COLUMNS)).splitlines()
     header = text[0].split(",")
     last = text[-1].split(",")
     last[header.index(column)] = ""
     (folder / contracts.METRICS).write_text("\n".join(text[:-1] + [",".join(last)]) + "\n")
-    rewrite_record(folder, files={contracts.METRICS: run_json.sha256_file(folder / contracts.METRICS)})
+    rewrite_record(folder, files={contracts.METRICS: formats.sha256_file(folder / contracts.METRICS)})
     status = done_rule.inspect_run(folder)
     assert status.state == "invalid", status.reasons
     assert f"metrics.csv: line 4, column {column}: empty" in status.reasons[0]
@@ -151,8 +151,8 @@ def test_an_empty_shared_metric_cell_is_invalid(tmp_path, column):
         aggregate.figure_table_and_notes("fig4", [folder])
     # the row before training may leave sps empty: that is "not measured", not broken
     table = rows()
-    assert table[0]["sps"] is None and metrics_io.parse_metrics(
-        metrics_io.metrics_csv(table, list(contracts.SHARED_COLUMNS))).rows[0]["sps"] is None
+    assert table[0]["sps"] is None and formats.parse_metrics(
+        formats.metrics_csv(table, list(contracts.SHARED_COLUMNS))).rows[0]["sps"] is None
 
 
 # FAULT: a complete seed whose last evaluation has `reward` NaN (manifest updated) | named diverged in every metric of the figure CSV, the log, and provenance
@@ -274,7 +274,7 @@ def run_with_policy(root: Path, policy: bytes = b"the kept policy") -> Path:
     body = {"experiment": EXPERIMENT, "seed": 0, "scale": SCALE, "num_evals": 3,
             "columns": list(contracts.SHARED_COLUMNS)}
     with publishing.locked(folder):
-        publishing.publish(folder, {contracts.METRICS: metrics_io.metrics_csv(rows(), list(contracts.SHARED_COLUMNS)),
+        publishing.publish(folder, {contracts.METRICS: formats.metrics_csv(rows(), list(contracts.SHARED_COLUMNS)),
                               "policy.msgpack": policy}, body)
     assert done_rule.inspect_run(folder).done
     return folder
@@ -400,7 +400,7 @@ def test_import_replaces_a_complete_run_only_if_identical_or_forced(tmp_path, ca
     src = tmp_path / "other" / "results"
     new = Path(contracts.run_dir(SCALE, EXPERIMENT, 0, src))
     with publishing.locked(new):
-        publishing.publish(new, {contracts.METRICS: metrics_io.metrics_csv(rows(success=(0.0, 0.5, 0.9)),
+        publishing.publish(new, {contracts.METRICS: formats.metrics_csv(rows(success=(0.0, 0.5, 0.9)),
                                                           list(contracts.SHARED_COLUMNS)),
                            "policy.msgpack": b"the new policy"},
                      {"experiment": EXPERIMENT, "seed": 0, "scale": SCALE, "num_evals": 3})
@@ -449,13 +449,13 @@ def test_adopt_never_touches_a_locked_folder(tmp_path):
     assert publishing.write_run(src, Identity(SCALE, EXPERIMENT, 0), rows()).done
     dst = Path(contracts.run_dir(SCALE, EXPERIMENT, 0, root))
     with publishing.locked(dst):
-        (dst / run_layout.CHECKPOINT_NAME).write_bytes(b"a live run's state")
+        (dst / formats.CHECKPOINT_NAME).write_bytes(b"a live run's state")
         problems = campaign.adopt(campaign.Job(EXPERIMENT, [0], 0), SCALE, staging, root)
         assert problems and "being written by another process" in problems[0]
-        assert (dst / run_layout.CHECKPOINT_NAME).read_bytes() == b"a live run's state"
+        assert (dst / formats.CHECKPOINT_NAME).read_bytes() == b"a live run's state"
         assert not (dst / contracts.MANIFEST).exists()
     assert campaign.adopt(campaign.Job(EXPERIMENT, [0], 0), SCALE, staging, root) == []
-    assert done_rule.inspect_run(dst).done and not (dst / run_layout.CHECKPOINT_NAME).exists()
+    assert done_rule.inspect_run(dst).done and not (dst / formats.CHECKPOINT_NAME).exists()
 
 
 FAKE_JOB = """
@@ -623,18 +623,18 @@ def test_resume_under_other_code_is_refused_unless_allowed(tmp_path, monkeypatch
     monkeypatch.setattr(training, "make_agent", build)
     config = run_config.resolve(EXPERIMENT, SCALE).to_dict()
     out = tmp_path / "variant"
-    path = out / run_layout.CHECKPOINT_NAME
+    path = out / formats.CHECKPOINT_NAME
     other = {"commit": "0123456789abcdef", "source": "sha256:" + "ab" * 32}
 
     def write_checkpoint():
         out.mkdir(exist_ok=True)
         checkpoint.save(path, {"x": np.zeros(1)}, {
             "config_hash": checkpoint.config_hash({"config": config, "seed": 0}),
-            "fingerprint": run_json.fingerprint(config, 0), "seed": 0, "chunks": 1, "rows": [],
+            "fingerprint": formats.fingerprint(config, 0), "seed": 0, "chunks": 1, "rows": [],
             "wall_s": 1.0, "code": other, "code_history": [{"chunk": 0, **other}]})
 
     write_checkpoint()
-    with pytest.raises(run_layout.RunError) as err:
+    with pytest.raises(formats.RunError) as err:
         training.run(config, 0, out, progress=None)
     now = training.code_identity()
     assert "written by commit 0123456789ab, source sha256:ababababab" in str(err.value)
@@ -642,7 +642,7 @@ def test_resume_under_other_code_is_refused_unless_allowed(tmp_path, monkeypatch
     assert "--allow-code-change" in str(err.value) and path.exists()
     with pytest.raises(Built):
         training.run(config, 0, out, progress=None, allow_code_change=True)
-    history = training.check_checkpoint(path, run_json.fingerprint(config, 0), "", False, True)
+    history = training.check_checkpoint(path, formats.fingerprint(config, 0), "", False, True)
     assert history == [{"chunk": 0, **other}, {"chunk": 1, **now}]
     with pytest.raises(Built):
         training.run(config, 0, out, progress=None, force=True)

@@ -29,7 +29,7 @@ ALLOWED_LOCAL = {
 LIGHT = ("repro.cli", "repro.contracts", "repro.runs.done_rule", "repro.runs.publishing", "repro.pipeline.run_plan",
          "repro.runs.run_request", "repro.runs.preflight", "repro.gpu.archive", "repro.gpu.calibration",
          "repro.registry.experiments", "repro.registry.figures", "repro.pipeline.captions", "repro.agents.agent_config",
-         "repro.task", "repro.runs.run_json", "repro.runs.folder",
+         "repro.task", "repro.runs.formats", "repro.runs.folder",
          "repro.pipeline.status")
 """Modules the Snakefile, the fast commands and the GPU slot wrapper import: no JAX, MuJoCo,
 flax or pandas behind them."""

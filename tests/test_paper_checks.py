@@ -486,7 +486,7 @@ def test_unfinished_runs_are_not_testable(tmp_path):
 
 
 def test_a_diverged_seed_carries_its_last_finite_value_and_is_named(tmp_path):
-    """repro.runs.metrics_io's divergence rule, as in the figure CSVs: not dropped, not silently kept."""
+    """repro.runs.formats's divergence rule, as in the figure CSVs: not dropped, not silently kept."""
     claim = BY_ID["fig7_r12_gt_entropy"]
     bad = curve(0.6, steps_of(PAPER))
     bad[-1] = float("nan")

@@ -21,7 +21,7 @@ import smoke_runs
 from repro import cli, contracts
 from repro.registry import experiments
 from repro.driver import policy
-from repro.runs import preflight, run_layout
+from repro.runs import formats, preflight
 
 # Every test here compiles or trains for minutes on 2 cores: outside `pytest -m "not slow"`.
 pytestmark = pytest.mark.slow
@@ -52,7 +52,7 @@ def test_complete_run_keeps_a_small_rebuildable_policy(finished_runs, agent):
     assert kept.seed == run_json["seed"] == 0
     assert kept.chunks == run_json["num_evals"] - 1
     assert kept.env_steps == int(last_row(folder)["env_steps"])
-    assert not (folder / run_layout.CHECKPOINT_NAME).exists()
+    assert not (folder / formats.CHECKPOINT_NAME).exists()
 
 
 @pytest.mark.parametrize("agent", list(AGENTS))

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from repro import cli, contracts
-from repro.runs import done_rule, publishing, run_json, run_layout
+from repro.runs import done_rule, formats, publishing
 from repro.registry import experiments
 from repro.driver import training
 from repro.registry import config as run_config
@@ -156,9 +156,9 @@ def test_the_backend_is_a_recorded_task_field_and_reaches_the_env():
 def test_the_drivers_refuse_overrides_in_the_layout_before_creating_anything(tmp_path):
     cfg = run_config.resolve("crl_1c_pd5", "smoke", ["entropy_cost=0.05"])
     inside = tmp_path / contracts.run_dir("smoke", "crl_1c_pd5", 0, root="results")
-    with pytest.raises(run_layout.RunError, match="not the registry's crl_1c_pd5"):
+    with pytest.raises(formats.RunError, match="not the registry's crl_1c_pd5"):
         training.run(cfg, 0, inside, progress=None)
-    with pytest.raises(run_layout.RunError, match="not the registry's crl_1c_pd5"):
+    with pytest.raises(formats.RunError, match="not the registry's crl_1c_pd5"):
         training.run_group(cfg, [0, 1], inside.parent.parent, progress=None)
     assert not (tmp_path / "results").exists()
     assert done_rule.overrides_problem(tmp_path / "variant", cfg.to_dict()) is None
@@ -183,12 +183,12 @@ def test_a_config_of_the_layout_before_tasks_reads_as_today(name, scale):
     old = _old_layout(cfg.to_dict())
     assert "task" not in old["agent"] and old["agent"]["num_cubes"] == cfg.agent.task.num_cubes
     assert run_config.RunConfig.from_dict(old) == cfg
-    assert run_json.current_layout(old) == json.loads(json.dumps(cfg.to_dict()))
-    assert run_json.config_diff(run_json.fingerprint(old, 0), run_json.fingerprint(cfg.to_dict(), 0)) == []
-    assert run_json.config_diff(run_json.fingerprint(old, 0), run_json.fingerprint(cfg.to_dict(), 1)) == ["seed 0 != 1"]
+    assert formats.current_layout(old) == json.loads(json.dumps(cfg.to_dict()))
+    assert formats.config_diff(formats.fingerprint(old, 0), formats.fingerprint(cfg.to_dict(), 0)) == []
+    assert formats.config_diff(formats.fingerprint(old, 0), formats.fingerprint(cfg.to_dict(), 1)) == ["seed 0 != 1"]
     # A recorded value the registry no longer has still shows as a difference.
     old["agent"]["num_cubes"] = 2
-    assert run_json.config_diff(run_json.fingerprint(old, 0), run_json.fingerprint(cfg.to_dict(), 0)) == [
+    assert formats.config_diff(formats.fingerprint(old, 0), formats.fingerprint(cfg.to_dict(), 0)) == [
         f"agent.task.num_cubes 2 != {cfg.agent.task.num_cubes}"]
 
 
@@ -205,8 +205,8 @@ def test_the_committed_runs_read_as_their_registry_config():
         cfg = run_config.resolve(record["experiment"], record["scale"])
         recorded = run_config.RunConfig.from_dict(record["config"])
         assert (recorded.experiment, recorded.agent) == (cfg.experiment, cfg.agent), path
-        wanted = run_json.fingerprint(cfg.to_dict(), record["seed"])
-        assert run_json.config_diff(run_json.record_fingerprint(record), wanted) == [], path
+        wanted = formats.fingerprint(cfg.to_dict(), record["seed"])
+        assert formats.config_diff(formats.record_fingerprint(record), wanted) == [], path
         assert done_rule.inspect_run(path.parent).state == "complete", path
 
 
@@ -219,7 +219,7 @@ def test_a_fingerprint_holds_what_one_run_computes():
         config = json.loads(json.dumps(base))
         for key, value in scale.items():
             config["scale"][key] = value
-        return run_json.config_diff(run_json.fingerprint(config, 0), run_json.fingerprint(base, 0))
+        return formats.config_diff(formats.fingerprint(config, 0), formats.fingerprint(base, 0))
 
     overrides = base["scale"]["agent_overrides"]
     assert changed(agent_overrides={**overrides, "ppo": {"num_envs": 4096}}) == []

@@ -12,7 +12,7 @@ from helpers import write_smoke_run
 from repro import contracts
 from repro.contracts import Identity
 from repro.registry.experiments import SCALES
-from repro.runs import done_rule, metrics_io, run_json, run_layout
+from repro.runs import done_rule, formats
 from repro.runs.folder import RunFolder
 
 BUDGET = SCALES["smoke"].env_steps
@@ -27,9 +27,9 @@ def test_paths_are_the_layouts(tmp_path):
     assert run.record_path == folder / contracts.MANIFEST == folder / "run.json"
     assert run.policy_path == folder / contracts.POLICY
     assert run.episode_path == folder / contracts.EPISODE
-    assert run.checkpoint_path == folder / run_layout.CHECKPOINT_NAME
-    assert run.staging_dir == run_layout.staging_dir(folder) == folder / ".staging"
-    assert run.lock_path == folder / run_layout.LOCK
+    assert run.checkpoint_path == folder / formats.CHECKPOINT_NAME
+    assert run.staging_dir == formats.staging_dir(folder) == folder / ".staging"
+    assert run.lock_path == folder / formats.LOCK
     assert run.identity == Identity("smoke", "crl_4c_pd5", 3) == contracts.identity_of(folder)
     # the identity comes from the path, or from `expect` outside the layout
     assert RunFolder(folder).identity == Identity("smoke", "crl_4c_pd5", 3)
@@ -74,12 +74,12 @@ def test_record_and_metrics_are_the_files(world):
     run = RunFolder(world["complete"])
     assert run.record() == json.loads(Path(world["complete"], "run.json").read_text())
     assert run.record()["status"] == "complete"
-    assert run.metrics() == metrics_io.read_metrics(Path(world["complete"], "metrics.csv"))
+    assert run.metrics() == formats.read_metrics(Path(world["complete"], "metrics.csv"))
     assert [r["env_steps"] for r in run.metrics().rows] == [0, BUDGET // 2, BUDGET]
     missing = RunFolder(world["absent"])
-    with pytest.raises(run_layout.RunError, match="unreadable"):
+    with pytest.raises(formats.RunError, match="unreadable"):
         missing.record()
-    with pytest.raises(metrics_io.MetricsError, match="cannot be read"):
+    with pytest.raises(formats.MetricsError, match="cannot be read"):
         missing.metrics()
 
 
@@ -110,20 +110,20 @@ def test_publishing_through_it_makes_a_complete_folder(tmp_path):
     columns = list(contracts.SHARED_COLUMNS)
     with run.locked() as held:
         assert held is run and run.lock_path.is_file()
-        with pytest.raises(run_layout.RunLocked, match="being written by another process"):
+        with pytest.raises(formats.RunLocked, match="being written by another process"):
             with RunFolder(run.path).locked():
                 pass
         assert run.claim(None).state == "absent"
-        run.stage({contracts.METRICS: metrics_io.metrics_csv(ROWS[:2], columns)}, _record(run, 3))
+        run.stage({contracts.METRICS: formats.metrics_csv(ROWS[:2], columns)}, _record(run, 3))
         assert run.state == "incomplete" and run.staged_record()["status"] == "running"
         stale = run.path / ".metrics.csv.abc123.tmp"  # a killed writer's temporary file
         stale.write_text("partial")
         assert run.remove_stale_temporaries() == [stale.name] and not stale.exists()
         assert not run.finish_publish()  # a running run is staged, not a complete one
-        run.publish({contracts.METRICS: metrics_io.metrics_csv(ROWS, columns)}, _record(run, 3))
+        run.publish({contracts.METRICS: formats.metrics_csv(ROWS, columns)}, _record(run, 3))
         assert run.done and not run.staging_dir.exists()
-        with pytest.raises(run_layout.RunError, match="holds a complete run"):
-            run.claim(run_json.record_fingerprint(run.record()))
+        with pytest.raises(formats.RunError, match="holds a complete run"):
+            run.claim(formats.record_fingerprint(run.record()))
     assert not run.lock_path.exists()
     status = done_rule.inspect_run(run.path, run.identity)
     assert status.state == "complete" and status.record == run.record()

@@ -35,7 +35,7 @@ from pathlib import Path
 import pytest
 
 from repro.registry import experiments
-from repro.runs import run_layout
+from repro.runs import formats
 
 REPO = Path(__file__).resolve().parents[1]
 FIGURE = os.environ.get("REPRO_SLURM_TEST_FIGURE", "fig4")
@@ -168,7 +168,7 @@ class _Preempter:
 
     def __init__(self, workdir: Path, experiment: str, seed: int):
         self.workdir, self.wildcards = workdir, f"_{experiment}_{seed}"
-        self.checkpoint = workdir / _run_folder(experiment, seed) / run_layout.CHECKPOINT_NAME
+        self.checkpoint = workdir / _run_folder(experiment, seed) / formats.CHECKPOINT_NAME
         self.job_id: str | None = None
         self._released_at = 0.0
 

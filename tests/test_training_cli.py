@@ -18,7 +18,7 @@ import pytest
 
 from helpers import run_cli
 from repro import cli, contracts
-from repro.runs import done_rule, run_layout
+from repro.runs import done_rule, formats
 from repro.registry import experiments
 from repro.driver import training
 from repro.registry import config as run_config
@@ -172,15 +172,15 @@ def test_kill_leaves_whole_files_and_resume_finishes_the_same_run(tiny_ppo_confi
         training.run(tiny_ppo_config, 0, out, progress=killer)
     # Nothing is published before the run is complete: the rows so far are staged.
     assert not (out / "metrics.csv").exists() and not (out / "run.json").exists()
-    staged = run_layout.staging_dir(out)
+    staged = formats.staging_dir(out)
     columns, rows = read_csv(staged / "metrics.csv")
     assert len(rows) == 2 and columns[: len(contracts.SHARED_COLUMNS)] == list(contracts.SHARED_COLUMNS)
     assert json.loads((staged / "run.json").read_text())["status"] == "running"
     assert done_rule.inspect_run(out).state == "incomplete"
-    assert not leftovers(out) and not (out / run_layout.LOCK).exists()
+    assert not leftovers(out) and not (out / formats.LOCK).exists()
 
     # The checkpoint of the first chunk was written before the progress line.
-    assert (out / run_layout.CHECKPOINT_NAME).exists()
+    assert (out / formats.CHECKPOINT_NAME).exists()
 
     # A kill inside a write (the rename never happens) leaves the previous file whole.
     import repro.atomic
@@ -201,7 +201,7 @@ def test_kill_leaves_whole_files_and_resume_finishes_the_same_run(tiny_ppo_confi
     # allow_code_change it goes on and run.json records both codes and where they changed.
     wrote = training.code_identity()
     monkeypatch.setattr(training, "source_hash", lambda: "sha256:" + "cd" * 32)
-    with pytest.raises(run_layout.RunError, match="was written by commit .*; this is commit .*sha256:cdcd"):
+    with pytest.raises(formats.RunError, match="was written by commit .*; this is commit .*sha256:cdcd"):
         training.run(tiny_ppo_config, 0, out, progress=None)
 
     resumed = []
@@ -210,7 +210,7 @@ def test_kill_leaves_whole_files_and_resume_finishes_the_same_run(tiny_ppo_confi
     training.run(tiny_ppo_config, 0, out, progress=resumed.append, allow_code_change=True)
     assert agent.train_chunk._cache_size() == compiled_before  # a restored state compiles nothing new
     assert "resumed after chunk 1" in resumed[0]
-    assert not (out / run_layout.CHECKPOINT_NAME).exists()
+    assert not (out / formats.CHECKPOINT_NAME).exists()
     record = json.loads((out / "run.json").read_text())
     assert record["code_history"] == [{"chunk": 0, **wrote}, {"chunk": 1, **training.code_identity()}]
     assert record["code"]["source"] == "sha256:" + "cd" * 32

@@ -27,7 +27,7 @@ from pathlib import Path
 from repro.gpu import archive
 from repro import atomic, contracts
 from repro.registry import experiments
-from repro.runs import preflight, run_layout, run_request
+from repro.runs import formats, preflight, run_request
 from repro.runs.folder import RunFolder
 from repro.pipeline import status
 
@@ -82,7 +82,7 @@ def cmd_train(args, parser: argparse.ArgumentParser) -> int:
     try:
         training.train(request, progress, checkpoint_every=0 if request.batched else args.checkpoint_every,
                        force=args.force, allow_code_change=args.allow_code_change)
-    except run_layout.RunError as err:
+    except formats.RunError as err:
         parser.exit(EXIT_USAGE, f"{parser.prog}: error: {err}\n")
     if not args.quiet:
         if request.batched:
@@ -192,7 +192,7 @@ def _run_folder(args, parser) -> Path:
 def _json_out_problem(path: Path) -> str | None:
     """Why `eval --json` must not write `path`: a file inside a run folder (its manifest,
     metrics or policy, or any other) belongs to that run."""
-    folder = run_layout.enclosing_run(path)
+    folder = formats.enclosing_run(path)
     if folder is not None:
         return (f"--json {path} is inside the run folder {folder}; a run folder holds only "
                 "its own files: write the report elsewhere")

@@ -50,14 +50,14 @@ from typing import Callable
 import jax
 import numpy as np
 
-from repro.runs import checkpoint, run_json, run_layout, run_request
+from repro.runs import checkpoint, formats, run_request
 from repro.driver import multiseed, policy
 from repro.agents import registry
 from repro.agents.base import Agent
 from repro.registry.config import RunConfig, as_run_config
 from repro.contracts import METRICS, POLICY, SHARED_COLUMNS, TIMING_COLUMNS
 from repro.runs.folder import RunFolder
-from repro.runs.metrics_io import metrics_csv
+from repro.runs.formats import metrics_csv
 
 VERSIONED_PACKAGES = ("repro", "jax", "jaxlib", "flax", "optax", "mujoco", "mujoco-mjx", "numpy")
 
@@ -249,7 +249,7 @@ def check_checkpoint(path: Path, wanted: dict, config_hash: str, force: bool,
     differs = _config_differences(meta, wanted, config_hash)
     if differs:
         if not force:
-            raise run_layout.RunError(f"{path} is the checkpoint of another config ({', '.join(differs)}); "
+            raise formats.RunError(f"{path} is the checkpoint of another config ({', '.join(differs)}); "
                                 "pass --force to discard it and start over")
         path.unlink()
         return None
@@ -267,7 +267,7 @@ def check_checkpoint(path: Path, wanted: dict, config_hash: str, force: bool,
         path.unlink()  # --force: start over under this code
         return None
     if not allow_code_change:
-        raise run_layout.RunError(
+        raise formats.RunError(
             f"{path} was written by {describe_code(written)}; this is {describe_code(now)}. "
             "Resuming would mix the rows of two programs in one run: pass --allow-code-change "
             "to resume anyway (run.json then records every code and the chunk where it changed), "
@@ -278,7 +278,7 @@ def check_checkpoint(path: Path, wanted: dict, config_hash: str, force: bool,
 def _config_differences(meta: dict, wanted: dict, config_hash: str) -> list[str]:
     if "fingerprint" in meta:
         found = meta["fingerprint"]
-        return run_json.config_diff(run_json.fingerprint(found, found.get("seed")), wanted)
+        return formats.config_diff(formats.fingerprint(found, found.get("seed")), wanted)
     # written before checkpoints recorded their config: only the hash is known
     return [] if meta.get("config_hash") == config_hash else [
         f"config hash {meta.get('config_hash')} != {config_hash} (the fields are not recorded)"]
@@ -301,13 +301,13 @@ def run(
     progress:         called with one line per evaluation (None: silent).
     checkpoint_every: evaluations between checkpoints; 0 turns checkpoints and resume off.
     force:            retrain over a complete run, an invalid folder, or a checkpoint or
-                      staged run of another config (otherwise a repro.runs.run_layout.RunError).
+                      staged run of another config (otherwise a repro.runs.formats.RunError).
     allow_code_change: resume a checkpoint written by other code (commit or package
                       source); run.json's `code_history` then names every code and the
                       chunk where it took over. Without it such a resume is a RunError.
     Returns the rows of metrics.csv as dicts. Raises ValueError for a bad seed and
-    repro.runs.run_layout.RunError (RunLocked when another process writes the folder) before
-    anything is compiled, and repro.runs.run_layout.DiskFull when the disk fills up (the run
+    repro.runs.formats.RunError (RunLocked when another process writes the folder) before
+    anything is compiled, and repro.runs.formats.DiskFull when the disk fills up (the run
     stays resumable).
     """
     request = run_request.one_seed(as_run_config(config).to_dict(), seed, out_dir)
@@ -342,11 +342,11 @@ def train(request: run_request.RunRequest, progress: Callable[[str], None] | Non
         raise ValueError("a seed group keeps no checkpoints (checkpoint_every must be 0)")
     say = progress or (lambda line: None)
     with contextlib.ExitStack() as stack:
-        stack.enter_context(run_layout.disk_full_is_an_error(request.where))
+        stack.enter_context(formats.disk_full_is_an_error(request.where))
         runs = _run_folders(request)
         for seed, run in runs.items():
             stack.enter_context(run.locked())
-            run.claim(run_json.fingerprint(request.config, seed), force=force)
+            run.claim(formats.fingerprint(request.config, seed), force=force)
         if all([run.finish_publish() for run in runs.values()]):
             for seed, run in runs.items():  # a kill interrupted the publish
                 say(f"[{request.experiment} seed {seed}] published the finished run staged in "
@@ -369,7 +369,7 @@ def _resume(request, checkpoint_every: int, force: bool, allow_code_change: bool
     seed = request.seeds[0]
     path = RunFolder(request.folders[seed]).checkpoint_path
     config_hash = checkpoint.config_hash({"config": request.config, "seed": seed})
-    history = check_checkpoint(path, run_json.fingerprint(request.config, seed), config_hash,
+    history = check_checkpoint(path, formats.fingerprint(request.config, seed), config_hash,
                                force, allow_code_change)
     return path, config_hash, history
 
@@ -483,7 +483,7 @@ def _train(request, say, checkpoint_every: int, force: bool,
             if ckpt_path is not None and (chunk + 1) % checkpoint_every == 0:
                 seed = seeds[0]
                 checkpoint.save(ckpt_path, state, {
-                    "config_hash": ckpt_hash, "fingerprint": run_json.fingerprint(resolved, seed),
+                    "config_hash": ckpt_hash, "fingerprint": formats.fingerprint(resolved, seed),
                     "seed": seed, "code": code, "code_history": code_history,
                     "chunks": chunk + 1, "rows": rows[seed],
                     "wall_s": wall_before + time.perf_counter() - wall_start,

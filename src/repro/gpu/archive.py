@@ -40,7 +40,7 @@ from dataclasses import dataclass, field
 from pathlib import Path, PurePosixPath
 
 from repro import atomic, contracts
-from repro.runs import run_json, run_layout
+from repro.runs import formats
 from repro.runs.folder import RunFolder
 from repro.registry import experiments
 from repro.gpu.calibration import CALIBRATION, valid_calibration
@@ -51,7 +51,7 @@ UNLISTED = (EPISODE,)
 CAMPAIGN_JSON = "campaign.json"
 
 
-class ImportError_(run_layout.RunError):
+class ImportError_(formats.RunError):
     """An archive refused as a whole (the message names the member and the rule)."""
 
 
@@ -152,8 +152,8 @@ def staged_problem(folder: Path, identity: contracts.Identity) -> str | None:
             return f"{name} is not listed in its run.json"
     for name, digest in listed.items():
         path = folder / name
-        if path.is_file() and run_json.sha256_file(path) != digest:
-            return f"{name} is not the file its run.json lists ({run_json.sha256_file(path)} != {digest})"
+        if path.is_file() and formats.sha256_file(path) != digest:
+            return f"{name} is not the file its run.json lists ({formats.sha256_file(path)} != {digest})"
     return None
 
 
@@ -186,7 +186,7 @@ def install(staged: Path, dst: Path, identity: contracts.Identity, force: bool) 
             action = "replaced" if status.state in ("complete", "invalid") else "imported"
             detail = "" if POLICY in new else f"its {POLICY} was left out of the archive"
             return Outcome(str(dst), action, detail)
-    except run_layout.RunLocked as err:
+    except formats.RunLocked as err:
         return Outcome(str(dst), "refused", str(err))
 
 
@@ -283,7 +283,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         report = import_archive(args.archive, args.root, args.force)
-    except run_layout.RunError as err:
+    except formats.RunError as err:
         parser.exit(2, f"{parser.prog}: error: {err}\n")
     print(report.describe())
     return 1 if report.refused else 0

@@ -45,7 +45,7 @@ from pathlib import Path
 
 from repro import atomic, contracts
 from repro.runs.folder import RunFolder
-from repro.runs.run_layout import RunError
+from repro.runs.formats import RunError
 from repro.registry import experiments
 from repro.gpu import slots as gpu
 from repro.pipeline import run_plan

@@ -12,9 +12,9 @@ columns `COLUMNS`:
 - `n_seeds`: the seeds with a value at that point, so a metric an agent does not log (PPO
   has no `critic_accuracy`) has no rows rather than empty ones;
 - `diverged`: the seeds (space-separated) that had diverged by that point: from the first
-  evaluation with a non-finite value in any column (`repro.runs.metrics_io.divergence`) the seed is
+  evaluation with a non-finite value in any column (`repro.runs.formats.divergence`) the seed is
   named in every metric's rows, and its non-finite values carry its last finite ones
-  (docs/statistics.md, "Diverged seeds": `repro.runs.metrics_io.carry_forward`). Each such seed is
+  (docs/statistics.md, "Diverged seeds": `repro.runs.formats.carry_forward`). Each such seed is
   also named in the log.
 
     python -m repro.pipeline.aggregate --figure fig6 --scale smoke --out results/smoke/fig6.csv \
@@ -30,7 +30,7 @@ import numpy as np
 import pandas as pd
 
 from repro import contracts
-from repro.runs import metrics_io, run_json, run_layout
+from repro.runs import formats
 from repro.runs.folder import RunFolder
 from repro.atomic import atomic_write_text
 from repro.registry.experiments import ALL_FIGURES, experiments_for
@@ -46,25 +46,25 @@ def load_runs(paths, scale: str | None = None) -> tuple[pd.DataFrame, list[str]]
 
     `paths` are run folders or their metrics.csv. A folder that is not complete, a run
     given twice, or a run of another scale than `scale` (or than the first run) raises a
-    repro.runs.run_layout.RunError naming the folder."""
+    repro.runs.formats.RunError naming the folder."""
     frames, notes, seen, scales = [], [], {}, set()
     for path in paths:
         folder = contracts.folder_of(path)
         status = RunFolder(folder).inspect()
         if not status.done:
-            raise run_layout.RunError(f"not a complete run: {status.describe()}")
-        found, _ = run_json.record_identity(status.record)
+            raise formats.RunError(f"not a complete run: {status.describe()}")
+        found, _ = formats.record_identity(status.record)
         key = (found.experiment, found.seed)
         if key in seen:
-            raise run_layout.RunError(f"{found} is given twice ({seen[key]} and {folder}): "
+            raise formats.RunError(f"{found} is given twice ({seen[key]} and {folder}): "
                                 "each seed counts once")
         seen[key] = folder
         scales.add(found.scale)
         if scale is not None and found.scale != scale:
-            raise run_layout.RunError(f"{folder}: a run of scale {found.scale}, not {scale}")
+            raise formats.RunError(f"{folder}: a run of scale {found.scale}, not {scale}")
         if len(scales) > 1:
-            raise run_layout.RunError(f"runs of several scales ({', '.join(sorted(scales))}) in one figure")
-        metrics, carried = metrics_io.carry_forward(status.metrics)
+            raise formats.RunError(f"runs of several scales ({', '.join(sorted(scales))}) in one figure")
+        metrics, carried = formats.carry_forward(status.metrics)
         if status.diverged:
             notes.append(f"{found.experiment} seed {found.seed} {status.diverged.describe()}: "
                          "its later non-finite values carry its last finite ones")
@@ -135,7 +135,7 @@ def main(argv=None) -> int:
 
     try:
         table, notes = figure_table_and_notes(args.figure, args.runs, args.scale)
-    except run_layout.RunError as err:
+    except formats.RunError as err:
         parser.exit(2, f"{parser.prog}: error: {err}\n")
     atomic_write_text(args.out, table.to_csv(index=False))
     found = sorted(set(table["experiment"]))

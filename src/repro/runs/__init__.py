@@ -4,8 +4,8 @@ publishing, its checkpoint and its metrics.csv.
 
 The entry point is `folder.RunFolder`: one object per run folder that the other stages ask
 (its paths, identity, record, state, lock, publishing, metrics), calling the modules that
-hold the rules: `run_layout` (paths and errors), `run_json` (the record), `metrics_io`
-(metrics.csv), `done_rule` (complete / incomplete / invalid / absent), `locks`, `publishing`
+hold the rules: `formats` (the folder's file names and errors, metrics.csv and the record
+run.json), `done_rule` (complete / incomplete / invalid / absent), `locks`, `publishing`
 (a kill leaves the folder absent, incomplete or complete), `checkpoint`, `run_request` (what
 a training request may ask, checked before anything is compiled), `preflight` (what eval and
 render check).

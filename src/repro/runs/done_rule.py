@@ -19,8 +19,8 @@ run, and its `run.json` must name the same one. The folder is in one of four sta
   numbers belong. Every consumer refuses it with the folder and the mismatch.
 - **absent**: nothing there (an empty folder, or one holding only a stale lock).
 
-Writing a run folder is `repro.runs.publishing`; metrics.csv is `repro.runs.metrics_io`, run.json
-`repro.runs.run_json`. `python -m repro.runs.done_rule FOLDER...` prints the state of folders.
+Writing a run folder is `repro.runs.publishing`; metrics.csv and run.json are
+`repro.runs.formats`. `python -m repro.runs.done_rule FOLDER...` prints the state of folders.
 
 This module imports no JAX and no pandas: the Snakefile reads it at every start.
 """
@@ -35,10 +35,10 @@ from typing import Mapping
 
 from repro.registry import experiments
 from repro.contracts import MANIFEST, METRICS, Identity, folder_of, identity_of
-from repro.runs.metrics_io import Divergence, Metrics, MetricsError, divergence, read_metrics
-from repro.runs.run_json import (as_mapping, identity_mismatch, read_record, record_identity,
-                            record_problems, sha256_file)
-from repro.runs.run_layout import CHECKPOINT_NAME, STAGING, RunError
+from repro.runs.formats import (CHECKPOINT_NAME, Divergence, Metrics, MetricsError, RunError,
+                                 STAGING, as_mapping, divergence, identity_mismatch,
+                                 read_metrics, read_record, record_identity, record_problems,
+                                 sha256_file)
 
 
 def overrides_problem(folder: str | os.PathLike, config: Mapping | None) -> str | None:

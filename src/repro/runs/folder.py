@@ -3,8 +3,7 @@ its record (run.json), its state under the done rule, its lock, staging and publ
 and its metrics.csv.
 
 It owns no rule of its own: each method calls the function that holds the rule
-(`repro.runs.done_rule`, `repro.runs.publishing`, `repro.runs.run_json`,
-`repro.runs.metrics_io`, `repro.runs.run_layout`), so its behaviour and messages are
+(`repro.runs.done_rule`, `repro.runs.publishing`, `repro.runs.formats`), so its behaviour and messages are
 theirs. The checkpoint's format is `repro.runs.checkpoint` (which imports JAX); a RunFolder
 only says where the file is.
 
@@ -21,9 +20,8 @@ from typing import Iterator, Mapping
 from repro.contracts import EPISODE, MANIFEST, METRICS, POLICY, RESULTS, Identity, identity_of, run_dir
 from repro.runs import publishing
 from repro.runs.done_rule import RunStatus, inspect_run
-from repro.runs.metrics_io import Metrics, read_metrics
-from repro.runs.run_json import read_record
-from repro.runs.run_layout import CHECKPOINT_NAME, LOCK, STAGING
+from repro.runs.formats import (CHECKPOINT_NAME, LOCK, Metrics, STAGING, read_metrics,
+                                 read_record)
 
 __all__ = ["RunFolder", "RunStatus"]
 
@@ -77,7 +75,7 @@ class RunFolder:
         return self.expect or identity_of(self.path)
 
     def record(self) -> dict:
-        """run.json as a dict (`run_json.read_record`: a RunError naming the file)."""
+        """run.json as a dict (`formats.read_record`: a RunError naming the file)."""
         return read_record(self.record_path)
 
     def staged_record(self) -> dict | None:
@@ -99,7 +97,7 @@ class RunFolder:
         return self.inspect().done
 
     def metrics(self) -> Metrics:
-        """metrics.csv, parsed and checked (`metrics_io.read_metrics`: a MetricsError naming
+        """metrics.csv, parsed and checked (`formats.read_metrics`: a MetricsError naming
         the file)."""
         return read_metrics(self.metrics_path)
 

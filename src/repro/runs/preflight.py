@@ -14,7 +14,7 @@ from pathlib import Path
 
 from repro.contracts import MANIFEST, POLICY
 from repro.runs.done_rule import inspect_run
-from repro.runs.run_json import sha256_file
+from repro.runs.formats import sha256_file
 
 GL_BACKENDS = ("egl", "osmesa", "glfw")
 """MuJoCo offscreen backends, in the order `gl_backend` tries them."""

@@ -24,10 +24,9 @@ from repro import atomic
 from repro.runs import locks
 from repro.contracts import MANIFEST, METRICS, SHARED_COLUMNS, Identity, identity_of
 from repro.runs.done_rule import RunStatus, inspect_run
-from repro.runs.metrics_io import metrics_csv
-from repro.runs.run_json import (config_diff, identity_mismatch, manifest_bytes, read_record,
-                            record_fingerprint, record_problems, sha256_file)
-from repro.runs.run_layout import CHECKPOINT_NAME, LOCK, RunError, RunLocked, staging_dir
+from repro.runs.formats import (CHECKPOINT_NAME, LOCK, RunError, RunLocked, config_diff,
+                                 identity_mismatch, manifest_bytes, metrics_csv, read_record,
+                                 record_fingerprint, record_problems, sha256_file, staging_dir)
 
 @contextlib.contextmanager
 def locked(folder: str | os.PathLike) -> Iterator[Path]:

@@ -18,8 +18,7 @@ from typing import Mapping
 
 from repro.contracts import Identity, identity_of, run_dir, run_dir_in
 from repro.runs.done_rule import overrides_problem
-from repro.runs.run_json import identity_mismatch
-from repro.runs.run_layout import RunError, out_dir_problem
+from repro.runs.formats import RunError, identity_mismatch, out_dir_problem
 
 SEED_LIMIT = 2**32
 """Seeds are 0 <= seed < 2**32: jax.random.PRNGKey(seed) is the key [0, seed] there, one
