@@ -4,7 +4,7 @@
 # incomplete one (--rerun-incomplete after a killed controller), so no file of a run
 # folder is ever one of them. The run folder belongs to `repro train`: it refuses a
 # complete run, resumes an incomplete one from its checkpoint, and publishes the new
-# files only once they are whole (repro.runs.publishing); a complete run stays until its replacement
+# files only once they are whole (repro.runs.folder); a complete run stays until its replacement
 # is published, whatever Snakemake is asked.
 #
 # The job has no input files on purpose: a run folder that repro.runs.done_rule calls done (run.json

@@ -1,7 +1,7 @@
 """Synthetic results for the claim checker's tests, written as the pipeline writes them.
 
 Run folders `results/<scale>/runs/<experiment>/seed<k>/` are published with
-`repro.runs.publishing.publish` (metrics.csv and run.json, complete), so the checker reads them
+`repro.runs.folder.RunFolder.publish` (metrics.csv and run.json, complete), so the checker reads them
 through the one done rule; figure CSVs and the Figure 2 benchmark table as `repro`
 writes them. Worlds are `paper_checks.power`'s: a world maps experiment -> metric ->
 final value, a spread maps experiment -> relative seed spread.
@@ -20,7 +20,8 @@ import pandas as pd
 from paper_checks import RULE, final_window, power
 from paper_checks.stats import ACCURACY_METRICS, RATE_METRICS, floor_sd
 from repro import contracts
-from repro.runs import formats, publishing
+from repro.runs import formats
+from repro.runs.folder import RunFolder
 from repro.registry.experiments import FIGURES, SCALES, seeds_for
 
 PAPER = SCALES["paper"]
@@ -83,9 +84,7 @@ def publish(root: Path, scale, name: str, seed: int, columns: dict[str, list[flo
              **{m: float(columns[m][i]) for m in metrics}} for i, step in enumerate(steps)]
     # Synthetic files need no durability: skipping fsync makes a world ~10x faster to write.
     with mock.patch.object(os, "fsync", lambda fd: None):
-        publishing.publish(contracts.run_dir(scale.name, name, seed, root),
-                     {contracts.METRICS: formats.metrics_csv(rows, order)},
-                     {"scale": scale.name, "experiment": name, "seed": seed, "num_evals": len(steps)})
+        RunFolder(contracts.run_dir(scale.name, name, seed, root)).publish({contracts.METRICS: formats.metrics_csv(rows, order)}, {"scale": scale.name, "experiment": name, "seed": seed, "num_evals": len(steps)})
 
 
 def write_runs(root: Path, world, experiments=None, scale=PAPER, steps=None, curves=None, spread=None,

@@ -35,12 +35,12 @@ def run_cli(capsys, *argv) -> tuple[int, str]:
 
 def write_smoke_run(root, experiment, seed, steps=None, reward_last=0.5, named_seed=None) -> str:
     """A run folder of the smoke scale under the results root `root`, published by
-    `repro.runs.publishing.write_run`: its evaluations at `steps` (default: 0, half the
+    `repro.runs.folder.RunFolder.write_run`: its evaluations at `steps` (default: 0, half the
     budget and the budget, a complete run; stopping short, an incomplete one); `named_seed`
     makes run.json name another seed (invalid)."""
     from repro import contracts  # here: the Snakemake tests need not import the package
     from repro.registry.experiments import SCALES
-    from repro.runs import publishing
+    from repro.runs.folder import RunFolder
 
     if steps is None:
         budget = SCALES["smoke"].env_steps
@@ -51,7 +51,7 @@ def write_smoke_run(root, experiment, seed, steps=None, reward_last=0.5, named_s
             for i, s in enumerate(steps)]
     folder = contracts.run_dir("smoke", experiment, seed, root)
     identity = contracts.Identity("smoke", experiment, seed if named_seed is None else named_seed)
-    publishing.write_run(folder, identity, rows)
+    RunFolder(folder, identity).write_run(rows)
     return folder
 
 

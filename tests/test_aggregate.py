@@ -7,7 +7,8 @@ import pytest
 
 from repro.pipeline import aggregate, run_plan
 from repro import contracts
-from repro.runs import formats, publishing
+from repro.runs import formats
+from repro.runs.folder import RunFolder
 from repro.registry.experiments import EXPERIMENTS, FIGURES, SCALES, experiments_for, seeds_for
 
 SMOKE = SCALES["smoke"]
@@ -32,8 +33,7 @@ def write_run(root, scale, experiment, seed, offset=0.0, steps=STEPS, override=N
     for (i, column), value in (override or {}).items():
         rows[i][column] = value
     folder = contracts.run_dir(scale, experiment, seed, root)
-    status = publishing.write_run(folder, contracts.Identity(scale, experiment, seed), rows, columns,
-                            device="cpu", git={"commit": "abc123def4567890"}, wall_s=1.5)
+    status = RunFolder(folder, contracts.Identity(scale, experiment, seed)).write_run(rows, columns, device="cpu", git={"commit": "abc123def4567890"}, wall_s=1.5)
     assert status.done == done, status.describe()
     return folder
 

@@ -325,7 +325,7 @@ def test_killed_run_resumes_to_the_same_metrics(tmp_path, experiment):
     _finish(experiment, uninterrupted, env)
 
     _kill_after_first_checkpoint(experiment, resumed, env)
-    # A killed run publishes nothing: its rows so far are staged (repro.runs.publishing).
+    # A killed run publishes nothing: its rows so far are staged (repro.runs.folder).
     assert not (resumed / "run.json").exists()
     header, rows = _metrics_rows(formats.staging_dir(resumed))
     assert json.loads((formats.staging_dir(resumed) / "run.json").read_text())["status"] == "running"

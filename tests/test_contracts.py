@@ -14,7 +14,8 @@ import pytest
 import yaml
 
 from repro import contracts
-from repro.runs import done_rule, formats, publishing
+from repro.runs import done_rule, formats
+from repro.runs.folder import RunFolder
 from repro.registry import experiments
 from repro.contracts import Identity, RunPathError
 
@@ -215,13 +216,13 @@ def test_is_done_is_the_runs_rule(tmp_path):
     budget = experiments.SCALES["smoke"].env_steps
     tmp_path = tmp_path / "results"  # the results layout is a folder named results
     done = contracts.run_dir("smoke", "crl_4c_pd5", 0, tmp_path)
-    publishing.write_run(done, Identity("smoke", "crl_4c_pd5", 0), _rows([0, budget // 2, budget]))
+    RunFolder(done, Identity("smoke", "crl_4c_pd5", 0)).write_run(_rows([0, budget // 2, budget]))
     short = contracts.run_dir("smoke", "crl_4c_pd5", 1, tmp_path)
-    publishing.write_run(short, Identity("smoke", "crl_4c_pd5", 1), _rows([0, budget // 2]))
+    RunFolder(short, Identity("smoke", "crl_4c_pd5", 1)).write_run(_rows([0, budget // 2]))
     diverged = contracts.run_dir("smoke", "crl_4c_pd5", 2, tmp_path)
-    publishing.write_run(diverged, Identity("smoke", "crl_4c_pd5", 2), _rows([0, budget // 2, budget], math.nan))
+    RunFolder(diverged, Identity("smoke", "crl_4c_pd5", 2)).write_run(_rows([0, budget // 2, budget], math.nan))
     elsewhere = contracts.run_dir("smoke", "crl_4c_pd5", 3, tmp_path)  # run.json of seed 0
-    publishing.write_run(elsewhere, Identity("smoke", "crl_4c_pd5", 0), _rows([0, budget // 2, budget]))
+    RunFolder(elsewhere, Identity("smoke", "crl_4c_pd5", 0)).write_run(_rows([0, budget // 2, budget]))
     absent = contracts.run_dir("smoke", "crl_4c_pd5", 4, tmp_path)
 
     expected = {done: "complete", short: "incomplete", diverged: "complete", elsewhere: "invalid",
@@ -231,7 +232,7 @@ def test_is_done_is_the_runs_rule(tmp_path):
         assert done_rule.is_done(folder) == (state == "complete")
     # outside the layout, the run is the one `expect` names
     outside = tmp_path / "anywhere"
-    publishing.write_run(outside, Identity("smoke", "crl_4c_pd5", 5), _rows([0, budget // 2, budget]))
+    RunFolder(outside, Identity("smoke", "crl_4c_pd5", 5)).write_run(_rows([0, budget // 2, budget]))
     assert done_rule.is_done(outside, Identity("smoke", "crl_4c_pd5", 5))
     assert not done_rule.is_done(outside, Identity("smoke", "crl_4c_pd5", 6))
 

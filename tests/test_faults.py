@@ -50,7 +50,8 @@ import pytest
 import helpers
 from helpers import REPO, copy_workflow, run_cli
 from repro.pipeline import aggregate, plots, provenance
-from repro.runs import checkpoint, done_rule, formats, publishing, run_request
+from repro.runs import checkpoint, done_rule, formats, run_request
+from repro.runs.folder import RunFolder
 from repro import contracts
 from repro.registry import experiments
 from repro.driver import training
@@ -82,8 +83,7 @@ def synthetic(root: Path, experiment: str, seed: int, scale: str = SCALE, rows=N
     """A run folder published as a trained run is; `identity` puts another run's files in
     the folder of (experiment, seed)."""
     folder = Path(contracts.run_dir(scale, experiment, seed, root / "results"))
-    publishing.write_run(folder, identity or contracts.Identity(scale, experiment, seed), rows or smoke_rows(),
-                   git={"commit": "0123456789abcdef"}, device="cpu", wall_s=1.0)
+    RunFolder(folder, identity or contracts.Identity(scale, experiment, seed)).write_run(rows or smoke_rows(), git={"commit": "0123456789abcdef"}, device="cpu", wall_s=1.0)
     return folder
 
 
@@ -166,9 +166,8 @@ def fig4_world(tmp_path_factory) -> Path:
     work = copy_workflow(tmp_path_factory.mktemp("fig4_world"))
     synthetic(work, "crl_4c_pd1", 0, identity=contracts.Identity(SCALE, "crl_4c_pd5", 1))
     staged = Path(contracts.run_dir(SCALE, "crl_4c_pd1", 1, work / "results"))
-    with publishing.locked(staged):
-        publishing.stage(staged, {contracts.METRICS: formats.metrics_csv(smoke_rows()[:2], list(contracts.SHARED_COLUMNS))},
-                   {"experiment": "crl_4c_pd1", "seed": 1, "scale": SCALE})
+    with RunFolder(staged).locked():
+        RunFolder(staged).stage({contracts.METRICS: formats.metrics_csv(smoke_rows()[:2], list(contracts.SHARED_COLUMNS))}, {"experiment": "crl_4c_pd1", "seed": 1, "scale": SCALE})
     (staged / formats.CHECKPOINT_NAME).write_bytes(b"state")
     legacy = Path(contracts.run_dir(SCALE, "crl_4c_raw", 0, work / "results"))
     legacy.mkdir(parents=True)
@@ -301,7 +300,7 @@ def test_complete_run_is_kept_unless_forced(tmp_path, capsys, monkeypatch, no_co
     monkeypatch.chdir(tmp_path)  # the default --out is the committed-results path
     folder = Path(contracts.run_dir(SCALE, EXPERIMENT, 0))
     config = resolved(config_of())
-    publishing.write_run(folder, contracts.Identity(SCALE, EXPERIMENT, 0), smoke_rows(), config=config)
+    RunFolder(folder, contracts.Identity(SCALE, EXPERIMENT, 0)).write_run(smoke_rows(), config=config)
     before = {p.name: p.read_bytes() for p in folder.iterdir()}
     code, err = run_cli(capsys, "train", "--experiment", EXPERIMENT, "--seed", "0", "--scale", SCALE)
     assert code == 2 and "holds a complete run of ppo_1c_pd5 seed 0 (smoke)" in err and "--force" in err
@@ -309,7 +308,7 @@ def test_complete_run_is_kept_unless_forced(tmp_path, capsys, monkeypatch, no_co
 
     # A complete run of another config: the differing fields are named.
     other = {**config, "agent": {**config["agent"], "learning_rate": 0.5}}
-    publishing.write_run(folder, contracts.Identity(SCALE, EXPERIMENT, 0), smoke_rows(), config=other)
+    RunFolder(folder, contracts.Identity(SCALE, EXPERIMENT, 0)).write_run(smoke_rows(), config=other)
     code, err = run_cli(capsys, "train", "--experiment", EXPERIMENT, "--seed", "0", "--scale", SCALE)
     assert code == 2 and "another config (agent.learning_rate 0.5 != 0.0001)" in err
 
@@ -340,12 +339,11 @@ def test_checkpoint_of_another_config_is_refused_naming_the_fields(tmp_path, no_
 
 def test_staged_run_of_another_config_is_refused(tmp_path):
     folder = tmp_path / "run"
-    with publishing.locked(folder):
-        publishing.stage(folder, {contracts.METRICS: "env_steps\n"}, {"config": config_of(), "seed": 3})
+    with RunFolder(folder).locked():
+        RunFolder(folder).stage({contracts.METRICS: "env_steps\n"}, {"config": config_of(), "seed": 3})
         with pytest.raises(formats.RunError, match=r"staged run of another config \(seed 3 != 0"):
-            publishing.claim(folder, contracts.Identity(SCALE, EXPERIMENT, 0), formats.fingerprint(config_of(), 0))
-        publishing.claim(folder, contracts.Identity(SCALE, EXPERIMENT, 0), formats.fingerprint(config_of(), 0),
-                   force=True)
+            RunFolder(folder, contracts.Identity(SCALE, EXPERIMENT, 0)).claim(formats.fingerprint(config_of(), 0))
+        RunFolder(folder, contracts.Identity(SCALE, EXPERIMENT, 0)).claim(formats.fingerprint(config_of(), 0), force=True)
     assert not formats.staging_dir(folder).exists()
 
 
@@ -357,8 +355,8 @@ def test_second_writer_is_refused_by_the_lock(tmp_path, capsys, no_compile):
     holder = subprocess.Popen(
         [sys.executable, "-c", textwrap.dedent("""
             import sys, time
-            from repro.runs import publishing
-            with publishing.locked(sys.argv[1]):
+            from repro.runs.folder import RunFolder
+            with RunFolder(sys.argv[1]).locked():
                 print("locked", flush=True)
                 time.sleep(120)
         """), str(folder)], stdout=subprocess.PIPE, text=True)
@@ -368,12 +366,12 @@ def test_second_writer_is_refused_by_the_lock(tmp_path, capsys, no_compile):
                             "--scale", SCALE, "--out", str(folder))
         assert code == 2 and f"being written by another process (pid {holder.pid})" in err
         with pytest.raises(formats.RunLocked):
-            with publishing.locked(folder):
+            with RunFolder(folder).locked():
                 pass
     finally:
         holder.kill()
         holder.wait(timeout=30)
-    with publishing.locked(folder):  # released with its holder's death
+    with RunFolder(folder).locked():  # released with its holder's death
         pass
     assert not (folder / formats.LOCK).exists()
 
@@ -556,7 +554,7 @@ def _state(folder: Path, expected: list[dict]) -> str:
 
 def _next_is_recovery(folder: Path) -> bool:
     """Whether the folder holds a staged complete run (a restart only finishes its publish)."""
-    staged = publishing.staged_record(folder)
+    staged = RunFolder(folder).staged_record()
     return bool(staged) and staged.get("status") == "complete"
 
 
@@ -637,7 +635,7 @@ def test_publish_interrupted_anywhere_is_whole_or_recoverable(reference, tmp_pat
     def prepared(k: int) -> Path:
         folder = Path(contracts.run_dir(SCALE, EXPERIMENT, 0, tmp_path / f"k{k}" / "results"))
         if over_old_run:
-            publishing.write_run(folder, contracts.Identity(SCALE, EXPERIMENT, 0), old_rows)
+            RunFolder(folder, contracts.Identity(SCALE, EXPERIMENT, 0)).write_run(old_rows)
         folder.mkdir(parents=True, exist_ok=True)
         (folder / formats.CHECKPOINT_NAME).write_bytes(b"state")
         return folder
@@ -645,7 +643,7 @@ def test_publish_interrupted_anywhere_is_whole_or_recoverable(reference, tmp_pat
     counted = prepared(0)
     with monkeypatch.context() as m:  # count the file operations of one publish
         seen = _crash_at(m, 0)
-        publishing.publish(counted, files, record)
+        RunFolder(counted).publish(files, record)
     count = len(seen)
     assert count >= 6
     states = set()
@@ -654,13 +652,13 @@ def test_publish_interrupted_anywhere_is_whole_or_recoverable(reference, tmp_pat
         with monkeypatch.context() as m:
             _crash_at(m, k)
             with pytest.raises(Crash):
-                publishing.publish(folder, files, record)
+                RunFolder(folder).publish(files, record)
         status = done_rule.inspect_run(folder)
         assert status.state in ("incomplete", "complete"), (k, status.describe())
         if status.done:  # the old run whole, or the new one whole: never a mix
             assert formats.timing_free(status.metrics) in (new, formats.timing_free(
                 formats.parse_metrics(formats.metrics_csv(old_rows, list(contracts.SHARED_COLUMNS))))), k
         states.add(status.state)
-        publishing.finish_publish(folder) or publishing.publish(folder, files, record)  # what a restart does
+        RunFolder(folder).finish_publish() or RunFolder(folder).publish(files, record)  # what a restart does
         assert done_rule.inspect_run(folder).done and formats.timing_free(done_rule.inspect_run(folder).metrics) == new, k
     assert "incomplete" in states

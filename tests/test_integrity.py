@@ -14,7 +14,8 @@ import pytest
 
 from repro.gpu import calibration
 from repro import cli, contracts
-from repro.runs import done_rule, formats, publishing
+from repro.runs import done_rule, formats
+from repro.runs.folder import RunFolder
 from repro.registry import experiments
 from repro.pipeline import run_plan
 from repro.driver import training
@@ -75,7 +76,7 @@ def rows(success=(0.0, 0.1, 0.2), steps=None):
 
 def complete_run(root: Path, seed: int = 0, experiment: str = EXPERIMENT, **record) -> Path:
     folder = Path(contracts.run_dir(SCALE, experiment, seed, root / "results"))
-    status = publishing.write_run(folder, Identity(SCALE, experiment, seed), rows(), **record)
+    status = RunFolder(folder, Identity(SCALE, experiment, seed)).write_run(rows(), **record)
     assert status.done, status.reasons
     return folder
 
@@ -168,7 +169,7 @@ def test_a_nan_in_any_column_marks_the_seed_diverged_everywhere(tmp_path):
         if seed == 0:
             table[-1]["reward"] = math.nan
         folder = Path(contracts.run_dir(SCALE, "crl_4c_pd5", seed, tmp_path / "results"))
-        assert publishing.write_run(folder, Identity(SCALE, "crl_4c_pd5", seed), table).done
+        assert RunFolder(folder, Identity(SCALE, "crl_4c_pd5", seed)).write_run(table).done
         folders.append(folder)
     figure, notes = aggregate.figure_table_and_notes("fig4", folders)
     last = figure[figure.env_steps == budget]
@@ -273,8 +274,8 @@ def run_with_policy(root: Path, policy: bytes = b"the kept policy") -> Path:
     folder = Path(contracts.run_dir(SCALE, EXPERIMENT, 0, root / "results"))
     body = {"experiment": EXPERIMENT, "seed": 0, "scale": SCALE, "num_evals": 3,
             "columns": list(contracts.SHARED_COLUMNS)}
-    with publishing.locked(folder):
-        publishing.publish(folder, {contracts.METRICS: formats.metrics_csv(rows(), list(contracts.SHARED_COLUMNS)),
+    with RunFolder(folder).locked():
+        RunFolder(folder).publish({contracts.METRICS: formats.metrics_csv(rows(), list(contracts.SHARED_COLUMNS)),
                               "policy.msgpack": policy}, body)
     assert done_rule.inspect_run(folder).done
     return folder
@@ -380,7 +381,7 @@ def test_import_verifies_every_listed_hash(tmp_path, capsys):
     members = run_members(good, src)
     members[f"{good.relative_to(src).as_posix()}/policy.msgpack"] = b"another run's policy"
     other = Path(contracts.run_dir(SCALE, "crl_4c_pd5", 1, src))
-    assert publishing.write_run(other, Identity(SCALE, "crl_4c_pd5", 1), rows()).done
+    assert RunFolder(other, Identity(SCALE, "crl_4c_pd5", 1)).write_run(rows()).done
     members.update(run_members(other, src, ("metrics.csv", "run.json")))
     archive = tar_of(tmp_path / "a.tar.gz", members)
     root = tmp_path / "dst" / "results"
@@ -399,11 +400,10 @@ def test_import_replaces_a_complete_run_only_if_identical_or_forced(tmp_path, ca
     before = {p.name: p.read_bytes() for p in old.iterdir() if p.is_file()}
     src = tmp_path / "other" / "results"
     new = Path(contracts.run_dir(SCALE, EXPERIMENT, 0, src))
-    with publishing.locked(new):
-        publishing.publish(new, {contracts.METRICS: formats.metrics_csv(rows(success=(0.0, 0.5, 0.9)),
+    with RunFolder(new).locked():
+        RunFolder(new).publish({contracts.METRICS: formats.metrics_csv(rows(success=(0.0, 0.5, 0.9)),
                                                           list(contracts.SHARED_COLUMNS)),
-                           "policy.msgpack": b"the new policy"},
-                     {"experiment": EXPERIMENT, "seed": 0, "scale": SCALE, "num_evals": 3})
+                           "policy.msgpack": b"the new policy"}, {"experiment": EXPERIMENT, "seed": 0, "scale": SCALE, "num_evals": 3})
     archive = tar_of(tmp_path / "a.tar.gz", run_members(new, src, ("metrics.csv", "run.json")))
     assert cli.main(["import", str(archive), "--root", str(root)]) == 1
     assert "pass --force" in capsys.readouterr().out
@@ -423,7 +423,7 @@ def test_import_never_touches_a_locked_folder(tmp_path, capsys):
     archive = tar_of(tmp_path / "a.tar.gz", run_members(good, src, ("metrics.csv", "run.json")))
     root = tmp_path / "results"
     dst = Path(contracts.run_dir(SCALE, EXPERIMENT, 0, root))
-    with publishing.locked(dst):
+    with RunFolder(dst).locked():
         code = _import_in_child(archive, root)
     assert code == 1 and done_rule.inspect_run(dst).state == "absent"
 
@@ -446,9 +446,9 @@ def test_adopt_never_touches_a_locked_folder(tmp_path):
     root = tmp_path / "results"
     staging = root / SCALE / ".campaign" / "job"
     src = Path(contracts.run_dir_in(staging, EXPERIMENT, 0))
-    assert publishing.write_run(src, Identity(SCALE, EXPERIMENT, 0), rows()).done
+    assert RunFolder(src, Identity(SCALE, EXPERIMENT, 0)).write_run(rows()).done
     dst = Path(contracts.run_dir(SCALE, EXPERIMENT, 0, root))
-    with publishing.locked(dst):
+    with RunFolder(dst).locked():
         (dst / formats.CHECKPOINT_NAME).write_bytes(b"a live run's state")
         problems = campaign.adopt(campaign.Job(EXPERIMENT, [0], 0), SCALE, staging, root)
         assert problems and "being written by another process" in problems[0]
@@ -462,7 +462,7 @@ FAKE_JOB = """
 import json, os, sys, time
 from pathlib import Path
 from repro import contracts
-from repro.runs import publishing
+from repro.runs.folder import RunFolder
 out, experiment, pid_file, config = sys.argv[1], sys.argv[2], sys.argv[3], json.loads(sys.argv[4])
 Path(pid_file).write_text(str(os.getpid()))
 if experiment == "crl_1c_pd5":
@@ -470,8 +470,8 @@ if experiment == "crl_1c_pd5":
 budget = config["scale"]["env_steps"]
 rows = [{"env_steps": s, "raw_steps": 5 * s, "reward": 0.1, "success": 0.1, "easy_success": 0.1,
          "sps": 9.0} for s in (0, budget // 2, budget)]
-publishing.write_run(contracts.run_dir_in(out, experiment, 0), contracts.Identity("smoke", experiment, 0),
-                     rows, config=config, compile_s=1.0, wall_s=2.0, train_s=1.0, eval_s=0.3)
+RunFolder(contracts.run_dir_in(out, experiment, 0), contracts.Identity("smoke", experiment, 0)).write_run(
+    rows, config=config, compile_s=1.0, wall_s=2.0, train_s=1.0, eval_s=0.3)
 """
 
 

@@ -26,7 +26,7 @@ ALLOWED_LOCAL = {
 }
 """(module, imported) pairs allowed inside a function."""
 
-LIGHT = ("repro.cli", "repro.contracts", "repro.runs.done_rule", "repro.runs.publishing", "repro.pipeline.run_plan",
+LIGHT = ("repro.cli", "repro.contracts", "repro.runs.done_rule", "repro.pipeline.run_plan",
          "repro.runs.run_request", "repro.runs.preflight", "repro.gpu.archive", "repro.gpu.calibration",
          "repro.registry.experiments", "repro.registry.figures", "repro.pipeline.captions", "repro.agents.agent_config",
          "repro.task", "repro.runs.formats", "repro.runs.folder",
@@ -149,7 +149,7 @@ def _path(graph: dict[str, set[str]], component: set[str]) -> list[str]:
 
 def test_no_import_circle():
     graph, _ = import_graph()
-    assert len(graph) > 40 and "repro.runs.done_rule" in graph["repro.runs.publishing"]  # it sees the package
+    assert len(graph) > 40 and "repro.runs.done_rule" in graph["repro.runs.folder"]  # it sees the package
     found = cycles(graph)
     assert not found, "import circles:\n" + "\n".join(" -> ".join(c) for c in found)
 

@@ -1,6 +1,6 @@
 """The claim checker on the synthetic worlds that used to fool it (issue 22).
 
-Each world is written as run folders with `repro.runs.publishing.publish` (tests/claim_worlds.py),
+Each world is written as run folders with `repro.runs.folder.RunFolder.publish` (tests/claim_worlds.py),
 128 episodes per evaluation, and judged by `paper_checks.judge_all` exactly as real runs
 are: overlapping "about" windows, ties read as certainty, many claims without family-wise
 control, a broken agent read as "the paper is wrong", overflowing numbers, unnamed dropped

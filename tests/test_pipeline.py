@@ -24,7 +24,7 @@ import pytest
 
 from helpers import copy_workflow, snakemake
 from repro import contracts
-from repro.runs import publishing
+from repro.runs.folder import RunFolder
 from repro.pipeline import run_plan
 from repro.pipeline.aggregate import COLUMNS
 from repro.pipeline.plots import LAYOUTS
@@ -143,8 +143,7 @@ def fake_run(workdir: Path, scale: str, experiment: str, seed: int, mtime: float
         columns.update(critic_accuracy=[0.1, 0.5, 0.7], shortcut_accuracy=[0.2, 0.6, 0.9],
                        distance_ratio=[1.0, 2.0, 3.0])
     rows = [dict(zip(columns, values)) for values in zip(*columns.values())]
-    status = publishing.write_run(folder, contracts.Identity(scale, experiment, seed), rows, list(columns),
-                            git={"commit": "0123456789abcdef"}, device="NVIDIA H100", wall_s=600.0)
+    status = RunFolder(folder, contracts.Identity(scale, experiment, seed)).write_run(rows, list(columns), git={"commit": "0123456789abcdef"}, device="NVIDIA H100", wall_s=600.0)
     assert status.done, status.describe()
     for name in ("metrics.csv", "run.json"):
         os.utime(folder / name, (mtime, mtime))

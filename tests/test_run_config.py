@@ -11,7 +11,8 @@ from pathlib import Path
 import pytest
 
 from repro import cli, contracts
-from repro.runs import done_rule, formats, publishing
+from repro.runs import done_rule, formats
+from repro.runs.folder import RunFolder
 from repro.registry import experiments
 from repro.driver import training
 from repro.registry import config as run_config
@@ -128,17 +129,15 @@ def test_a_run_with_overrides_in_the_layout_is_invalid(tmp_path):
              "easy_success": 0.0, "sps": None} for k in range(3)]
     identity = contracts.Identity("smoke", "crl_4c_pd5", 0)
     inside = tmp_path / contracts.run_dir("smoke", "crl_4c_pd5", 0, root="results")
-    status = publishing.write_run(inside, identity, rows, config=cfg.to_dict(), status="complete")
+    status = RunFolder(inside, identity).write_run(rows, config=cfg.to_dict(), status="complete")
     assert status.state == "invalid" and "overrides" in " ".join(status.reasons)
     # The same files outside the layout are a complete run of their own budget.
     outside = tmp_path / "variant"
     short = run_config.resolve("crl_4c_pd5", "smoke", ["entropy_cost=0.05", "env_steps=2000"])
     rows_short = [dict(r, env_steps=k * 1000) for k, r in enumerate(rows)]
-    status = publishing.write_run(outside, identity, rows_short, config=short.to_dict(), status="complete")
+    status = RunFolder(outside, identity).write_run(rows_short, config=short.to_dict(), status="complete")
     assert status.state == "complete", status.reasons
-    plain = publishing.write_run(tmp_path / contracts.run_dir("smoke", "crl_4c_pd5", 1, root="results"),
-                           contracts.Identity("smoke", "crl_4c_pd5", 1), rows,
-                           config=run_config.resolve("crl_4c_pd5", "smoke").to_dict(), status="complete")
+    plain = RunFolder(tmp_path / contracts.run_dir("smoke", "crl_4c_pd5", 1, root="results"), contracts.Identity("smoke", "crl_4c_pd5", 1)).write_run(rows, config=run_config.resolve("crl_4c_pd5", "smoke").to_dict(), status="complete")
     assert plain.state == "complete", plain.reasons
 
 

@@ -12,7 +12,7 @@
 Bad arguments (unknown experiment or scale, a seed outside 0 <= seed < 2**32, an --out that
 is a file, cannot be written or names another run's folder) print an error naming the
 allowed values and exit with status 2, as argparse does for its own errors, before anything
-is compiled or created. So does a refused run folder (repro.runs.publishing): one that holds a complete
+is compiled or created. So does a refused run folder (repro.runs.folder): one that holds a complete
 run or a checkpoint of another config (`--force` overrides), or that another process is
 writing.
 """

@@ -5,7 +5,7 @@ One host loop (`train`) trains a checked request (`repro.runs.run_request`): one
 program (`run_group(config, seeds, out_root)`; the device part of both is a
 `repro.driver.multiseed.Program`). It builds the agent of a run config (`repro.registry.config.RunConfig`,
 from `repro.registry.config.resolve`), evaluates it before training and after every chunk, and
-writes one run folder per seed under the rules of `repro.runs.publishing`:
+writes one run folder per seed under the rules of `repro.runs.folder`:
 
 - `metrics.csv`: one row per evaluation; columns `env_steps` (agent decisions, the paper's
   2e8 unit), `raw_steps` (0.02 s control steps), `reward`, `success`, `easy_success`
@@ -19,7 +19,7 @@ writes one run folder per seed under the rules of `repro.runs.publishing`:
 The folder is locked for the whole run (a second writer is refused), a folder holding a
 complete run or a checkpoint of another config is refused unless `force`, the rows so far
 are staged after every evaluation (`folder/.staging/`), and the finished files are
-published together, run.json last (`repro.runs.publishing.publish`).
+published together, run.json last (`repro.runs.folder.RunFolder.publish`).
 
 A one-seed run is resumable (a seed group keeps no checkpoint: it is sized to finish in one
 job): every `checkpoint_every` evaluations the training state, the rows so
@@ -184,7 +184,7 @@ def state_bytes(agent: Agent) -> dict:
 
 def run_record(resolved: dict, seed: int, evaluations: int, num_evals: int, provenance: dict,
                columns: list[str], **timing) -> dict:
-    """The run.json of a run (before `repro.runs.publishing.publish` adds its status and files): the
+    """The run.json of a run (before `repro.runs.folder.RunFolder.publish` adds its status and files): the
     config, identity, evaluations so far, provenance (git, versions, device, state sizes),
     the timing fields (compile_s, wall_s, train_s, eval_s, started, resumed_from_chunk,
     compilation_cache, and seed_group for a seed group) and the metrics.csv columns."""

@@ -20,7 +20,7 @@ An archive is untrusted until every check has passed:
 4. **Replacing**: an absent or incomplete destination is written; a complete one is kept
    when identical (same run.json), and replaced only with `--force`; an invalid one only
    with `--force`; a locked one never (its writer owns it). The destination is written
-   under its lock (`repro.runs.publishing.locked`): the new files staged first, the old run.json
+   under its lock (`repro.runs.folder.RunFolder.locked`): the new files staged first, the old run.json
    removed, every file of the old run (its policy, checkpoint, episode) removed, the new
    files copied, run.json last. A folder never holds a new run.json beside an old policy.
 5. **Report**: one line per run (imported, replaced, unchanged, refused and why), and what

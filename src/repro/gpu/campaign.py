@@ -202,7 +202,7 @@ def _stop(proc: subprocess.Popen, grace_s: float = 10.0) -> None:
 def adopt(job: Job, scale: str, staging: Path, root: Path) -> list[str]:
     """Bring a finished job's complete seed folders into the results tree; return problems.
 
-    Each destination is written under its lock (`repro.runs.publishing.locked`, the one `repro train`
+    Each destination is written under its lock (`repro.runs.folder.RunFolder.locked`, the one `repro train`
     takes), by `repro.gpu.archive.install`: a folder another process is writing is never
     touched, a complete one is kept, and the files of the new run replace the old ones
     (run.json last) without the folder ever being renamed or deleted."""

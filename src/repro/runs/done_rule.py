@@ -19,7 +19,7 @@ run, and its `run.json` must name the same one. The folder is in one of four sta
   numbers belong. Every consumer refuses it with the folder and the mismatch.
 - **absent**: nothing there (an empty folder, or one holding only a stale lock).
 
-Writing a run folder is `repro.runs.publishing`; metrics.csv and run.json are
+Writing a run folder is `repro.runs.folder`; metrics.csv and run.json are
 `repro.runs.formats`. `python -m repro.runs.done_rule FOLDER...` prints the state of folders.
 
 This module imports no JAX and no pandas: the Snakefile reads it at every start.

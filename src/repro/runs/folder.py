@@ -2,10 +2,19 @@
 its record (run.json), its state under the done rule, its lock, staging and publishing,
 and its metrics.csv.
 
-It owns no rule of its own: each method calls the function that holds the rule
-(`repro.runs.done_rule`, `repro.runs.publishing`, `repro.runs.formats`), so its behaviour and messages are
-theirs. The checkpoint's format is `repro.runs.checkpoint` (which imports JAX); a RunFolder
-only says where the file is.
+Writing one, a kill at any instant leaves it absent, incomplete and resumable, or complete
+(the states: `repro.runs.done_rule`). Hold `locked()` (an exclusive `fcntl.flock`; a second
+writer is refused at once); call `claim` to refuse a complete or invalid folder unless
+forced; write the rows so far with `stage` after every evaluation (into `.staging/`, so a
+complete run already in the folder stays whole until it is replaced); finish with
+`publish`, which stages the final files with a manifest (run.json, written last, lists
+every file's SHA-256), then copies them into the folder, manifest last. `finish_publish`
+completes an interrupted publish from the staged copy. `write_run` publishes rows made
+elsewhere (tests, imports) the same way.
+
+The formats of its files are `repro.runs.formats`; its state is `repro.runs.done_rule`. The
+checkpoint's format is `repro.runs.checkpoint` (which imports JAX); a RunFolder only says
+where the file is.
 
 This module imports no JAX and no pandas: the Snakefile reads the runs layer.
 """
@@ -14,14 +23,19 @@ from __future__ import annotations
 
 import contextlib
 import os
+import shutil
 from pathlib import Path
 from typing import Iterator, Mapping
 
-from repro.contracts import EPISODE, MANIFEST, METRICS, POLICY, RESULTS, Identity, identity_of, run_dir
-from repro.runs import publishing
+from repro import atomic
+from repro.contracts import (EPISODE, MANIFEST, METRICS, POLICY, RESULTS, SHARED_COLUMNS, Identity,
+                             identity_of, run_dir)
+from repro.runs import locks
 from repro.runs.done_rule import RunStatus, inspect_run
-from repro.runs.formats import (CHECKPOINT_NAME, LOCK, Metrics, STAGING, read_metrics,
-                                 read_record)
+from repro.runs.formats import (CHECKPOINT_NAME, LOCK, STAGING, Metrics, RunError, RunLocked,
+                                config_diff, identity_mismatch, manifest_bytes, metrics_csv,
+                                read_metrics, read_record, record_fingerprint, record_problems,
+                                sha256_file)
 
 __all__ = ["RunFolder", "RunStatus"]
 
@@ -79,8 +93,14 @@ class RunFolder:
         return read_record(self.record_path)
 
     def staged_record(self) -> dict | None:
-        """The staged run.json, or None (`publishing.staged_record`)."""
-        return publishing.staged_record(self.path)
+        """The staged run.json, or None (absent or unreadable)."""
+        path = self.staging_dir / MANIFEST
+        if not path.is_file():
+            return None
+        try:
+            return read_record(path)
+        except RunError:
+            return None
 
     def inspect(self) -> RunStatus:
         """The folder's state under the done rule, and why (`done_rule.inspect_run`)."""
@@ -105,31 +125,146 @@ class RunFolder:
 
     @contextlib.contextmanager
     def locked(self) -> Iterator["RunFolder"]:
-        """Hold the folder's exclusive lock (`publishing.locked`: RunLocked at once when
-        another process holds it)."""
-        with publishing.locked(self.path):
+        """Hold the folder's exclusive lock (created if needed); a RunLocked error at once
+        when another process holds it. The lock file is removed on release."""
+        folder = self.path
+        folder.mkdir(parents=True, exist_ok=True)
+        path = self.lock_path
+        while True:
+            fd = locks.try_lock(path)
+            if fd is None:
+                try:
+                    holder = path.read_text().strip() or "unknown"
+                except OSError:
+                    holder = "unknown"
+                raise RunLocked(f"{folder} is being written by another process (pid {holder}); "
+                                "two writers would mix their files. Wait for it, or stop it.")
+            try:
+                same = os.fstat(fd).st_ino == os.stat(path).st_ino
+            except FileNotFoundError:
+                same = False
+            if same:
+                break
+            os.close(fd)  # the holder removed the file as we opened it: lock the new one
+        try:
+            locks.write_pid(fd)
             yield self
+        finally:
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(path)
+            os.close(fd)
 
-    def claim(self, wanted: Mapping | None, force: bool = False) -> RunStatus:
-        """Whether this process may (re)write the folder for its run (`publishing.claim`);
-        call it holding `locked()`."""
+    def _run(self) -> Identity:
         if self.identity is None:
             raise ValueError(f"{self.path} is outside the results layout: give the run it is "
-                             "for (RunFolder(path, expect=...)) to claim it")
-        return publishing.claim(self.path, self.identity, wanted, force=force)
+                             "for (RunFolder(path, expect=...)) to write it")
+        return self.identity
+
+    def claim(self, wanted: Mapping | None, force: bool = False) -> RunStatus:
+        """Decide whether this process may (re)write the folder for its run; call it holding
+        `locked()`. Refuses (RunError) a complete run, an invalid folder, a folder of
+        another run and a staged run of another config, naming what differs, unless `force`;
+        with `force` a staged run of another config is discarded. `wanted` is the
+        `fingerprint` of the run about to be trained (None: not compared)."""
+        folder, identity = self.path, self._run()
+        named = identity_of(folder)
+        if named is not None and named != identity:
+            raise RunError(f"{folder} is the run folder of {named}, not of {identity} "
+                           f"({', '.join(identity_mismatch(named, identity))})")
+        status = inspect_run(folder, identity)
+        if force:
+            pass
+        elif status.state == "invalid":
+            raise RunError(f"{folder} is not a valid run folder: {'; '.join(status.reasons)}. "
+                           "Move it aside, or pass --force to replace it.")
+        elif status.published:
+            found = record_fingerprint(status.record)
+            differs = config_diff(found, wanted) if found is not None and wanted is not None else []
+            if status.state == "complete" or differs:
+                what = "a complete run" if status.state == "complete" else f"an {status.state} run"
+                detail = f" of another config ({', '.join(differs)})" if differs else f" of {identity}"
+                raise RunError(f"{folder} holds {what}{detail}. It is kept; pass --force to "
+                               "retrain it (the old files stay until the new run is published).")
+        staged = self.staged_record()
+        if staged is not None and wanted is not None:
+            differs = config_diff(record_fingerprint(staged) or {}, wanted)
+            if differs and not force:
+                raise RunError(f"{self.staging_dir} holds a staged run of another config "
+                               f"({', '.join(differs)}); pass --force to discard it")
+            if differs:
+                shutil.rmtree(self.staging_dir)
+        return status
+
+    def _write_staged(self, files: Mapping[str, bytes | str], record: Mapping, status: str) -> None:
+        files = {name: data if isinstance(data, bytes) else str(data).encode()
+                 for name, data in files.items()}
+        for name, data in files.items():
+            atomic.atomic_write_bytes(self.staging_dir / name, data)
+        atomic.atomic_write_bytes(self.staging_dir / MANIFEST, manifest_bytes(record, files, status))
 
     def stage(self, files: Mapping[str, bytes | str], record: Mapping) -> None:
-        """Stage an unfinished run's files and run.json (`publishing.stage`)."""
-        publishing.stage(self.path, files, record)
+        """Write an unfinished run's files (metrics.csv so far, ...) and its run.json (status
+        `running`) into the folder's staging area, run.json last. The published files, if
+        any, are not touched."""
+        self._write_staged(files, record, "running")
 
     def publish(self, files: Mapping[str, bytes | str], record: Mapping) -> None:
-        """Publish a finished run (`publishing.publish`)."""
-        publishing.publish(self.path, files, record)
+        """Publish a finished run: `files` (metrics.csv and any others, e.g. a kept policy)
+        and `record` as run.json with `status: complete` and the files' SHA-256.
+
+        The files are staged first, manifest last, so that from then on the folder's state is
+        recoverable whatever happens; then the checkpoint is removed and the files are copied
+        into the folder, the old run.json removed first and the new one written last: a reader
+        never sees a complete run.json beside a metrics.csv of another run."""
+        if METRICS not in files or MANIFEST in files:
+            raise ValueError(f"publish needs {METRICS} among the files and run.json as the record")
+        self._write_staged(files, record, "complete")
+        if not self.finish_publish():  # pragma: no cover - the staged files were just written
+            raise RunError(f"{self.staging_dir}: the staged run does not verify after writing it")
 
     def finish_publish(self) -> bool:
-        """Complete an interrupted publish (`publishing.finish_publish`)."""
-        return publishing.finish_publish(self.path)
+        """Complete the publish of a staged complete run; False when none is staged (or it
+        does not verify: then it is left alone). Idempotent: a kill anywhere in here is
+        repaired by calling it again."""
+        folder, staging = self.path, self.staging_dir
+        record = self.staged_record()
+        if record is None or record.get("status") != "complete" or record_problems(record):
+            return False
+        listed = record["files"]
+        for name, digest in listed.items():
+            if not (staging / name).is_file() or sha256_file(staging / name) != digest:
+                return False
+        manifest = (staging / MANIFEST).read_bytes()
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(self.checkpoint_path)
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(self.record_path)
+        for name in listed:
+            atomic.atomic_write_bytes(folder / name, (staging / name).read_bytes())
+        atomic.atomic_write_bytes(self.record_path, manifest)
+        shutil.rmtree(staging, ignore_errors=True)
+        self.remove_stale_temporaries()
+        return True
 
     def remove_stale_temporaries(self) -> list[str]:
-        """Remove a killed writer's temporary files (`publishing.remove_stale_temporaries`)."""
-        return publishing.remove_stale_temporaries(self.path)
+        """Remove the temporary files of atomic writes that a killed writer left in the folder
+        (`.<name>.<random>.tmp`, repro.atomic); call it holding the folder's lock."""
+        removed = []
+        for path in self.path.glob(".*.tmp"):
+            with contextlib.suppress(FileNotFoundError):
+                path.unlink()
+                removed.append(path.name)
+        return removed
+
+    def write_run(self, rows: list[dict], columns: list[str] | None = None, **record) -> RunStatus:
+        """Publish the folder from rows made elsewhere (synthetic runs of tests, runs
+        imported from another tool), under the same lock and publish step as a trained run;
+        `record` adds run.json fields (config, provenance). Returns the folder's state, which
+        says whether the rows make a complete run."""
+        identity = self._run()
+        columns = list(columns or SHARED_COLUMNS)
+        body = {"experiment": identity.experiment, "seed": identity.seed, "scale": identity.scale,
+                "num_evals": len(rows), "columns": columns, **record}
+        with self.locked():
+            self.publish({METRICS: metrics_csv(rows, columns)}, body)
+        return inspect_run(self.path, identity)

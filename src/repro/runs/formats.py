@@ -15,7 +15,7 @@ measured value is written `nan`, `inf` or `-inf`, so a diverged run is visible a
 fingerprint it records, and the SHA-256 digests it lists.
 
 A run folder is `repro.contracts.run_dir`; its state is `repro.runs.done_rule`, writing it
-`repro.runs.publishing`, and `repro.runs.folder.RunFolder` is the object the other stages ask.
+`repro.runs.folder`, and `repro.runs.folder.RunFolder` is the object the other stages ask.
 This module imports no JAX and no pandas (the Snakefile reads it at every start), and of the
 package only `repro.contracts`, `repro.task` and `repro.registry.experiments` (which reads a
 recorded experiment).

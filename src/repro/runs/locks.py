@@ -1,5 +1,5 @@
 """Exclusive, non-blocking `fcntl` locks on files: how a GPU slot (`repro.gpu.slots.slot`) and a
-run folder (`repro.runs.publishing.locked`) are held.
+run folder (`repro.runs.folder.RunFolder.locked`) are held.
 
 A lock lives as long as its open descriptor, so a killed holder releases it with no clean-up;
 the holder's pid is written into the file only so that a refused caller can name it. The
