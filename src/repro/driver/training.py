@@ -352,7 +352,7 @@ def train(request: run_request.RunRequest, progress: Callable[[str], None] | Non
                 say(f"[{request.experiment} seed {seed}] published the finished run staged in "
                     f"{run.staging_dir}")
             return {seed: [dict(r) for r in run.metrics().rows] for seed, run in runs.items()}
-        return _train(request, say, checkpoint_every, force, allow_code_change)
+        return _train(request, runs, say, checkpoint_every, force, allow_code_change)
 
 
 def _run_folders(request: run_request.RunRequest) -> dict[int, RunFolder]:
@@ -360,26 +360,27 @@ def _run_folders(request: run_request.RunRequest) -> dict[int, RunFolder]:
     return {seed: RunFolder(folder, request.identity(seed)) for seed, folder in request.folders.items()}
 
 
-def _resume(request, checkpoint_every: int, force: bool, allow_code_change: bool):
+def _resume(request, runs: dict[int, RunFolder], checkpoint_every: int, force: bool,
+            allow_code_change: bool):
     """(checkpoint path, config hash, code history) of a one-seed run whose checkpoints are
     on, refusing a checkpoint of another config or code before anything is built; (None,
     None, None) when checkpoints are off."""
     if not checkpoint_every:
         return None, None, None
     seed = request.seeds[0]
-    path = RunFolder(request.folders[seed]).checkpoint_path
+    path = runs[seed].checkpoint_path
     config_hash = checkpoint.config_hash({"config": request.config, "seed": seed})
     history = check_checkpoint(path, formats.fingerprint(request.config, seed), config_hash,
                                force, allow_code_change)
     return path, config_hash, history
 
 
-def _train(request, say, checkpoint_every: int, force: bool,
+def _train(request, folders: dict[int, RunFolder], say, checkpoint_every: int, force: bool,
            allow_code_change: bool = False) -> dict[int, list[dict]]:
     """The host loop of every run, one seed or a group, holding the folders' locks: evaluate
     before training and after every chunk, stage the rows after every evaluation but the
     last (and checkpoint a one-seed run), publish every seed's files at the end."""
-    resolved, seeds, folders = request.config, request.seeds, _run_folders(request)
+    resolved, seeds = request.config, request.seeds
     wall_start = time.perf_counter()
     started = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
     cache_dir = configure_compilation_cache()
@@ -387,7 +388,7 @@ def _train(request, say, checkpoint_every: int, force: bool,
     label = f"{name} seeds {','.join(map(str, seeds))}" if request.batched else f"{name} seed {seeds[0]}"
 
     # ---- resume (refusing a checkpoint of another config before anything is built)
-    ckpt_path, ckpt_hash, code_history = _resume(request, checkpoint_every, force,
+    ckpt_path, ckpt_hash, code_history = _resume(request, folders, checkpoint_every, force,
                                                  allow_code_change)
     agent, _ = make_agent(resolved)
     program = (multiseed.group_program(agent, seeds) if request.batched
