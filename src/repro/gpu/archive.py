@@ -30,7 +30,6 @@ An archive is untrusted until every check has passed:
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
 import os
 import shutil
@@ -182,32 +181,12 @@ def install(staged: Path, dst: Path, identity: contracts.Identity, force: bool) 
             if status.state in ("complete", "invalid") and not force:
                 what = "a complete run of other files" if status.done else f"an invalid folder ({'; '.join(status.reasons)})"
                 return Outcome(str(dst), "refused", f"holds {what}; pass --force to replace it")
-            _replace(run, new)
+            run.replace(new)
             action = "replaced" if status.state in ("complete", "invalid") else "imported"
             detail = "" if POLICY in new else f"its {POLICY} was left out of the archive"
             return Outcome(str(dst), action, detail)
     except formats.RunLocked as err:
         return Outcome(str(dst), "refused", str(err))
-
-
-def _replace(run: RunFolder, new: dict[str, bytes]) -> None:
-    """The files of `run` become `new`, run.json last (holding the folder's lock)."""
-    dst, staging = run.path, run.staging_dir
-    shutil.rmtree(staging, ignore_errors=True)
-    for name, data in new.items():
-        if name != contracts.MANIFEST:
-            atomic.atomic_write_bytes(staging / name, data)
-    atomic.atomic_write_bytes(staging / contracts.MANIFEST, new[contracts.MANIFEST])
-    with contextlib.suppress(FileNotFoundError):
-        os.unlink(run.record_path)  # from here the folder is not complete
-    for path in dst.iterdir():  # the old run's files: policy, checkpoint, episode, ...
-        if path.is_file() and path != run.lock_path:
-            path.unlink()
-    for name, data in new.items():
-        if name != contracts.MANIFEST:
-            atomic.atomic_write_bytes(dst / name, data)
-    atomic.atomic_write_bytes(run.record_path, new[contracts.MANIFEST])
-    shutil.rmtree(staging, ignore_errors=True)
 
 
 # ---------------------------------------------------------------- the import

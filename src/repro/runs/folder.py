@@ -256,6 +256,29 @@ class RunFolder:
                 removed.append(path.name)
         return removed
 
+    def replace(self, files: Mapping[str, bytes]) -> None:
+        """The folder's files become `files`, a whole run with its run.json as written
+        elsewhere (an imported run, kept byte for byte); call it holding `locked()`. Staged
+        first, run.json last; then the old run.json goes (from there the folder is not
+        complete), every old file with it (policy, checkpoint, episode, ...), and the new
+        files are copied in, run.json last."""
+        staging = self.staging_dir
+        shutil.rmtree(staging, ignore_errors=True)
+        for name, data in files.items():
+            if name != MANIFEST:
+                atomic.atomic_write_bytes(staging / name, data)
+        atomic.atomic_write_bytes(staging / MANIFEST, files[MANIFEST])
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(self.record_path)
+        for path in self.path.iterdir():
+            if path.is_file() and path != self.lock_path:
+                path.unlink()
+        for name, data in files.items():
+            if name != MANIFEST:
+                atomic.atomic_write_bytes(self.path / name, data)
+        atomic.atomic_write_bytes(self.record_path, files[MANIFEST])
+        shutil.rmtree(staging, ignore_errors=True)
+
     def write_run(self, rows: list[dict], columns: list[str] | None = None, **record) -> RunStatus:
         """Publish the folder from rows made elsewhere (synthetic runs of tests, runs
         imported from another tool), under the same lock and publish step as a trained run;
