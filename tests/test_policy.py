@@ -82,10 +82,10 @@ def test_binomial_standard_error_matches_scipy():
 
 
 def test_broken_or_mismatched_policy_files_are_refused(finished_runs, tmp_path):
-    with pytest.raises(preflight.PolicyError, match="no kept policy"):
+    with pytest.raises(formats.PolicyError, match="no kept policy"):
         policy.load(tmp_path)
     (tmp_path / contracts.POLICY).write_bytes(b"\x00garbage")
-    with pytest.raises(preflight.PolicyError, match="not a policy file|unknown policy format"):
+    with pytest.raises(formats.PolicyError, match="not a policy file|unknown policy format"):
         policy.load(tmp_path)
     # A config that builds other shapes than the stored parameters: refused by name.
     import flax.serialization
@@ -95,7 +95,7 @@ def test_broken_or_mismatched_policy_files_are_refused(finished_runs, tmp_path):
     config["agent"]["width"] = 2 * config["agent"]["width"]
     raw["config"] = json.dumps(config)
     (tmp_path / contracts.POLICY).write_bytes(flax.serialization.msgpack_serialize(raw))
-    with pytest.raises(preflight.PolicyError, match="has shape"):
+    with pytest.raises(formats.PolicyError, match="has shape"):
         policy.load(tmp_path)
 
 

@@ -183,8 +183,8 @@ def _run_folder(args, parser) -> Path:
     """--run: a complete run folder whose policy is the one its run.json lists."""
     run = Path(args.run)
     try:
-        preflight.verify_run(run)
-    except preflight.PolicyError as err:
+        RunFolder(run).kept_policy()
+    except formats.PolicyError as err:
         parser.error(f"--run {err}")
     return run
 
@@ -211,7 +211,7 @@ def cmd_eval(args, parser) -> int:
 
     try:
         report = policy.eval_report(run, args.episodes, args.seed)
-    except preflight.PolicyError as err:
+    except formats.PolicyError as err:
         parser.error(str(err))
     print(policy.format_eval(report))
     if args.json:
@@ -235,7 +235,7 @@ def cmd_render(args, parser) -> int:
 
     try:
         kept = policy.load(run)
-    except preflight.PolicyError as err:
+    except formats.PolicyError as err:
         parser.error(str(err))
     info = policy.render(kept, args.out, policy.episode_key(kept, args.seed),
                          size=(args.width, args.height))

@@ -41,7 +41,8 @@ from repro.agents import registry
 from repro.atomic import atomic_write_bytes
 from repro.registry.config import RunConfig
 from repro.runs.folder import RunFolder
-from repro.runs.preflight import VIDEO_SUFFIXES, PolicyError
+from repro.runs.formats import PolicyError
+from repro.runs.preflight import VIDEO_SUFFIXES
 from repro.stacking import env as stacking_env
 from repro.stacking import scene as stacking_scene
 

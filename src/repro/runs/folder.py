@@ -32,7 +32,7 @@ from repro.contracts import (EPISODE, MANIFEST, METRICS, POLICY, RESULTS, SHARED
                              identity_of, run_dir)
 from repro.runs import locks
 from repro.runs.done_rule import RunStatus, inspect_run
-from repro.runs.formats import (CHECKPOINT_NAME, LOCK, STAGING, Metrics, RunError, RunLocked,
+from repro.runs.formats import (CHECKPOINT_NAME, LOCK, STAGING, Metrics, PolicyError, RunError, RunLocked,
                                 config_diff, identity_mismatch, manifest_bytes, metrics_csv,
                                 read_metrics, read_record, record_fingerprint, record_problems,
                                 sha256_file)
@@ -120,6 +120,28 @@ class RunFolder:
         """metrics.csv, parsed and checked (`formats.read_metrics`: a MetricsError naming
         the file)."""
         return read_metrics(self.metrics_path)
+
+    def kept_policy(self) -> Path:
+        """The kept policy of a complete run whose run.json lists it with this very hash
+        (`repro eval` and `repro render` read nothing else); a PolicyError naming the
+        folder's state, or the two hashes, otherwise. A policy left beside another run's
+        files (an archive extracted over an older run) is refused, not evaluated."""
+        status = inspect_run(self.path)
+        if not status.done:
+            raise PolicyError(f"{status.describe()}: only a complete run's policy is evaluated")
+        path = self.policy_path
+        listed = status.record["files"].get(POLICY)
+        if listed is None:
+            raise PolicyError(f"{self.path}/{MANIFEST} lists no {POLICY} (files: "
+                              f"{', '.join(status.record['files'])})")
+        if not path.is_file():
+            raise PolicyError(f"{path}: missing; run.json lists it (the policy was left out of an "
+                              "archive: import it, or retrain)")
+        found = sha256_file(path)
+        if found != listed:
+            raise PolicyError(f"{path} is not the policy run.json lists ({found} != {listed}): "
+                              "it belongs to another run; import the run's own, or retrain")
+        return path
 
     # ---------------------------------------------------------------- writing it
 

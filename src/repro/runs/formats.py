@@ -53,6 +53,10 @@ class RunError(Exception):
     and the reason. The command line turns it into exit status 2."""
 
 
+class PolicyError(ValueError):
+    """A policy file that cannot be used (missing, malformed, or not matching its config)."""
+
+
 class RunLocked(RunError):
     """Another process holds the run folder's lock."""
 
