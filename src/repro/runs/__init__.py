@@ -3,12 +3,12 @@ files are, its record (run.json), its state (the done rule), its lock, staging a
 publishing, its checkpoint and its metrics.csv.
 
 The entry point is `folder.RunFolder`: one object per run folder that the other stages ask
-(its paths, identity, record, state, metrics), which holds its lock, staging and publishing
-(a kill leaves the folder absent, incomplete or complete) and reads with the modules below
-it: `formats` (the folder's file names and errors, metrics.csv and the record run.json),
-`done_rule` (complete / incomplete / invalid / absent), `locks` (the `fcntl` lock a GPU
-slot shares). Beside it: `checkpoint`, `run_request` (what
-a training request may ask, checked before anything is compiled), `preflight` (what eval and
-render check).
+(its paths, identity, record, state, metrics, kept policy), which holds its lock, staging
+and publishing (a kill leaves the folder absent, incomplete or complete) and reads with the
+modules below it: `formats` (the folder's file names and errors, metrics.csv and the record
+run.json), `done_rule` (complete / incomplete / invalid / absent), `locks` (the `fcntl` lock
+a GPU slot shares). Beside it: `checkpoint` (the training state's format), `run_request`
+(what a training request may ask, checked before anything is compiled), `preflight` (the
+GL backend and video files a render uses).
 May import: the base modules and `repro.registry`. No JAX: the Snakefile reads these.
 """
