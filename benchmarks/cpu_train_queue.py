@@ -82,7 +82,7 @@ def main() -> int:
     running: dict[tuple[str, str], subprocess.Popen] = {}
     cores: dict[tuple[str, str], int] = {}
     ncpu = os.cpu_count() or 1
-    started = time.time()
+    started, job_started = time.time(), {}
     while queue or running:
         while queue and len(running) < args.parallel:
             if args.latest_start and time.strftime("%H:%M") > args.latest_start:
@@ -96,6 +96,7 @@ def main() -> int:
                 cores[(name, seeds)] = core
                 cmd = ["taskset", "-c", str(core), *cmd]
             log(f"start {name}:{seeds}: {' '.join(cmd)}")
+            job_started[(name, seeds)] = time.time()
             running[(name, seeds)] = subprocess.Popen(
                 cmd, cwd=source, env=env, stdout=open(logs / f"{name}_{seeds}.log", "w"),
                 stderr=subprocess.STDOUT)
@@ -105,7 +106,8 @@ def main() -> int:
                 continue
             del running[(name, seeds)]
             cores.pop((name, seeds), None)
-            log(f"{name}:{seeds} exited {proc.returncode} after {(time.time() - started) / 60:.1f} min")
+            minutes = (time.time() - job_started.pop((name, seeds))) / 60
+            log(f"{name}:{seeds} exited {proc.returncode} after {minutes:.1f} min")
             if proc.returncode == 0 and not args.no_commit:
                 commit(repo, args.scale, name, seeds)
     log(f"all done in {(time.time() - started) / 60:.1f} min")
