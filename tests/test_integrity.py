@@ -673,6 +673,34 @@ def test_the_source_hash_counts_an_uncommitted_change(tmp_path, monkeypatch):
         training.source_hash.cache_clear()
 
 
+def test_a_copy_of_the_source_inside_another_checkout_names_the_launchers_commit(tmp_path, monkeypatch):
+    """A GPU call runs `git archive` of a commit inside an ignored folder of a checkout: the
+    git found above it is the checkout's (another commit), so REPRO_GIT_COMMIT names the code."""
+    import subprocess
+
+    from repro.driver import training
+
+    def git(*args):
+        return subprocess.run(["git", "-C", str(tmp_path), *args], check=True, capture_output=True,
+                              text=True).stdout.strip()
+
+    git("init", "-q")
+    (tmp_path / ".gitignore").write_text(".snap/\n")
+    tracked = tmp_path / "src/repro/driver/training.py"
+    copied = tmp_path / ".snap/src/repro/driver/training.py"
+    for path in (tracked, copied):
+        path.parent.mkdir(parents=True)
+        path.write_text("a = 1\n")
+    git("add", ".gitignore", "src")
+    git("-c", "user.name=t", "-c", "user.email=t@t", "commit", "-q", "-m", "x")
+    monkeypatch.setenv("REPRO_GIT_COMMIT", "0123456789ab")
+    monkeypatch.setenv("REPRO_GIT_DIRTY", "0")
+    monkeypatch.setattr(training, "__file__", str(tracked))
+    assert training.git_commit() == {"commit": git("rev-parse", "HEAD"), "dirty": False}
+    monkeypatch.setattr(training, "__file__", str(copied))
+    assert training.git_commit() == {"commit": "0123456789ab", "dirty": False, "source": "REPRO_GIT_COMMIT"}
+
+
 # FAULT: a full disk while a run folder is written (a raw OSError traceback) | exit 2 "no space left on the device", the run left resumable
 def test_a_full_disk_is_a_clear_message(tmp_path, capsys, monkeypatch):
     import errno

@@ -100,6 +100,10 @@ def git_commit() -> dict:
         return out.stdout.strip() if out.returncode == 0 else None
 
     commit = git("rev-parse", "HEAD")
+    if commit is not None and not git("ls-files", "--", str(Path(__file__).resolve())):
+        # The git found is another tree's: this source is a copy inside its folder (a GPU
+        # call's snapshot, `git archive` into an ignored folder), which that commit did not run.
+        commit = None
     status = git("status", "--porcelain", "--untracked-files=no") if commit else None
     if commit is None and os.environ.get("REPRO_GIT_COMMIT"):
         # A copy of the tree without .git (a remote GPU machine): the launcher names the
