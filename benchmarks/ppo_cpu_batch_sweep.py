@@ -35,7 +35,7 @@ import pandas as pd
 from repro import generated
 from repro.agents.agent_config import hard_reset_iterations, reference_hard_reset_decisions
 from repro.agents.ppo.config import PPOConfig
-from repro.registry.experiments import PEAK_TOLERANCE
+from repro.registry.experiments import PEAK_TOLERANCE, holds_peak
 
 REPO = Path(__file__).resolve().parents[1]
 ROOT = REPO / "results" / "bench" / "ppo_batch_sweep"
@@ -49,7 +49,6 @@ NUM_EVALS = 21
 the cpu budget is the fifth."""
 SEEDS = (0, 1, 2)
 CPU_BUDGET = 102_400
-TOLERANCE = PEAK_TOLERANCE
 
 VARIANTS: dict[str, dict[str, int]] = {
     # name: num_envs, unroll_length, num_minibatches, num_epochs
@@ -113,7 +112,7 @@ def run(source: Path, variants: list[str], seeds: list[int]) -> None:
 
 def _within(series: pd.Series) -> tuple[float, float, bool]:
     peak, last = float(series.max()), float(series.iloc[-1])
-    return peak, last, last >= (1 - TOLERANCE) * peak
+    return peak, last, holds_peak(last, peak)
 
 
 def rows() -> pd.DataFrame:
@@ -152,7 +151,7 @@ def table(frame: pd.DataFrame) -> str:
     if frame.empty:
         return f"No complete sweep run under {ROOT.relative_to(REPO)} yet."
     lines = [f"PPO, 2 cubes PD-5, cpu networks; per variant the mean over its seeds; 'stable': "
-             f"every seed's last reward and easy success within {TOLERANCE:.0%} of its peak, at "
+             f"every seed's last reward and easy success within {PEAK_TOLERANCE:.0%} of its peak, at "
              f"{CPU_BUDGET:,} decisions (the cpu budget) and at the run's end. The baseline row "
              "is the cpu scale's batch before issue 31: its committed runs (102,400 decisions, "
              "one vmapped group of 3 seeds, so its train time is the group's). Source: "

@@ -54,3 +54,11 @@ def test_schema_registry_block_is_generated(tmp_path):
     assert subprocess.run([sys.executable, "-m", "repro.docgen.config_schema", "--write", str(stale)],
                           capture_output=True, timeout=120).returncode == 0
     assert stale.read_text() == SCHEMA.read_text()
+
+
+def test_a_run_holds_its_peak_within_the_tolerance_and_not_beyond():
+    from repro.registry.experiments import PEAK_TOLERANCE, holds_peak
+
+    assert PEAK_TOLERANCE == 0.2  # issue 31: within 20% of the peak
+    assert holds_peak(100.0, 100.0) and holds_peak(80.0, 100.0) and holds_peak(240.0, 297.0)
+    assert not holds_peak(79.9, 100.0) and not holds_peak(0.29, 1.0)

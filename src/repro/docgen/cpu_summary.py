@@ -34,7 +34,6 @@ BLOCK = generated.Block("cpu-summary")
 SCALE = "cpu"
 BLOCK3 = generated.Block("cpu3-summary")
 SCALE3 = "cpu3"
-PEAK_TOLERANCE = experiments.PEAK_TOLERANCE
 
 
 def _complete(scale: str, root) -> dict[tuple[str, int], done_rule.RunStatus]:
@@ -108,7 +107,7 @@ def block3(root: str | os.PathLike = contracts.RESULTS, scale: str = SCALE3) -> 
     """The cpu3 block (without the markers): one row per planned run, then the verdicts."""
     done = _complete(scale, root)
     lines = ["Per run (the last evaluation; peak = the best evaluation reward; holds = the last "
-             f"reward within {PEAK_TOLERANCE:.0%} of the peak):", "",
+             f"reward within {experiments.PEAK_TOLERANCE:.0%} of the peak):", "",
              "| experiment | seed | decisions | success | easy success | reward | peak reward "
              "| holds | wall | device | commit |", "|---|---:|---:|---:|---:|---:|---:|---|---:|---|---|"]
     for figure in experiments.figures_for(scale):
@@ -120,7 +119,7 @@ def block3(root: str | os.PathLike = contracts.RESULTS, scale: str = SCALE3) -> 
                     continue
                 rows, record = status.metrics.rows, status.record
                 last, peak = rows[-1], max(r["reward"] for r in rows)
-                holds = last["reward"] >= (1 - PEAK_TOLERANCE) * peak
+                holds = experiments.holds_peak(last["reward"], peak)
                 device = record.get("device", {})
                 lines.append(
                     f"| {name} | {seed} | {last['env_steps']:,} | {last['success']:.3f} | "

@@ -183,7 +183,12 @@ many steps, near where the sweep's curves peak."""
 
 PEAK_TOLERANCE = 0.2
 """A run holds its peak when its last evaluation is within 20% of its best (issue 31's rule
-for PPO on a CPU; the sweep and docs/cpu.md's cpu3 table apply it)."""
+for PPO on a CPU; the sweep and docs/cpu.md's cpu3 table apply it through `holds_peak`)."""
+
+
+def holds_peak(last: float, peak: float) -> bool:
+    """Whether a run's last value is within `PEAK_TOLERANCE` of its best."""
+    return last >= (1 - PEAK_TOLERANCE) * peak
 
 
 def _cpu_overrides(ppo_envs: int, ppo_epochs: int) -> dict:
@@ -313,8 +318,6 @@ def budget_label(scale: str) -> str:
     sc, paper = SCALES[scale], SCALES["paper"]
     return (f"{sc.max_depth} x {sc.max_width} towers, "
             f"{100 * sc.env_steps / paper.env_steps:.1f}% of the paper's steps")
-
-
 
 
 def _stablecrl(**kw) -> dict:

@@ -126,7 +126,7 @@ class RunFolder:
         (`repro eval` and `repro render` read nothing else); a PolicyError naming the
         folder's state, or the two hashes, otherwise. A policy left beside another run's
         files (an archive extracted over an older run) is refused, not evaluated."""
-        status = inspect_run(self.path)
+        status = self.inspect()
         if not status.done:
             raise PolicyError(f"{status.describe()}: only a complete run's policy is evaluated")
         path = self.policy_path
