@@ -1,7 +1,8 @@
 #!/bin/bash
 # One GPU call, in stages (default: all, in this order; name some to run only those):
 #   controls    positive controls on the authors' task: PPO and StableCRL, 3 cubes PD-5
-#               ($CONTROLS), 3 vmapped seeds each, side by side, at $SCALE, into
+#               ($CONTROLS), vmapped seeds $CONTROL_SEEDS (default 0-2) each, side by
+#               side, at $SCALE, into
 #               $OUT/results/$SCALE/runs
 #   throughput  the throughput table of benchmarks/gpu_throughput.py (4-cube PD-5 CRL and
 #               PPO: alone, 3 vmapped seeds, 3 processes, physics ceiling, breakdown)
@@ -10,7 +11,7 @@
 #     bash benchmarks/gpu_first_call.sh                             # the CPU rehearsal
 # Size knobs (the only things a rehearsal changes): SCALE, CONTROLS (the control
 # experiments, default "ppo_3c_pd5 stablecrl_3c_pd5"), CUBES (throughput scene),
-# REPEATS, SEEDS (of the throughput's vmap and procs modes), and the time limits
+# CONTROL_SEEDS, REPEATS, SEEDS (of the throughput's vmap and procs modes), and the time limits
 # CONTROL_S, THROUGHPUT_S, WORKER_S.
 . "$(dirname "$0")/gpu_prologue.sh"
 STAGES=${*:-controls throughput}
@@ -22,7 +23,7 @@ for stage in $STAGES; do case $stage in
 controls)
   for e in ${CONTROLS:=ppo_3c_pd5 stablecrl_3c_pd5}; do
     XLA_PYTHON_CLIENT_PREALLOCATE=false timeout ${CONTROL_S:-330} python3 -m repro train --experiment $e \
-      --seeds 0-2 --scale $SCALE --out-root $RUNS > $OUT/logs/$e.log 2>&1 &
+      --seeds ${CONTROL_SEEDS:-0-2} --scale $SCALE --out-root $RUNS > $OUT/logs/$e.log 2>&1 &
   done
   wait
   for e in $CONTROLS; do tail -n 5 $OUT/logs/$e.log; done
