@@ -25,7 +25,7 @@ COMMITTED = REPO / contracts.RESULTS / SCALE / contracts.RUNS
 
 
 @pytest.mark.parametrize("scale_name, figures, seeds", [
-    ("cpu", ["cpu_controls", "cpu_trends"], 3), ("cpu3", ["cpu3_fig1"], 5)])
+    ("cpu", ["cpu_controls", "cpu_trends"], 3), ("cpu3", ["cpu3_fig1", "cpu3_fig7"], 5)])
 def test_cpu_scales_step_native_mujoco_and_name_their_figures(scale_name, figures, seeds):
     scale = experiments.get_scale(scale_name)
     assert experiments.figures_for(scale_name) == figures
@@ -54,6 +54,18 @@ def test_cpu3_trains_figure_1s_three_cube_panel_for_its_budget():
         assert (cfg.task.num_cubes, cfg.task.control, cfg.task.pd_steps) == (3, "pd", 5)
         # whole evaluations: the budget is a whole number of iterations per chunk
         assert cfg.iterations_per_chunk * cfg.num_chunks * cfg.steps_per_iteration == scale.env_steps
+
+
+
+def test_cpu3_fig7_changes_one_of_stablecrls_two_settings_at_a_time():
+    # Figure 7's arms at 3 cubes: (repetition factor, entropy cost) of each, as resolved
+    assert experiments.experiments_for("cpu3_fig7") == [
+        "crl_3c_pd5", "crl_3c_pd5_r12", "crl_3c_pd5_ent001", "stablecrl_3c_pd5"]
+    got = {name: (config.resolve(name, "cpu3").agent.repetition_factor,
+                  config.resolve(name, "cpu3").agent.entropy_cost)
+           for name in experiments.experiments_for("cpu3_fig7")}
+    assert got == {"crl_3c_pd5": (1, 0.1), "crl_3c_pd5_r12": (12, 0.1),
+                   "crl_3c_pd5_ent001": (1, 0.01), "stablecrl_3c_pd5": (12, 0.01)}
 
 
 def _complete_runs(scale: str = SCALE) -> list[tuple[str, int]]:

@@ -304,7 +304,7 @@ SCALES["cpu3"] = dataclasses.replace(
     num_evals=11,
     seeds=5,
     runtime_minutes=90,
-    figures=("cpu3_fig1",),
+    figures=("cpu3_fig1", "cpu3_fig7"),
     # PPO: 50 iterations of 1,280 x 40, 4 minibatches x 1 epoch = 200 steps.
     agent_overrides=_cpu_overrides(ppo_envs=1280, ppo_epochs=1),
     doc=("the paper's 3-cube PD-5 task (Figure 1) on native MuJoCo with 2 x 256 towers, "
@@ -440,6 +440,15 @@ def _entries() -> list[Experiment]:
     for r in (2, 12):
         add(name=f"crl_{n}c_pd5_r{r}", agent="crl", num_cubes=n, repetition_factor=r,
             label=f"r = {r}", why=f"{why_cpu}; {why6}")
+
+    # Beyond the paper's budget (cpu3_fig7, the cpu3 scale): Figure 7's two single-change arms
+    # on the paper's own 3-cube task (CRL is crl_3c_pd5; both changes is stablecrl_3c_pd5).
+    why7 = ("Figure 7's ablation at 3 cubes, which a 2-core CPU trains in the cpu3 scale's "
+            "budget (the paper's Figure 7 is at 4 cubes)")
+    add(name="crl_3c_pd5_r12", agent="crl", num_cubes=3, repetition_factor=12,
+        label="repetition factor 12 alone", why=f"{why7}; {why6}")
+    add(name="crl_3c_pd5_ent001", agent="crl", num_cubes=3, entropy_cost=0.01,
+        label="entropy 0.01 alone", why=why7)
     return out
 
 

@@ -308,6 +308,17 @@ def cpu3_fig1():
                         ncols=3, dashed=frozenset({"ppo_3c_pd5"}))
 
 
+@_figure(beyond_the_paper=True, default=False)
+def cpu3_fig7():
+    """Beyond the paper's budget: Figure 7's ablation on the paper's own 3-cube PD-5 task on a
+    2-core CPU (the cpu3 scale; the paper's Figure 7 is at 4 cubes). CRL (r = 1, entropy 0.1),
+    each of StableCRL's two changes alone (r = 12; entropy 0.01) and both (StableCRL), with
+    native MuJoCo and 2 x 256 towers for 2.56M decisions. Success and easy success."""
+    exps = ["crl_3c_pd5", "crl_3c_pd5_r12", "crl_3c_pd5_ent001", "stablecrl_3c_pd5"]
+    return exps, Layout(_per_metric("3 cubes, PD-5", ("success", "easy_success"), exps), ncols=2,
+                        labels={"crl_3c_pd5": "CRL", "stablecrl_3c_pd5": "StableCRL (both)"})
+
+
 SPECS: dict[str, Figure] = {f.name: f for f in _SPECS}
 """Every figure, in the order the registry, the schema and the docs list them. Figure 2
 (throughput) comes from `repro bench`; ext_reset is not in the paper (fresh against
