@@ -1,5 +1,6 @@
 """Analogues of the paper's claims on a CPU: at 2 cubes (the cpu scale's cpu_trends figure)
-and on the paper's own 3-cube PD-5 task at a CPU budget (the cpu3 scale's cpu3_fig1).
+and on the paper's own 3-cube PD-5 task at a CPU budget (the cpu3 scale's cpu3_fig1 and
+cpu3_fig7).
 
 The cpu scale trains 2 x 256 towers on native MuJoCo for 122,880 decisions per run (issue
 25), so the paper's own claims, stated for 3-5 cubes, 4 x 1024 towers and 2e8 steps, are
@@ -18,7 +19,8 @@ The cpu3 scale trains Figure 1's own 3-cube PD-5 arms, but with 2 x 256 towers a
 the paper's steps, so `claims.scale_problem` keeps the paper's own claims NOT TESTABLE
 there too; `cpu3_claims` states Figure 1's 3-cube PD-5 claims for that scale, each summary
 naming the budget fraction and the network size, with easy-success versions of the two
-comparisons (strict success, 0.02 m, may stay at its floor within the budget).
+comparisons (strict success, 0.02 m, may stay at its floor within the budget), and
+`cpu3_fig7_claims` Figure 7's four ablation claims on easy success, as the paper states them.
 """
 
 from __future__ import annotations
@@ -108,4 +110,28 @@ def cpu3_claims() -> list:
     return out
 
 
-c.register(analogue_claims() + cpu3_claims())
+CPU3_FIGURE7 = "cpu3_fig7"
+
+
+def cpu3_fig7_claims() -> list:
+    """Figure 7's ablation claims at the cpu3 scale: the paper's four, on 3 cubes PD-5."""
+    label, out = cpu3_label(), []
+    crl, r12, ent, both = "crl_3c_pd5", "crl_3c_pd5_r12", "crl_3c_pd5_ent001", "stablecrl_3c_pd5"
+
+    def add(**kw):
+        kw.setdefault("control", c._rose(*(e for e in (kw.get("a"), kw.get("b")) if e)))
+        out.append(c.Claim(figure=CPU3_FIGURE7, scales=(CPU3,), metric="easy_success", **kw))
+
+    add(id="cpu3_fig7_r12_gt_entropy", statement=c._S7_ALONE, kind="greater",
+        summary=f"{label}: r = 12 alone > entropy 0.01 alone", a=r12, b=ent)
+    add(id="cpu3_fig7_both_gt_r12", statement=c._S7_ALONE, kind="greater",
+        summary=f"{label}: both > r = 12 alone", a=both, b=r12)
+    add(id="cpu3_fig7_both_gt_entropy", statement=c._S7_BOTH, kind="greater",
+        summary=f"{label}: both > entropy 0.01 alone", a=both, b=ent)
+    add(id="cpu3_fig7_entropy_not_gt_crl", statement=c._S7_BOTH, kind="not_greater",
+        summary=f"{label}: entropy 0.01 alone not > CRL", a=ent, b=crl, margin=0.1,
+        why=c._WHY_RATE, control=c._learns(ent, "easy_success"))
+    return out
+
+
+c.register(analogue_claims() + cpu3_claims() + cpu3_fig7_claims())
