@@ -267,6 +267,18 @@ def cpu_controls():
 
 
 @_figure(beyond_the_paper=True, default=False)
+def gpu_controls():
+    """Beyond the paper: positive controls of the gpu scale (not a figure of the paper): PPO
+    (dashed, trained on the dense reward) and StableCRL (goals only) on the paper's smallest
+    task, 3 cubes with PD-5, MJX and the paper's 4 x 1024 towers, for 5M decisions (2.5% of
+    the paper's). Success, easy success and reward: each agent must end above its untrained
+    first evaluation before a GPU campaign's verdicts mean anything."""
+    exps = ["ppo_3c_pd5", "stablecrl_3c_pd5"]
+    return exps, Layout(_per_metric("3 cubes, PD-5", ("success", "easy_success", "reward"), exps),
+                        ncols=3, dashed=frozenset({"ppo_3c_pd5"}))
+
+
+@_figure(beyond_the_paper=True, default=False)
 def cpu_trends():
     """Beyond the paper: the trends of Figures 6, 1 and 3 at 2 cubes (PD-5 unless said), the
     smallest task that separates the arms within a CPU budget of about an hour for the whole
