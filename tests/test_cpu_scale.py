@@ -16,6 +16,8 @@ import pandas as pd
 import pytest
 
 from helpers import REPO, copy_workflow, snakemake
+from repro.docgen import cpu_summary
+from repro.pipeline import run_plan
 from repro.registry import config, experiments
 from repro import contracts
 from repro.runs import done_rule
@@ -69,9 +71,18 @@ def test_cpu3_fig7_changes_one_of_stablecrls_two_settings_at_a_time():
 
 
 def _complete_runs(scale: str = SCALE) -> list[tuple[str, int]]:
-    return [(e, s) for f in experiments.figures_for(scale) for e in experiments.experiments_for(f)
-            for s in experiments.seeds_for(e, scale)
+    return [(e, s) for e, s in run_plan.planned_runs(experiments.figures_for(scale), scale)
             if done_rule.inspect_run(contracts.run_dir(scale, e, s, REPO / contracts.RESULTS)).state == "complete"]
+
+
+def test_docs_cpu3_table_lists_each_planned_run_once():
+    # cpu3_fig1 and cpu3_fig7 share two arms: their runs are one row each, not one per figure
+    table = cpu_summary.block3(REPO / contracts.RESULTS).split("Analogue claims")[0]
+    rows = [tuple(cell.strip() for cell in line.split("|")[1:3]) for line in table.splitlines()
+            if line.startswith("| ") and not line.startswith("| experiment")]
+    planned = run_plan.planned_runs(experiments.figures_for("cpu3"), "cpu3")
+    assert rows == [(e, str(s)) for e, s in planned]
+    assert len(set(rows)) == len(rows) == 25
 
 
 def test_docs_cpu_summary_is_generated_from_the_committed_runs():
@@ -94,8 +105,7 @@ def test_committed_cpu_runs_rebuild_the_figures_and_claims_without_training(tmp_
     if not committed_runs.is_dir():
         pytest.skip(f"no committed {scale} runs")
     done = _complete_runs(scale)
-    planned = sum(len(experiments.seeds_for(e, scale)) for f in experiments.figures_for(scale)
-                  for e in experiments.experiments_for(f))
+    planned = len(run_plan.planned_runs(experiments.figures_for(scale), scale))
     if scale == SCALE:
         assert len(done) == planned, f"{planned - len(done)} cpu runs are not complete"
     work = copy_workflow(tmp_path / "w")

@@ -110,23 +110,22 @@ def block3(root: str | os.PathLike = contracts.RESULTS, scale: str = SCALE3) -> 
              f"reward within {experiments.PEAK_TOLERANCE:.0%} of the peak):", "",
              "| experiment | seed | decisions | success | easy success | reward | peak reward "
              "| holds | wall | device | commit |", "|---|---:|---:|---:|---:|---:|---:|---|---:|---|---|"]
-    for figure in experiments.figures_for(scale):
-        for name in experiments.experiments_for(figure):
-            for seed in experiments.seeds_for(name, scale):
-                status = done.get((name, seed))
-                if status is None:
-                    lines.append(f"| {name} | {seed} | not complete | | | | | | | | |")
-                    continue
-                rows, record = status.metrics.rows, status.record
-                last, peak = rows[-1], max(r["reward"] for r in rows)
-                holds = experiments.holds_peak(last["reward"], peak)
-                device = record.get("device", {})
-                lines.append(
-                    f"| {name} | {seed} | {last['env_steps']:,} | {last['success']:.3f} | "
-                    f"{last['easy_success']:.3f} | {last['reward']:.1f} | {peak:.1f} | "
-                    f"{'yes' if holds else 'no'} | {_minutes(record['wall_s'])} | "
-                    f"{device.get('platform', '?')} ({device.get('host', '?')}) | "
-                    f"{record.get('git', {}).get('commit', '?')[:12]} |")
+    # each planned run once, though an arm may be in several of the scale's figures
+    for name, seed in run_plan.planned_runs(experiments.figures_for(scale), scale):
+        status = done.get((name, seed))
+        if status is None:
+            lines.append(f"| {name} | {seed} | not complete | | | | | | | | |")
+            continue
+        rows, record = status.metrics.rows, status.record
+        last, peak = rows[-1], max(r["reward"] for r in rows)
+        holds = experiments.holds_peak(last["reward"], peak)
+        device = record.get("device", {})
+        lines.append(
+            f"| {name} | {seed} | {last['env_steps']:,} | {last['success']:.3f} | "
+            f"{last['easy_success']:.3f} | {last['reward']:.1f} | {peak:.1f} | "
+            f"{'yes' if holds else 'no'} | {_minutes(record['wall_s'])} | "
+            f"{device.get('platform', '?')} ({device.get('host', '?')}) | "
+            f"{record.get('git', {}).get('commit', '?')[:12]} |")
     return "\n".join(lines + _verdicts(root, scale))
 
 
