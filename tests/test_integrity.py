@@ -642,7 +642,7 @@ def test_resume_under_other_code_is_refused_unless_allowed(tmp_path, monkeypatch
     assert "--allow-code-change" in str(err.value) and path.exists()
     with pytest.raises(Built):
         training.run(config, 0, out, progress=None, allow_code_change=True)
-    history = training.check_checkpoint(path, formats.fingerprint(config, 0), "", False, True)
+    history = checkpoint.resume_history(path, formats.fingerprint(config, 0), "", now, False, True)
     assert history == [{"chunk": 0, **other}, {"chunk": 1, **now}]
     with pytest.raises(Built):
         training.run(config, 0, out, progress=None, force=True)

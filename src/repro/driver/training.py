@@ -129,15 +129,8 @@ def source_hash() -> str:
 def code_identity() -> dict:
     """The code a process runs: its git commit (or the launcher's REPRO_GIT_COMMIT) and the
     hash of the package source. A checkpoint records it; resuming where the source differs
-    is refused unless allowed (`check_checkpoint`)."""
+    is refused unless allowed (`repro.runs.checkpoint.resume_history`)."""
     return {"commit": git_commit().get("commit"), "source": source_hash()}
-
-
-def describe_code(code: dict | None) -> str:
-    if not isinstance(code, dict) or not code.get("source"):
-        return "unknown code (a checkpoint written before checkpoints recorded it)"
-    commit = code.get("commit") or "no commit"
-    return f"commit {str(commit)[:12]}, source {str(code.get('source'))[:19]}"
 
 
 def package_versions() -> dict:
@@ -228,66 +221,6 @@ def kept_files(config: dict, seed: int, state, chunks: int, env_steps: int) -> d
     return {POLICY: policy.policy_bytes(config, seed, state, chunks, env_steps)}
 
 
-def _checkpoint_meta(path: Path) -> dict | None:
-    """The meta of a checkpoint file without restoring its state (None: unreadable; `load`
-    then says why and the run starts over)."""
-    try:
-        header, _ = checkpoint._read_verified(path)  # the file format is repro.runs.checkpoint's
-        return header.get("meta") or {}
-    except Exception:  # noqa: BLE001 - any unreadable file is left to load()'s warning
-        return None
-
-
-def check_checkpoint(path: Path, wanted: dict, config_hash: str, force: bool,
-                     allow_code_change: bool = False) -> list[dict] | None:
-    """Refuse a checkpoint of another config (RunError naming the fields), or remove it
-    when `force`; refuse one written by other code (RunError naming both) unless
-    `allow_code_change`. Returns the code history the resumed run continues (None: no
-    usable checkpoint): one {"chunk", "commit", "source"} per code that trained it, from
-    the chunk it started at."""
-    if not path.exists():
-        return None
-    meta = _checkpoint_meta(path)
-    if meta is None:
-        return None
-    differs = _config_differences(meta, wanted, config_hash)
-    if differs:
-        if not force:
-            raise formats.RunError(f"{path} is the checkpoint of another config ({', '.join(differs)}); "
-                                "pass --force to discard it and start over")
-        path.unlink()
-        return None
-    history = meta.get("code_history")
-    if not isinstance(history, list) or not history or not all(isinstance(h, dict) for h in history):
-        code = meta.get("code") if isinstance(meta.get("code"), dict) else {}
-        history = [{"chunk": 0, "commit": code.get("commit"), "source": code.get("source")}]
-    written = {k: history[-1].get(k) for k in ("commit", "source")}
-    now = code_identity()
-    # The package source decides (an uncommitted edit counts, a commit of docs does not);
-    # the commit is named so the message says which program each side is.
-    if written["source"] == now["source"]:
-        return history
-    if force and not allow_code_change:
-        path.unlink()  # --force: start over under this code
-        return None
-    if not allow_code_change:
-        raise formats.RunError(
-            f"{path} was written by {describe_code(written)}; this is {describe_code(now)}. "
-            "Resuming would mix the rows of two programs in one run: pass --allow-code-change "
-            "to resume anyway (run.json then records every code and the chunk where it changed), "
-            "or --force to start over")
-    return history + [{"chunk": int(meta.get("chunks") or 0), **now}]
-
-
-def _config_differences(meta: dict, wanted: dict, config_hash: str) -> list[str]:
-    if "fingerprint" in meta:
-        found = meta["fingerprint"]
-        return formats.config_diff(formats.fingerprint(found, found.get("seed")), wanted)
-    # written before checkpoints recorded their config: only the hash is known
-    return [] if meta.get("config_hash") == config_hash else [
-        f"config hash {meta.get('config_hash')} != {config_hash} (the fields are not recorded)"]
-
-
 def run(
     config: RunConfig | dict,
     seed: int,
@@ -374,8 +307,8 @@ def _resume(request, runs: dict[int, RunFolder], checkpoint_every: int, force: b
     seed = request.seeds[0]
     path = runs[seed].checkpoint_path
     config_hash = checkpoint.config_hash({"config": request.config, "seed": seed})
-    history = check_checkpoint(path, formats.fingerprint(request.config, seed), config_hash,
-                               force, allow_code_change)
+    history = checkpoint.resume_history(path, formats.fingerprint(request.config, seed), config_hash,
+                                        code_identity(), force, allow_code_change)
     return path, config_hash, history
 
 
@@ -411,7 +344,7 @@ def _train(request, folders: dict[int, RunFolder], say, checkpoint_every: int, f
             say(f"[{label}] resumed after chunk {done_chunks} of {agent.num_chunks}")
             if code_history and code_history[-1]["chunk"] == done_chunks and len(code_history) > 1:
                 say(f"[{label}] the code changed after chunk {done_chunks} "
-                    f"({describe_code(code_history[-2])} -> {describe_code(code_history[-1])}); "
+                    f"({checkpoint.describe_code(code_history[-2])} -> {checkpoint.describe_code(code_history[-1])}); "
                     "run.json records both (--allow-code-change)")
 
     # ---- compile (timed apart, so SPS excludes it)

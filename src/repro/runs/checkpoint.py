@@ -17,6 +17,10 @@ is the leaves' raw bytes, so the round trip is bitwise exact for every dtype, Na
 payloads and bfloat16 included. The trailing SHA-256 covers everything before it: a file
 cut short or with a flipped bit fails the check before anything in it is trusted.
 
+The resume rule lives here too (`resume_history`): a checkpoint of another config is
+refused (or removed under `force`), and one written by other code is refused unless the
+caller allows it, naming both; the training driver asks it before anything is built.
+
 Typed PRNG keys (``jax.random.key``) are stored as their ``jax.random.key_data`` and
 rebuilt with ``jax.random.wrap_key_data`` under the recorded implementation; legacy
 uint32 keys are plain arrays.
@@ -29,12 +33,14 @@ import json
 import os
 import struct
 import warnings
+from pathlib import Path
 from typing import Any
 
 import jax
 import numpy as np
 
 from repro.atomic import atomic_write_bytes
+from repro.runs import formats
 
 MAGIC = b"REPRO-CKPT-v1\x00\x00\n"
 assert len(MAGIC) == 16
@@ -268,3 +274,72 @@ def load(
 
 
 _config_hash = config_hash  # `load` has a parameter of the same name
+
+
+# ---------------------------------------------------------------- the resume rule
+
+def describe_code(code: dict | None) -> str:
+    if not isinstance(code, dict) or not code.get("source"):
+        return "unknown code (a checkpoint written before checkpoints recorded it)"
+    commit = code.get("commit") or "no commit"
+    return f"commit {str(commit)[:12]}, source {str(code.get('source'))[:19]}"
+
+
+def read_meta(path: str | os.PathLike) -> dict | None:
+    """The meta of a checkpoint file without restoring its state (None: unreadable; `load`
+    then says why and the run starts over)."""
+    try:
+        header, _ = _read_verified(path)
+        return header.get("meta") or {}
+    except Exception:  # noqa: BLE001 - any unreadable file is left to load()'s warning
+        return None
+
+
+def resume_history(path: str | os.PathLike, wanted: dict, config_hash: str, now: dict,
+                   force: bool, allow_code_change: bool = False) -> list[dict] | None:
+    """Refuse a checkpoint of another config (RunError naming the fields), or remove it
+    when `force`; refuse one written by other code than `now` (the running code's
+    {"commit", "source"}; RunError naming both) unless `allow_code_change`. Returns the code history the resumed run continues (None: no
+    usable checkpoint): one {"chunk", "commit", "source"} per code that trained it, from
+    the chunk it started at."""
+    path = Path(path)
+    if not path.exists():
+        return None
+    meta = read_meta(path)
+    if meta is None:
+        return None
+    differs = _config_differences(meta, wanted, config_hash)
+    if differs:
+        if not force:
+            raise formats.RunError(f"{path} is the checkpoint of another config ({', '.join(differs)}); "
+                                "pass --force to discard it and start over")
+        path.unlink()
+        return None
+    history = meta.get("code_history")
+    if not isinstance(history, list) or not history or not all(isinstance(h, dict) for h in history):
+        code = meta.get("code") if isinstance(meta.get("code"), dict) else {}
+        history = [{"chunk": 0, "commit": code.get("commit"), "source": code.get("source")}]
+    written = {k: history[-1].get(k) for k in ("commit", "source")}
+    # The package source decides (an uncommitted edit counts, a commit of docs does not);
+    # the commit is named so the message says which program each side is.
+    if written["source"] == now["source"]:
+        return history
+    if force and not allow_code_change:
+        path.unlink()  # --force: start over under this code
+        return None
+    if not allow_code_change:
+        raise formats.RunError(
+            f"{path} was written by {describe_code(written)}; this is {describe_code(now)}. "
+            "Resuming would mix the rows of two programs in one run: pass --allow-code-change "
+            "to resume anyway (run.json then records every code and the chunk where it changed), "
+            "or --force to start over")
+    return history + [{"chunk": int(meta.get("chunks") or 0), **now}]
+
+
+def _config_differences(meta: dict, wanted: dict, config_hash: str) -> list[str]:
+    if "fingerprint" in meta:
+        found = meta["fingerprint"]
+        return formats.config_diff(formats.fingerprint(found, found.get("seed")), wanted)
+    # written before checkpoints recorded their config: only the hash is known
+    return [] if meta.get("config_hash") == config_hash else [
+        f"config hash {meta.get('config_hash')} != {config_hash} (the fields are not recorded)"]
