@@ -11,5 +11,13 @@ rm -rf .snap && mkdir .snap
 # tree travels too, so a copy of them would only push the call past its 64 MiB.
 git archive HEAD -- . ':!results' ':!tests' | tar -x -C .snap
 git rev-parse HEAD > .snap/COMMIT
-[ -d .whl ] && cp -r .whl .snap/.whl
+# The wheels but MuJoCo's viewer and its GL bindings (mujoco-studio, pyopengl, glfw: 12 MB
+# that `import mujoco, mujoco.mjx` does not need, its renderers being optional imports), so
+# that the tree and the snapshot fit the 64 MiB a GPU call carries.
+if [ -d .whl ]; then
+  mkdir .snap/.whl
+  for w in .whl/*.whl; do
+    case $(basename $w) in mujoco_studio-*|pyopengl-*|glfw-*) ;; *) cp $w .snap/.whl/;; esac
+  done
+fi
 du -sh .snap
