@@ -27,7 +27,8 @@ CONTROLS = ("ppo_1c_pd5", "stablecrl_1c_pd5")  # the GPU call's: 3 cubes
 def test_first_call_trains_controls_and_measures_throughput(tmp_path):
     out = tmp_path / "out"
     env = {**os.environ, "OUT": str(out), "SCALE": "smoke", "CUBES": "1", "REPEATS": "1",
-           "SEEDS": "2", "CONTROLS": " ".join(CONTROLS), "CONTROL_S": "2400", "THROUGHPUT_S": "3000", "WORKER_S": "900"}
+           "SEEDS": "2", "CONTROLS": " ".join(CONTROLS), "CONTROL_S": "2400", "THROUGHPUT_S": "3000", "WORKER_S": "900",
+           "PART_SIZE": "32K"}  # the smoke runs' archive comes back in parts, as a GPU call's does
     done = subprocess.run(["bash", "benchmarks/gpu_first_call.sh"], cwd=REPO, env=env,
                           capture_output=True, text=True, timeout=3600)
     assert done.returncode == 0, (done.stdout + done.stderr)[-4000:]
@@ -38,6 +39,10 @@ def test_first_call_trains_controls_and_measures_throughput(tmp_path):
             folder = out / "results" / "smoke" / "runs" / experiment / f"seed{seed}"
             status = done_rule.inspect_run(folder)
             assert status.done, status.describe()
+    parts = sorted(out.glob("runs.tgz.part.*"))
+    assert len(parts) > 1 and not (out / "runs.tgz").exists(), parts
+    assert all(p.stat().st_size <= 32 * 1024 for p in parts)
+    (out / "runs.tgz").write_bytes(b"".join(p.read_bytes() for p in parts))
     with tarfile.open(out / "runs.tgz") as tar:
         names = set(tar.getnames())
     for experiment in CONTROLS:
