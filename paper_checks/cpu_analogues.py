@@ -35,13 +35,19 @@ FIGURE = "cpu_trends"
 PREFIX = "analogue, 2 cubes"
 
 
+def _adder(out: list, figure: str, scale: str, **fixed):
+    """add(**fields): one `claims.Claim` of `figure` judged at `scale` only, appended to `out`;
+    its control, unless given, is that one of its arms learned at all (`claims._rose`)."""
+    def add(**kw):
+        kw.setdefault("control", c._rose(*(e for e in (kw.get("a"), kw.get("b")) if e)))
+        out.append(c.Claim(figure=figure, scales=(scale,), **fixed, **kw))
+    return add
+
+
 def analogue_claims() -> list:
     """The cpu scale's analogue claims, built from `claims.Claim` and its statements."""
     n, out = CUBES, []
-
-    def add(**kw):
-        kw.setdefault("control", c._rose(*(e for e in (kw.get("a"), kw.get("b")) if e)))
-        out.append(c.Claim(figure=FIGURE, scales=(SCALE,), **kw))
+    add = _adder(out, FIGURE, SCALE)
 
     # Figure 3: horizon reduction (raw -> PD-1 reward, PD-1 -> PD-5 easy success).
     for agent, name in (("ppo", "PPO"), ("crl", "CRL")):
@@ -92,10 +98,7 @@ def cpu3_claims() -> list:
     """Figure 1's 3-cube PD-5 claims at the cpu3 scale (budget and towers in each summary)."""
     label, out = cpu3_label(), []
     a, crl, ppo = "stablecrl_3c_pd5", "crl_3c_pd5", "ppo_3c_pd5"
-
-    def add(**kw):
-        kw.setdefault("control", c._rose(*(e for e in (kw.get("a"), kw.get("b")) if e)))
-        out.append(c.Claim(figure=CPU3_FIGURE, scales=(CPU3,), **kw))
+    add = _adder(out, CPU3_FIGURE, CPU3)
 
     for metric, tag, what in (("success", "", "success"), ("easy_success", "_easy", "easy success")):
         add(id=f"cpu3_fig1_stablecrl_gt_crl{tag}", statement=c._S1_CRL, kind="greater",
@@ -117,10 +120,7 @@ def cpu3_fig7_claims() -> list:
     """Figure 7's ablation claims at the cpu3 scale: the paper's four, on 3 cubes PD-5."""
     label, out = cpu3_label(), []
     crl, r12, ent, both = "crl_3c_pd5", "crl_3c_pd5_r12", "crl_3c_pd5_ent001", "stablecrl_3c_pd5"
-
-    def add(**kw):
-        kw.setdefault("control", c._rose(*(e for e in (kw.get("a"), kw.get("b")) if e)))
-        out.append(c.Claim(figure=CPU3_FIGURE7, scales=(CPU3,), metric="easy_success", **kw))
+    add = _adder(out, CPU3_FIGURE7, CPU3, metric="easy_success")
 
     add(id="cpu3_fig7_r12_gt_entropy", statement=c._S7_ALONE, kind="greater",
         summary=f"{label}: r = 12 alone > entropy 0.01 alone", a=r12, b=ent)
