@@ -63,9 +63,8 @@ def test_cpu3_fig7_changes_one_of_stablecrls_two_settings_at_a_time():
     # Figure 7's arms at 3 cubes: (repetition factor, entropy cost) of each, as resolved
     assert experiments.experiments_for("cpu3_fig7") == [
         "crl_3c_pd5", "crl_3c_pd5_r12", "crl_3c_pd5_ent001", "stablecrl_3c_pd5"]
-    got = {name: (config.resolve(name, "cpu3").agent.repetition_factor,
-                  config.resolve(name, "cpu3").agent.entropy_cost)
-           for name in experiments.experiments_for("cpu3_fig7")}
+    agents = {name: config.resolve(name, "cpu3").agent for name in experiments.experiments_for("cpu3_fig7")}
+    got = {name: (agent.repetition_factor, agent.entropy_cost) for name, agent in agents.items()}
     assert got == {"crl_3c_pd5": (1, 0.1), "crl_3c_pd5_r12": (12, 0.1),
                    "crl_3c_pd5_ent001": (1, 0.01), "stablecrl_3c_pd5": (12, 0.01)}
 

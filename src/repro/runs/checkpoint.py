@@ -279,6 +279,7 @@ _config_hash = config_hash  # `load` has a parameter of the same name
 # ---------------------------------------------------------------- the resume rule
 
 def describe_code(code: dict | None) -> str:
+    """'commit 0123456789ab, source sha256:abababab': a code identity, as messages name it."""
     if not isinstance(code, dict) or not code.get("source"):
         return "unknown code (a checkpoint written before checkpoints recorded it)"
     commit = code.get("commit") or "no commit"
@@ -299,9 +300,9 @@ def resume_history(path: str | os.PathLike, wanted: dict, config_hash: str, now:
                    force: bool, allow_code_change: bool = False) -> list[dict] | None:
     """Refuse a checkpoint of another config (RunError naming the fields), or remove it
     when `force`; refuse one written by other code than `now` (the running code's
-    {"commit", "source"}; RunError naming both) unless `allow_code_change`. Returns the code history the resumed run continues (None: no
-    usable checkpoint): one {"chunk", "commit", "source"} per code that trained it, from
-    the chunk it started at."""
+    {"commit", "source"}; RunError naming both) unless `allow_code_change`. Returns the
+    code history the resumed run continues (None: no usable checkpoint): one {"chunk",
+    "commit", "source"} per code that trained it, from the chunk it started at."""
     path = Path(path)
     if not path.exists():
         return None
