@@ -21,6 +21,9 @@ ALLOWED_LOCAL = {
     # Asks whether JAX already initialised its backends, without importing JAX itself (the
     # module runs before JAX is imported, to set XLA_FLAGS).
     ("repro._xla_flags", "jax._src"),
+    # The run folder keeps its checkpoint, whose format imports JAX; the folder is a light
+    # module (the Snakefile reads it), and only a training process asks for a checkpoint.
+    ("repro.runs.folder", "repro.runs.checkpoint"),
     # An optional dependency (an .mp4 needs imageio with ffmpeg; a .gif only pillow).
     ("repro.driver.policy", "imageio.v3"),
 }

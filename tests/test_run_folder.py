@@ -128,3 +128,28 @@ def test_publishing_through_it_makes_a_complete_folder(tmp_path):
     status = done_rule.inspect_run(run.path, run.identity)
     assert status.state == "complete" and status.record == run.record()
     assert run.metrics().rows == status.metrics.rows
+
+
+def test_its_checkpoint_is_the_checkpoint_format(tmp_path):
+    """The folder keeps its checkpoint at `checkpoint_path`, in repro.runs.checkpoint's
+    format: what it saves, checkpoint.load reads back; a checkpoint of another config is
+    refused by its resume rule, naming the field, and removed under force."""
+    import jax.numpy as jnp
+    import numpy as np
+
+    from repro.runs import checkpoint
+
+    run = RunFolder(tmp_path / "run", Identity("smoke", "x", 0))
+    state = {"w": jnp.arange(6, dtype=jnp.float32).reshape(2, 3), "step": jnp.int32(4)}
+    assert run.load_checkpoint(state, "h") is None  # none yet
+    wanted = {"seed": 0, "agent": {"width": 32}}
+    run.save_checkpoint(state, {"config_hash": "h", "fingerprint": wanted, "chunks": 4})
+    loaded, meta = checkpoint.load(run.checkpoint_path, state, config_hash="h")
+    assert meta["chunks"] == 4 and np.array_equal(loaded["w"], state["w"])
+    again, _ = run.load_checkpoint(state, "h")
+    assert int(again["step"]) == 4 and np.array_equal(again["w"], state["w"])
+    code = {"commit": None, "source": "sha256:x"}
+    with pytest.raises(formats.RunError, match=r"checkpoint of another config \(.*agent.width 32 != 64\)"):
+        run.resume_history({"seed": 0, "agent": {"width": 64}}, "h", code, force=False)
+    assert run.resume_history({"seed": 0, "agent": {"width": 64}}, "h", code, force=True) is None
+    assert not run.checkpoint_path.exists()

@@ -23,7 +23,8 @@ published together, run.json last (`repro.runs.folder.RunFolder.publish`).
 
 A one-seed run is resumable (a seed group keeps no checkpoint: it is sized to finish in one
 job): every `checkpoint_every` evaluations the training state, the rows so
-far and the elapsed time go to `out_dir/checkpoint.ckpt` through `repro.runs.checkpoint`; a
+far and the elapsed time go to the run folder's checkpoint (`RunFolder.save_checkpoint`,
+`out_dir/checkpoint.ckpt` in the format of `repro.runs.checkpoint`); a
 restarted run with the same config and seed continues from there, and because every
 evaluation key is derived from (seed, evaluation index) the finished files are the same as
 an uninterrupted run's, timing columns aside. The checkpoint is removed once the run is
@@ -297,19 +298,18 @@ def _run_folders(request: run_request.RunRequest) -> dict[int, RunFolder]:
     return {seed: RunFolder(folder, request.identity(seed)) for seed, folder in request.folders.items()}
 
 
-def _resume(request, runs: dict[int, RunFolder], checkpoint_every: int, force: bool,
+def _resume(request, folder: RunFolder, checkpoint_every: int, force: bool,
             allow_code_change: bool):
-    """(checkpoint path, config hash, code history) of a one-seed run whose checkpoints are
-    on, refusing a checkpoint of another config or code before anything is built; (None,
-    None, None) when checkpoints are off."""
+    """(config hash, code history) of a one-seed run whose checkpoints are on, refusing a
+    checkpoint of another config or code before anything is built (the folder's
+    `resume_history`); (None, None) when checkpoints are off."""
     if not checkpoint_every:
-        return None, None, None
+        return None, None
     seed = request.seeds[0]
-    path = runs[seed].checkpoint_path
     config_hash = checkpoint.config_hash({"config": request.config, "seed": seed})
-    history = checkpoint.resume_history(path, formats.fingerprint(request.config, seed), config_hash,
-                                        code_identity(), force, allow_code_change)
-    return path, config_hash, history
+    history = folder.resume_history(formats.fingerprint(request.config, seed), config_hash,
+                                    code_identity(), force, allow_code_change)
+    return config_hash, history
 
 
 def _train(request, folders: dict[int, RunFolder], say, checkpoint_every: int, force: bool,
@@ -325,8 +325,8 @@ def _train(request, folders: dict[int, RunFolder], say, checkpoint_every: int, f
     label = f"{name} seeds {','.join(map(str, seeds))}" if request.batched else f"{name} seed {seeds[0]}"
 
     # ---- resume (refusing a checkpoint of another config before anything is built)
-    ckpt_path, ckpt_hash, code_history = _resume(request, folders, checkpoint_every, force,
-                                                 allow_code_change)
+    ckpt_hash, code_history = _resume(request, folders[seeds[0]], checkpoint_every, force,
+                                      allow_code_change)
     agent, _ = make_agent(resolved)
     program = (multiseed.group_program(agent, seeds) if request.batched
                else multiseed.one_seed_program(agent, seeds[0]))
@@ -335,17 +335,16 @@ def _train(request, folders: dict[int, RunFolder], say, checkpoint_every: int, f
     state = program.init()
     rows: dict[int, list[dict]] = {s: [] for s in seeds}
     done_chunks, wall_before, resumed_from = 0, 0.0, None
-    if ckpt_path is not None and ckpt_path.exists():
-        loaded = checkpoint.load(ckpt_path, state, config_hash=ckpt_hash)
-        if loaded is not None:
-            state, meta = loaded
-            rows[seeds[0]], done_chunks = list(meta["rows"]), int(meta["chunks"])
-            wall_before, resumed_from = float(meta["wall_s"]), done_chunks
-            say(f"[{label}] resumed after chunk {done_chunks} of {agent.num_chunks}")
-            if code_history and code_history[-1]["chunk"] == done_chunks and len(code_history) > 1:
-                say(f"[{label}] the code changed after chunk {done_chunks} "
-                    f"({checkpoint.describe_code(code_history[-2])} -> {checkpoint.describe_code(code_history[-1])}); "
-                    "run.json records both (--allow-code-change)")
+    loaded = folders[seeds[0]].load_checkpoint(state, ckpt_hash) if ckpt_hash else None
+    if loaded is not None:
+        state, meta = loaded
+        rows[seeds[0]], done_chunks = list(meta["rows"]), int(meta["chunks"])
+        wall_before, resumed_from = float(meta["wall_s"]), done_chunks
+        say(f"[{label}] resumed after chunk {done_chunks} of {agent.num_chunks}")
+        if code_history and code_history[-1]["chunk"] == done_chunks and len(code_history) > 1:
+            say(f"[{label}] the code changed after chunk {done_chunks} "
+                f"({checkpoint.describe_code(code_history[-2])} -> {checkpoint.describe_code(code_history[-1])}); "
+                "run.json records both (--allow-code-change)")
 
     # ---- compile (timed apart, so SPS excludes it)
     chunk_metric_names = list(jax.eval_shape(program.train_chunk, state)[1])
@@ -418,9 +417,9 @@ def _train(request, folders: dict[int, RunFolder], say, checkpoint_every: int, f
         if chunk + 1 < agent.num_chunks:
             stage()
             # ---- checkpoint (before the progress line: a kill while reporting loses nothing)
-            if ckpt_path is not None and (chunk + 1) % checkpoint_every == 0:
+            if ckpt_hash is not None and (chunk + 1) % checkpoint_every == 0:
                 seed = seeds[0]
-                checkpoint.save(ckpt_path, state, {
+                folders[seed].save_checkpoint(state, {
                     "config_hash": ckpt_hash, "fingerprint": formats.fingerprint(resolved, seed),
                     "seed": seed, "code": code, "code_history": code_history,
                     "chunks": chunk + 1, "rows": rows[seed],

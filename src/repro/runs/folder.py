@@ -1,6 +1,6 @@
 """One run folder as one object: `RunFolder` is where a run's files are, which run it is,
 its record (run.json), its state under the done rule, its lock, staging and publishing,
-and its metrics.csv.
+its checkpoint and its metrics.csv.
 
 Writing one, a kill at any instant leaves it absent, incomplete and resumable, or complete
 (the states: `repro.runs.done_rule`). Hold `locked()` (an exclusive `fcntl.flock`; a second
@@ -12,9 +12,9 @@ every file's SHA-256), then copies them into the folder, manifest last. `finish_
 completes an interrupted publish from the staged copy. `write_run` publishes rows made
 elsewhere (tests, imports) the same way.
 
-The formats of its files are `repro.runs.formats`; its state is `repro.runs.done_rule`. The
-checkpoint's format is `repro.runs.checkpoint` (which imports JAX); a RunFolder only says
-where the file is.
+The formats of its files are `repro.runs.formats`; its state is `repro.runs.done_rule`. It
+keeps its checkpoint too (`resume_history`, `load_checkpoint`, `save_checkpoint`), in the
+format of `repro.runs.checkpoint`, which imports JAX and is imported only when one is asked for.
 
 This module imports no JAX and no pandas: the Snakefile reads the runs layer.
 """
@@ -142,6 +142,35 @@ class RunFolder:
             raise PolicyError(f"{path} is not the policy run.json lists ({found} != {listed}): "
                               "it belongs to another run; import the run's own, or retrain")
         return path
+
+    # ---------------------------------------------------------------- its checkpoint
+    # The checkpoint's format (repro.runs.checkpoint) imports JAX: only a training process
+    # asks these, so the module is imported on first use and this one stays light.
+
+    def resume_history(self, wanted: Mapping, config_hash: str, code: dict, force: bool,
+                       allow_code_change: bool = False) -> list[dict] | None:
+        """The resume rule for the folder's checkpoint (`checkpoint.resume_history`): a
+        checkpoint of another config than `wanted` (a fingerprint) is refused, or removed
+        when `force`; one written by other code than `code` is refused unless
+        `allow_code_change`. Returns the code history a resumed run continues (None: no
+        usable checkpoint)."""
+        from repro.runs import checkpoint
+        return checkpoint.resume_history(self.checkpoint_path, wanted, config_hash, code, force,
+                                         allow_code_change)
+
+    def load_checkpoint(self, like, config_hash: str):
+        """(state, meta) from the folder's checkpoint in the structure of `like`, or None when
+        there is none or it cannot be used (`checkpoint.load` warns why)."""
+        if not self.checkpoint_path.exists():
+            return None
+        from repro.runs import checkpoint
+        return checkpoint.load(self.checkpoint_path, like, config_hash=config_hash)
+
+    def save_checkpoint(self, state, meta: dict) -> None:
+        """Write the training state and `meta` as the folder's checkpoint (atomically: the
+        file is the previous checkpoint or this one); `publish` removes it."""
+        from repro.runs import checkpoint
+        checkpoint.save(self.checkpoint_path, state, meta)
 
     # ---------------------------------------------------------------- writing it
 
