@@ -13,6 +13,7 @@ import sys
 from pathlib import Path
 
 from repro import contracts
+from repro.pipeline import run_plan
 from repro.registry.experiments import SCALES
 
 from . import tables
@@ -27,10 +28,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, help="claims.csv path (default RESULTS_DIR/SCALE/claims.csv)")
     parser.add_argument("--bench", type=Path, help="throughput table (default RESULTS_DIR/bench/sps.csv)")
     parser.add_argument("--strict", action="store_true", help=f"exit 1 if any claim is {CONTRADICTED}")
+    parser.add_argument("--seeds", type=int, help="seeds per experiment, as the pipeline's `seeds` "
+                        f"(1-{run_plan.MAX_SEEDS}; default: the scale's plan); seeds beyond them are not read")
     args = parser.parse_args(argv)
+    if args.seeds is not None and not 1 <= args.seeds <= run_plan.MAX_SEEDS:
+        parser.error(f"--seeds must be 1 <= seeds <= {run_plan.MAX_SEEDS}, got {args.seeds}")
 
     out = args.out or Path(contracts.claims_csv(args.scale, args.results_dir))
-    verdicts = judge_all(args.results_dir, args.scale, RULE, bench=args.bench)
+    verdicts = judge_all(args.results_dir, args.scale, RULE, bench=args.bench, seeds=args.seeds)
     md = tables.write(verdicts, out, args.scale, RULE)
     print(tables.to_markdown(verdicts, args.scale, RULE))
     print(f"wrote {out} and {md}", file=sys.stderr)

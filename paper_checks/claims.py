@@ -44,7 +44,7 @@ import numpy as np
 import pandas as pd
 
 from repro import contracts
-from repro.registry.experiments import FIGURES, SCALES, Scale, get_scale, seeds_for
+from repro.registry.experiments import FIGURES, SCALES, Scale, get_scale
 
 from . import stats
 from .data import Results
@@ -300,6 +300,9 @@ class Verdict:
     """Unadjusted p of CONTRADICTED (the test beyond the claim's limit)."""
     family: bool = False
     """A member of the run's directional family (testable, learned, with a p-value)."""
+    planned: dict = field(default_factory=dict)
+    """Seeds planned per experiment of the claim (`Results.planned_seeds`; `judge` fills it):
+    empty for a claim without seeds (Figure 2) or on a scale built by hand."""
 
     def __post_init__(self):
         if self.verdict not in OUTCOMES:
@@ -312,17 +315,14 @@ class Verdict:
 
     @property
     def seeds_planned(self) -> int | None:
-        if not self.claim.final or SCALES.get(self.scale.name) != self.scale:
-            return None  # Figure 2 has no seeds; a scale built by hand (tests) plans none
-        return min(len(seeds_for(e, self.scale.name)) for e in self.claim.experiments)
+        return min(self.planned.values()) if self.planned else None
 
     def seeds_text(self) -> str:
         """Seeds used of those planned, per arm: "10 of 10, 3 of 3" ("" without arms)."""
-        registered = SCALES.get(self.scale.name) == self.scale
         parts = []
         for arm in (self.a, self.b):
             if arm is not None:
-                planned = len(seeds_for(arm.experiment, self.scale.name)) if registered else None
+                planned = self.planned.get(arm.experiment)
                 parts.append(f"{arm.n} of {planned}" if planned else str(arm.n))
         return ", ".join(parts)
 
@@ -816,10 +816,15 @@ def judge(claim: Claim, results: Results, bench: Path | None = None, _j: _Judge 
     j = _j or _Judge(results, bench)
     problem = "" if results.scale.name in claim.scales else scale_problem(results.scale)
     if problem:
-        return Verdict(claim, NOT_TESTABLE, problem, results.scale, compared=_plain(claim))
-    if claim.kind == "speedup":
-        return _judge_speedup(claim, j)
-    return _judge_seeds(claim, j)
+        verdict = Verdict(claim, NOT_TESTABLE, problem, results.scale, compared=_plain(claim))
+    elif claim.kind == "speedup":
+        verdict = _judge_speedup(claim, j)
+    else:
+        verdict = _judge_seeds(claim, j)
+    if claim.final:  # Figure 2 has no seeds
+        plans = {e: results.planned_seeds(e) for e in claim.experiments}
+        verdict.planned = {e: len(p) for e, p in plans.items() if p is not None}
+    return verdict
 
 
 def _judge_seeds(claim: Claim, j: _Judge) -> Verdict:
@@ -837,7 +842,7 @@ def _judge_seeds(claim: Claim, j: _Judge) -> Verdict:
     if problems:
         return Verdict(claim, NOT_TESTABLE, "missing or unfinished runs: " + "; ".join(problems),
                        scale, a, b, compared=_plain(claim))
-    notes = [n for n in (_fewer_seeds_note(x, scale) for x in (a, b) if x is not None) if n] + lookup_notes
+    notes = [n for n in (_fewer_seeds_note(x, j.results) for x in (a, b) if x is not None) if n] + lookup_notes
     k = claim.kind
     sa = Summary.of(a, j.episodes)
     sb = Summary.of(b, j.episodes) if b is not None else None
@@ -938,10 +943,11 @@ def _plain(claim: Claim) -> str:
     return f"{claim.metric}: {claim.limit()} ({names})"
 
 
-def _fewer_seeds_note(arm: Arm, scale: Scale) -> str:
-    if SCALES.get(scale.name) != scale:
+def _fewer_seeds_note(arm: Arm, results: Results) -> str:
+    seeds = results.planned_seeds(arm.experiment)
+    if seeds is None:
         return ""  # a scale built by hand (tests) plans no seeds
-    planned = len(seeds_for(arm.experiment, scale.name))
+    planned = len(seeds)
     if arm.n < planned:
         return f"{arm.experiment} has {arm.n} of its {planned} planned seeds"
     return ""
@@ -1054,11 +1060,13 @@ def with_holm(verdicts: list[Verdict], rule: Rule = RULE) -> list[Verdict]:
 
 
 def judge_all(results_dir: str | Path, scale: str | Scale, rule: Rule = RULE,
-              bench: Path | None = None, claims: list[Claim] | None = None) -> list[Verdict]:
+              bench: Path | None = None, claims: list[Claim] | None = None,
+              seeds: int | None = None) -> list[Verdict]:
     """Verdicts of every claim judged at `scale` (`claims_for`; or of `claims`), the
-    directional family decided together (`with_family`)."""
+    directional family decided together (`with_family`), on the seeds the scale plans (or
+    `seeds`, the pipeline's knob): those its figures plot."""
     scale = get_scale(scale) if isinstance(scale, str) else scale
-    results = Results(Path(results_dir), scale, rule)
+    results = Results(Path(results_dir), scale, rule, seeds)
     j = _Judge(results, bench)
     chosen = claims_for(scale) if claims is None else claims
     return with_family([judge(c, results, bench, j) for c in chosen], rule)

@@ -2,7 +2,8 @@
 
 Two sources, in this order of preference:
 
-1. Run folders `results/<scale>/runs/<experiment>/seed<k>/metrics.csv`: each complete seed
+1. Run folders `results/<scale>/runs/<experiment>/seed<k>/metrics.csv` of the seeds the
+   scale plans (the figures' seeds: `Results.planned_seeds`): each complete seed
    gives its own final value (the mean of its final window, `stats.final_window`), and the
    arm is the mean, sample std and count of those values. This is the rule exactly. Every
    seed left out (incomplete, invalid, no finite value, a ratio <= 0) is named.
@@ -36,7 +37,8 @@ import pandas as pd
 
 from repro import contracts
 from repro.runs import done_rule, formats
-from repro.registry.experiments import Scale, figures_of
+from repro.pipeline import run_plan
+from repro.registry.experiments import SCALES, Scale, figures_of
 
 from .stats import LOG_METRICS, RULE, Arm, Rule, final_window, on_scale, safe_mean, summarise
 
@@ -76,12 +78,24 @@ class Results:
     results_dir: Path
     scale: Scale
     rule: Rule = RULE
+    seeds: int | None = None
+    """The pipeline's `seeds` knob (None: the scale's own plan): only the seeds it plans are
+    read, the ones the figures plot (`planned_seeds`)."""
     _runs: dict = field(default_factory=dict, repr=False)
     _figures: dict = field(default_factory=dict, repr=False)
 
     @property
     def scale_dir(self) -> Path:
         return Path(contracts.scale_dir(self.scale.name, self.results_dir))
+
+    def planned_seeds(self, experiment: str) -> list[int] | None:
+        """The seeds of `experiment` this scale plans, as its figures and provenance plan them
+        (`repro.pipeline.run_plan.planned_seeds` with the `seeds` knob); a seed folder beyond
+        them is not read. None for a scale built by hand (tests), which plans none: every
+        seed on disk is read."""
+        if SCALES.get(self.scale.name) != self.scale:
+            return None
+        return run_plan.planned_seeds(experiment, self.scale.name, self.seeds)
 
     def arm(self, experiment: str, metric: str, figure: str | None = None, at: str = "final") -> Lookup:
         """Performance of `experiment` on `metric`; runs first, then figure CSVs.
@@ -113,12 +127,12 @@ class Results:
     def _seed_runs(self, experiment: str) -> dict[int, done_rule.RunStatus] | None:
         if experiment not in self._runs:
             folder = Path(contracts.runs_root(self.scale.name, self.results_dir)) / experiment
-            found = None
+            found, planned = None, self.planned_seeds(experiment)
             if folder.is_dir():
                 found = {}
                 for sub in sorted(folder.iterdir()):
                     seed = contracts.seed_of_dir(sub.name)
-                    if seed is not None:
+                    if seed is not None and (planned is None or seed in planned):
                         # The run this folder must hold, wherever the results folder lies.
                         status = done_rule.inspect_run(sub, contracts.Identity(self.scale.name, experiment, seed))
                         if status.state != "absent":

@@ -13,10 +13,12 @@ rule check:
             category="Claims",
             labels={"table": "claim verdicts"},
         ),
+    params:
+        seeds="" if SEEDS is None else f"--seeds {SEEDS}",
     log:
         "logs/{scale}/check.log",
     conda:
         "../envs/repro.yaml"
     shell:
         f"python -m paper_checks --scale {{wildcards.scale}} --results-dir {contracts.RESULTS} "
-        "--out {output} > {log} 2>&1"
+        "{params.seeds} --out {output} > {log} 2>&1"

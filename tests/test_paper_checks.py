@@ -465,6 +465,22 @@ def test_one_seed_is_not_testable(tmp_path):
         assert "1 usable seed(s)" in v.reason and "need 2" in v.reason
 
 
+def test_claims_read_the_seeds_the_figures_plan(tmp_path, capsys):
+    """A seed folder beyond the scale's plan (here a fourth of three) is not read, as the
+    figures do not plot it; the pipeline's `seeds` knob (`--seeds`) plans it in."""
+    claim = BY_ID["fig7_r12_gt_entropy"]
+    write_runs(tmp_path, paper_world(), experiments=claim.experiments, seeds=4)
+    (planned,) = judge_all(tmp_path, "paper", claims=[claim])
+    assert (planned.a.n, planned.b.n, planned.seeds_planned) == (3, 3, 3)
+    assert planned.seeds_text() == "3 of 3, 3 of 3"
+    (knob,) = judge_all(tmp_path, "paper", claims=[claim], seeds=4)
+    assert (knob.a.n, knob.b.n, knob.seeds_planned) == (4, 4, 4)
+    assert knob.a.mean != planned.a.mean  # the fourth seed's value counts only with the knob
+    with pytest.raises(SystemExit) as exit_:
+        main(["--scale", "paper", "--results-dir", str(tmp_path), "--seeds", "0"])
+    assert exit_.value.code == 2 and "--seeds must be 1 <= seeds <= 1000, got 0" in capsys.readouterr().err
+
+
 def test_a_missing_experiment_is_not_testable_and_named(tmp_path):
     world = paper_world()
     write_runs(tmp_path, world, experiments=[e for e in world if e != "crl_4c_pd5_r12"])
