@@ -335,7 +335,7 @@ def _train(request, folders: dict[int, RunFolder], say, checkpoint_every: int, f
     state = program.init()
     rows: dict[int, list[dict]] = {s: [] for s in seeds}
     done_chunks, wall_before, resumed_from = 0, 0.0, None
-    loaded = folders[seeds[0]].load_checkpoint(state, ckpt_hash) if ckpt_hash else None
+    loaded = folders[seeds[0]].load_checkpoint(state, ckpt_hash) if ckpt_hash is not None else None
     if loaded is not None:
         state, meta = loaded
         rows[seeds[0]], done_chunks = list(meta["rows"]), int(meta["chunks"])
