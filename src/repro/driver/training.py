@@ -298,17 +298,16 @@ def _run_folders(request: run_request.RunRequest) -> dict[int, RunFolder]:
     return {seed: RunFolder(folder, request.identity(seed)) for seed, folder in request.folders.items()}
 
 
-def _resume(request, folder: RunFolder, checkpoint_every: int, force: bool,
-            allow_code_change: bool):
+def _resume(request, folder: RunFolder, wanted: dict, code: dict, checkpoint_every: int,
+            force: bool, allow_code_change: bool):
     """(config hash, code history) of a one-seed run whose checkpoints are on, refusing a
-    checkpoint of another config or code before anything is built (the folder's
-    `resume_history`); (None, None) when checkpoints are off."""
+    checkpoint of another config than `wanted` (the run's fingerprint) or of other code than
+    `code` before anything is built (the folder's `resume_history`); (None, None) when
+    checkpoints are off."""
     if not checkpoint_every:
         return None, None
-    seed = request.seeds[0]
-    config_hash = checkpoint.config_hash({"config": request.config, "seed": seed})
-    history = folder.resume_history(formats.fingerprint(request.config, seed), config_hash,
-                                    code_identity(), force, allow_code_change)
+    config_hash = checkpoint.config_hash({"config": request.config, "seed": request.seeds[0]})
+    history = folder.resume_history(wanted, config_hash, code, force, allow_code_change)
     return config_hash, history
 
 
@@ -325,8 +324,10 @@ def _train(request, folders: dict[int, RunFolder], say, checkpoint_every: int, f
     label = f"{name} seeds {','.join(map(str, seeds))}" if request.batched else f"{name} seed {seeds[0]}"
 
     # ---- resume (refusing a checkpoint of another config before anything is built)
-    ckpt_hash, code_history = _resume(request, folders[seeds[0]], checkpoint_every, force,
-                                      allow_code_change)
+    # the run's code and (one seed's) fingerprint, once: the resume rule and every checkpoint use them
+    code, wanted = code_identity(), formats.fingerprint(resolved, seeds[0])
+    ckpt_hash, code_history = _resume(request, folders[seeds[0]], wanted, code, checkpoint_every,
+                                      force, allow_code_change)
     agent, _ = make_agent(resolved)
     program = (multiseed.group_program(agent, seeds) if request.batched
                else multiseed.one_seed_program(agent, seeds[0]))
@@ -353,7 +354,6 @@ def _train(request, folders: dict[int, RunFolder], say, checkpoint_every: int, f
     compile_s = time.perf_counter() - t
     columns = list(SHARED_COLUMNS) + [n for n in chunk_metric_names if n not in SHARED_COLUMNS]
 
-    code = code_identity()
     if resumed_from is None or not code_history:
         code_history = [{"chunk": 0, **code}]  # a fresh start (or an unusable checkpoint)
     provenance = {"git": git_commit(), "code": code, "versions": package_versions(),
@@ -420,7 +420,7 @@ def _train(request, folders: dict[int, RunFolder], say, checkpoint_every: int, f
             if ckpt_hash is not None and (chunk + 1) % checkpoint_every == 0:
                 seed = seeds[0]
                 folders[seed].save_checkpoint(state, {
-                    "config_hash": ckpt_hash, "fingerprint": formats.fingerprint(resolved, seed),
+                    "config_hash": ckpt_hash, "fingerprint": wanted,
                     "seed": seed, "code": code, "code_history": code_history,
                     "chunks": chunk + 1, "rows": rows[seed],
                     "wall_s": wall_before + time.perf_counter() - wall_start,
