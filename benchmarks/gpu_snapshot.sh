@@ -10,11 +10,13 @@ rm -rf .snap && mkdir .snap
 # results/ and tests/ stay behind: the call's results come back under $OUT, and the working
 # tree travels too, so a copy of them would only push the call past its 64 MiB.
 git archive HEAD -- . ':!results' ':!tests' | tar -x -C .snap
-# But the gpu scale's committed runs (metrics.csv and run.json, no policies: 90 KB) and the
-# campaign's calibration: a campaign judges "missing" against results/ and sizes its jobs
-# from the calibration there, so without them a call would retrain what is committed.
-git archive HEAD -- results/gpu/runs results/gpu/campaign_calibration.json \
-  ':(exclude,glob)results/**/policy.msgpack' | tar -x -C .snap
+# But the committed runs of the scale the call trains (SCALE, default gpu; metrics.csv and
+# run.json, no policies: 90 KB for gpu) and the campaign's calibration: a campaign judges
+# "missing" against results/ and sizes its jobs from the calibration there, so without them
+# a call would retrain what is committed.
+kept=$(git ls-tree -r --name-only HEAD -- "results/${SCALE:-gpu}/runs" "results/${SCALE:-gpu}/campaign_calibration.json" \
+  | grep -v '/policy\.msgpack$' || true)
+[ -z "$kept" ] || git archive HEAD -- $kept | tar -x -C .snap
 git rev-parse HEAD > .snap/COMMIT
 # The wheels but MuJoCo's viewer and its GL bindings (mujoco-studio, pyopengl, glfw: 12 MB
 # that `import mujoco, mujoco.mjx` does not need, its renderers being optional imports), so
