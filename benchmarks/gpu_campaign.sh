@@ -7,8 +7,8 @@
 # `snakemake --cores 2 --config scale=$SCALE train=false`.
 #   FIGURES   comma-separated, in priority order (default fig6)
 #   BUDGET_MIN  minutes of training (default 8; keep the call inside its 10 minutes)
-#   SLOTS     jobs sharing the card (default 1: call 2's two controls side by side ran 2-3x
-#             slower each than alone, and a job's estimate is of it alone); SEEDS: seeds per
+#   SLOTS     jobs sharing the card (default 1: side by side in call 2, PPO and StableCRL
+#             each ran 2.3-2.5x slower than alone, and a job's estimate is of it alone); SEEDS: seeds per
 #             experiment (default: the scale's)
 #   SCALE=smoke FIGURES=cpu_controls BUDGET_MIN=6 SEEDS=1 SLOTS=1 bash benchmarks/gpu_campaign.sh   # the CPU rehearsal
 . "$(dirname "$0")/gpu_prologue.sh"
