@@ -25,7 +25,7 @@ properties:
     type: ["array", "null"]
     items:
       type: string
-      enum: [fig1, fig2, fig3, fig4, fig5, fig6, fig7, fig8, ext_reset, cpu_controls, gpu_controls, cpu_trends, cpu3_fig1, cpu3_fig7]  # repro.registry.figures.SPECS
+      enum: [fig1, fig2, fig3, fig4, fig5, fig6, fig7, fig8, ext_reset, cpu_controls, gpu_controls, cpu_trends, cpu3_fig1, cpu3_fig7, cpu3_fig6, cpu3_fig3, cpu3_fig4]  # repro.registry.figures.SPECS
     uniqueItems: true
 # registry:end
   train:

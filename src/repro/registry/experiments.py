@@ -304,7 +304,7 @@ SCALES["cpu3"] = dataclasses.replace(
     num_evals=11,
     seeds=5,
     runtime_minutes=90,
-    figures=("cpu3_fig1", "cpu3_fig7"),
+    figures=("cpu3_fig6", "cpu3_fig1", "cpu3_fig3", "cpu3_fig4", "cpu3_fig7"),
     # PPO: 50 iterations of 1,280 x 40, 4 minibatches x 1 epoch = 200 steps.
     agent_overrides=_cpu_overrides(ppo_envs=1280, ppo_epochs=1),
     doc=("the paper's 3-cube PD-5 task (Figure 1) on native MuJoCo with 2 x 256 towers, "
@@ -449,6 +449,17 @@ def _entries() -> list[Experiment]:
         label="repetition factor 12 alone", why=f"{why7}; {why6}")
     add(name="crl_3c_pd5_ent001", agent="crl", num_cubes=3, entropy_cost=0.01,
         label="entropy 0.01 alone", why=why7)
+
+    # Beyond the paper's budget (cpu3_fig6, cpu3_fig3, cpu3_fig4, the cpu3 scale): Figure 6's
+    # repetition sweep and Figures 3-4's PD-1 arm on the paper's own 3-cube task (r = 1 is
+    # crl_3c_pd5, r = 12 crl_3c_pd5_r12, raw actions crl_3c_raw: Figure 1's arms).
+    why3 = ("Figures 3, 4 and 6 at 3 cubes, which a 2-core CPU trains in the cpu3 scale's "
+            "budget (the paper's are at 4 cubes)")
+    for r in (2, 6, 48):
+        add(name=f"crl_3c_pd5_r{r}", agent="crl", num_cubes=3, repetition_factor=r,
+            label=f"r = {r}", why=f"{why3}; {why6}")
+    add(name="crl_3c_pd1", agent="crl", num_cubes=3, control="pd", pd_steps=1, label="CRL",
+        why=why3)
     return out
 
 

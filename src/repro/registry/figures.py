@@ -331,6 +331,45 @@ def cpu3_fig7():
                         labels={"crl_3c_pd5": "CRL", "stablecrl_3c_pd5": "StableCRL (both)"})
 
 
+@_figure(beyond_the_paper=True, default=False)
+def cpu3_fig6():
+    """Beyond the paper's budget: Figure 6's repetition-factor sweep on the paper's own 3-cube
+    PD-5 task on a 2-core CPU (the cpu3 scale; the paper's Figure 6 is at 4 cubes). Easy
+    success and success of CRL (entropy 0.1) for r in {1, 2, 6, 12, 48}, PPO dashed, with
+    native MuJoCo and 2 x 256 towers for 2.56M decisions. At the cpu3 batch of 256 pairs,
+    r = 48 leaves about 5 trajectories per batch (the paper's 1024 about 21)."""
+    exps = ["crl_3c_pd5", "crl_3c_pd5_r2", "crl_3c_pd5_r6", "crl_3c_pd5_r12", "crl_3c_pd5_r48",
+            "ppo_3c_pd5"]
+    return exps, Layout(_per_metric("3 cubes, PD-5", ("easy_success", "success"), exps), ncols=2,
+                        labels={"crl_3c_pd5": "r = 1", "crl_3c_pd5_r12": "r = 12",
+                                "ppo_3c_pd5": "PPO"},
+                        dashed=frozenset({"ppo_3c_pd5"}))
+
+
+@_figure(beyond_the_paper=True, default=False)
+def cpu3_fig3():
+    """Beyond the paper's budget: Figure 3's CRL panels on the paper's own smallest task, 3
+    cubes, on a 2-core CPU (the cpu3 scale; the paper's Figure 3 is at 4 cubes). Easy success
+    and reward of CRL with raw actions, PD-1 and PD-5, native MuJoCo and 2 x 256 towers for
+    2.56M decisions: PD-1 should raise reward over raw, and PD-5 success over PD-1. PPO's raw
+    and PD-1 arms are not trained at this scale (PPO does not learn 3 cubes at this budget)."""
+    exps = ["crl_3c_raw", "crl_3c_pd1", "crl_3c_pd5"]
+    return exps, Layout(_per_metric("CRL, 3 cubes", ("easy_success", "reward"), exps), ncols=2,
+                        control_labels=True)
+
+
+@_figure(beyond_the_paper=True, default=False)
+def cpu3_fig4():
+    """Beyond the paper's budget: Figure 4's critic diagnostics at 3 cubes on a 2-core CPU (the
+    cpu3 scale). Raw-space distance ratio, shortcut accuracy and critic accuracy of CRL with
+    raw actions, PD-1 and PD-5: horizon reduction should lower all three."""
+    exps = ("crl_3c_raw", "crl_3c_pd1", "crl_3c_pd5")
+    panels = (Panel("distance ratio", FIG4_DISTANCE_RATIO, exps, log_y=True),
+              Panel("shortcut accuracy", "shortcut_accuracy", exps),
+              Panel("critic accuracy", "critic_accuracy", exps))
+    return exps, Layout(panels, ncols=3, control_labels=True)
+
+
 SPECS: dict[str, Figure] = {f.name: f for f in _SPECS}
 """Every figure, in the order the registry, the schema and the docs list them. Figure 2
 (throughput) comes from `repro bench`; ext_reset is not in the paper (fresh against
