@@ -94,6 +94,12 @@ class Figure:
     """A figure this package adds: the report shows it under "Beyond the paper"."""
     default: bool = True
     """Built by a scale without its own figure list (`Scale.figures`)."""
+    title: str = ""
+    """The figure's title in words ("Figure 6 at 3 cubes: repetition factor r"), drawn above
+    its panels and shown in the report."""
+    analogue_of: str | None = None
+    """The paper figure this one stands for at a reduced scale (cpu3_fig6 -> fig6): what
+    `figures/fig6.pdf` holds when the configured scale plans the analogue, not the figure."""
 
     def __post_init__(self):
         object.__setattr__(self, "experiments", tuple(self.experiments))
@@ -122,18 +128,20 @@ def _per_metric(title: str, metrics, experiments, log_y=()) -> tuple[Panel, ...]
 _SPECS: list[Figure] = []
 
 
-def _figure(beyond_the_paper: bool = False, default: bool = True):
+def _figure(title: str, beyond_the_paper: bool = False, default: bool = True,
+            analogue_of: str | None = None):
     """Register the figure a function describes: its name is the function's, its caption
     the function's docstring (whitespace joined), and it returns (experiments, layout)."""
     def register(fn):
         experiments, layout = fn()
         _SPECS.append(Figure(fn.__name__, tuple(experiments), " ".join(fn.__doc__.split()),
-                             layout, beyond_the_paper=beyond_the_paper, default=default))
+                             layout, beyond_the_paper=beyond_the_paper, default=default,
+                             title=title, analogue_of=analogue_of))
         return fn
     return register
 
 
-@_figure()
+@_figure("Figure 1: StableCRL against PPO and CRL, short and long horizons")
 def fig1():
     """Claim (paper Figure 1): StableCRL solves long-horizon block stacking without explicit
     horizon reduction, and is much stronger than CRL. Success rate of PPO (dashed), CRL and
@@ -146,7 +154,7 @@ def fig1():
     return exps, Layout(panels, ncols=3, dashed=frozenset(e for e in exps if e.startswith("ppo_")))
 
 
-@_figure()
+@_figure("Figure 2: training throughput, GPU-native against host-stepped")
 def fig2():
     """Claim (paper Figure 2): the MJX environment trains far faster than the host-stepped
     BuilderBench architecture (about 16x for PPO on 3 cubes, 8.7x for CRL on 8 cubes in the
@@ -155,7 +163,7 @@ def fig2():
     return (), None
 
 
-@_figure()
+@_figure("Figure 3: BuilderBench is a horizon problem (4 cubes)")
 def fig3():
     """Claim (paper Figure 3): BuilderBench is a horizon problem. Easy success rate (top) and
     reward (bottom) of PPO and CRL on 4 cubes with raw actions, PD-1 and PD-5:
@@ -168,7 +176,7 @@ def fig3():
     return exps, Layout(panels, ncols=2, control_labels=True)
 
 
-@_figure()
+@_figure("Figure 4: horizon reduction regularises the CRL critic (4 cubes)")
 def fig4():
     """Claim (paper Figure 4): horizon reduction implicitly regularises the CRL critic. With
     raw actions the contrastive problem is trivial (distance ratio near 150, shortcut
@@ -184,7 +192,7 @@ def fig4():
     return exps, Layout(panels, ncols=3, control_labels=True)
 
 
-@_figure()
+@_figure("Figure 5: naive scaling of CRL (4 cubes, PD-5)")
 def fig5():
     """Claim (paper Figure 5): naive scaling of CRL fails. Reward and easy success of CRL on 4
     cubes, PD-5, with the default 4 x 1024 MLP (9.8M parameters over actor and critic), a
@@ -196,7 +204,7 @@ def fig5():
                         labels={"crl_4c_pd5": "CRL 4 x 1024 (MLP)"})
 
 
-@_figure()
+@_figure("Figure 6: in-trajectory negatives, repetition factor r (4 cubes, PD-5)")
 def fig6():
     """Claim (paper Figure 6): in-trajectory negatives help, and gains saturate at a repetition
     factor of 12. Easy success rate on 4 cubes, PD-5, for r in {1, 2, 6, 12, 48}, PPO
@@ -207,7 +215,7 @@ def fig6():
                         labels={"crl_4c_pd5": "r = 1"}, dashed=frozenset({"ppo_4c_pd5"}))
 
 
-@_figure()
+@_figure("Figure 7: StableCRL ablations (4 cubes, PD-5)")
 def fig7():
     """Claim (paper Figure 7): of StableCRL's two changes, the repetition factor (r = 12)
     matters most alone, entropy 0.01 alone is not particularly effective, and both together
@@ -218,7 +226,7 @@ def fig7():
                                 "stablecrl_4c_pd5": "StableCRL (both)"})
 
 
-@_figure()
+@_figure("Figure 8: scaling StableCRL")
 def fig8():
     """Claim (paper Figure 8): scaling StableCRL to 32 x 1024 residual towers
     (StableCRL-Scaled) helps on the hardest tasks: it alone makes progress on 5 cubes with
@@ -235,7 +243,7 @@ def fig8():
     return exps, Layout(tuple(panels), ncols=3, dashed=frozenset({"ppo_5c_raw"}))
 
 
-@_figure(beyond_the_paper=True)
+@_figure("Beyond the paper: first-state against fresh auto-resets (4 cubes, PD-5)", beyond_the_paper=True)
 def ext_reset():
     """Beyond the paper (no anchor has this figure): the paper explains CRL's failure on long
     horizons by an 'implicit context' shared by consecutive states, which in-trajectory
@@ -254,7 +262,7 @@ def ext_reset():
         dashed=frozenset({"crl_4c_pd5_fresh", "stablecrl_4c_pd5_fresh"}))
 
 
-@_figure(beyond_the_paper=True, default=False)
+@_figure("Positive controls on a CPU: one cube, PD-5", beyond_the_paper=True, default=False)
 def cpu_controls():
     """Beyond the paper: positive controls of the cpu scale (not a figure of the paper): PPO
     (dashed, trained on the dense reward), CRL and StableCRL (goals only) on one cube with
@@ -266,7 +274,7 @@ def cpu_controls():
                         ncols=3, dashed=frozenset({"ppo_1c_pd5"}))
 
 
-@_figure(beyond_the_paper=True, default=False)
+@_figure("Positive controls on a GPU: 3 cubes, PD-5", beyond_the_paper=True, default=False)
 def gpu_controls():
     """Beyond the paper: positive controls of the gpu scale (not a figure of the paper): PPO
     (dashed, trained on the dense reward) and StableCRL (goals only) on the paper's smallest
@@ -278,7 +286,7 @@ def gpu_controls():
                         ncols=3, dashed=frozenset({"ppo_3c_pd5"}))
 
 
-@_figure(beyond_the_paper=True, default=False)
+@_figure("Figures 6, 1 and 3 at 2 cubes on a CPU", beyond_the_paper=True, default=False)
 def cpu_trends():
     """Beyond the paper: the trends of Figures 6, 1 and 3 at 2 cubes (PD-5 unless said), the
     smallest task that separates the arms within a CPU budget of about an hour for the whole
@@ -308,7 +316,8 @@ def cpu_trends():
     return exps, Layout(panels, ncols=4, dashed=frozenset({f"ppo_{n}c_pd5"}))
 
 
-@_figure(beyond_the_paper=True, default=False)
+@_figure("Figure 1 at 3 cubes: StableCRL against PPO and CRL (PD-5)", beyond_the_paper=True, default=False,
+         analogue_of="fig1")
 def cpu3_fig1():
     """Beyond the paper's budget: Figure 1's 3-cube PD-5 panel on a 2-core CPU (the cpu3
     scale). PPO (dashed, trained on the dense reward), CRL (r = 1, entropy 0.1) and StableCRL
@@ -320,7 +329,8 @@ def cpu3_fig1():
                         ncols=3, dashed=frozenset({"ppo_3c_pd5"}))
 
 
-@_figure(beyond_the_paper=True, default=False)
+@_figure("Figure 7 at 3 cubes: StableCRL ablations (PD-5)", beyond_the_paper=True, default=False,
+         analogue_of="fig7")
 def cpu3_fig7():
     """Beyond the paper's budget: Figure 7's ablation on the paper's own 3-cube PD-5 task on a
     2-core CPU (the cpu3 scale; the paper's Figure 7 is at 4 cubes). CRL (r = 1, entropy 0.1),
@@ -331,7 +341,8 @@ def cpu3_fig7():
                         labels={"crl_3c_pd5": "CRL", "stablecrl_3c_pd5": "StableCRL (both)"})
 
 
-@_figure(beyond_the_paper=True, default=False)
+@_figure("Figure 6 at 3 cubes: in-trajectory negatives, repetition factor r (PD-5)",
+         beyond_the_paper=True, default=False, analogue_of="fig6")
 def cpu3_fig6():
     """Beyond the paper's budget: Figure 6's repetition-factor sweep on the paper's own 3-cube
     PD-5 task on a 2-core CPU (the cpu3 scale; the paper's Figure 6 is at 4 cubes). Easy
@@ -346,7 +357,8 @@ def cpu3_fig6():
                         dashed=frozenset({"ppo_3c_pd5"}))
 
 
-@_figure(beyond_the_paper=True, default=False)
+@_figure("Figure 3 at 3 cubes: CRL under raw actions, PD-1 and PD-5", beyond_the_paper=True,
+         default=False, analogue_of="fig3")
 def cpu3_fig3():
     """Beyond the paper's budget: Figure 3's CRL panels on the paper's own smallest task, 3
     cubes, on a 2-core CPU (the cpu3 scale; the paper's Figure 3 is at 4 cubes). Easy success
@@ -358,7 +370,8 @@ def cpu3_fig3():
                         control_labels=True)
 
 
-@_figure(beyond_the_paper=True, default=False)
+@_figure("Figure 4 at 3 cubes: the CRL critic under raw actions, PD-1 and PD-5",
+         beyond_the_paper=True, default=False, analogue_of="fig4")
 def cpu3_fig4():
     """Beyond the paper's budget: Figure 4's critic diagnostics at 3 cubes on a 2-core CPU (the
     cpu3 scale). Raw-space distance ratio, shortcut accuracy and critic accuracy of CRL with
