@@ -26,6 +26,7 @@ comparisons (strict success, 0.02 m, may stay at its floor within the budget), a
 from __future__ import annotations
 
 from repro.registry.experiments import budget_label
+from repro.registry.figures import FIG4_DISTANCE_RATIO
 
 from . import claims as c
 
@@ -36,11 +37,13 @@ PREFIX = "analogue, 2 cubes"
 
 
 def _adder(out: list, figure: str, scale: str, **fixed):
-    """add(**fields): one `claims.Claim` of `figure` judged at `scale` only, appended to `out`;
-    its control, unless given, is that one of its arms learned at all (`claims._rose`)."""
+    """add(**fields): one `claims.Claim` of `figure` judged at `scale` only, appended to `out`,
+    with `fixed` as defaults; its control, unless given, is that one of its arms learned at
+    all (`claims._rose`)."""
     def add(**kw):
+        kw = {**fixed, **kw}
         kw.setdefault("control", c._rose(*(e for e in (kw.get("a"), kw.get("b")) if e)))
-        out.append(c.Claim(figure=figure, scales=(scale,), **fixed, **kw))
+        out.append(c.Claim(figure=figure, scales=(scale,), **kw))
     return add
 
 
@@ -134,4 +137,91 @@ def cpu3_fig7_claims() -> list:
     return out
 
 
-c.register(analogue_claims() + cpu3_claims() + cpu3_fig7_claims())
+CPU3_FIGURE6, CPU3_FIGURE3, CPU3_FIGURE4 = "cpu3_fig6", "cpu3_fig3", "cpu3_fig4"
+
+
+def cpu3_fig6_claims() -> list:
+    """Figure 6's sweep claims at the cpu3 scale, on easy success as the paper plots it: r = 1
+    and r = 2 under 20%, r = 6 > r = 2, r = 12 > r = 2 and > r = 6, r = 48 not > r = 12."""
+    label, out = cpu3_label(), []
+    arm = {1: "crl_3c_pd5", 2: "crl_3c_pd5_r2", 6: "crl_3c_pd5_r6", 12: "crl_3c_pd5_r12",
+           48: "crl_3c_pd5_r48"}
+    add = _adder(out, CPU3_FIGURE6, CPU3, metric="easy_success")
+
+    r12 = c.Control(arm[12], "easy_success", 0.2,
+                    "an arm of the same sweep must exceed 20%, else 'under 20%' holds for a "
+                    "broken agent")
+    for r in (1, 2):
+        add(id=f"cpu3_fig6_r{r}_under_20pct", statement=c._S6_LOW, kind="below",
+            summary=f"{label}: r = {r} final easy success < 0.2", a=arm[r], bound=0.2,
+            why=c._WHY_UNDER, control=r12)
+    for hi, lo in ((6, 2), (12, 2), (12, 6)):
+        add(id=f"cpu3_fig6_r{hi}_gt_r{lo}", statement=c._S6_UP, kind="greater",
+            summary=f"{label}: r = {hi} > r = {lo}", a=arm[hi], b=arm[lo])
+    add(id="cpu3_fig6_r48_not_gt_r12", statement=c._S6_SAT, kind="not_greater",
+        summary=f"{label}: r = 48 not > r = 12 (batch 256: about 5 trajectories a batch)",
+        a=arm[48], b=arm[12], margin=0.1, why=c._WHY_RATE,
+        control=c._learns(arm[48], "easy_success"))
+    return out
+
+
+def cpu3_fig3_claims() -> list:
+    """Figure 3's CRL claims at 3 cubes (raw, PD-1, PD-5), and the design card's own claim,
+    "PD-5 beats raw actions", for CRL in both easy success and reward."""
+    out = []
+    label = f"3 cubes, {budget_label(CPU3)}"
+    raw, pd1, pd5 = "crl_3c_raw", "crl_3c_pd1", "crl_3c_pd5"
+    add = _adder(out, CPU3_FIGURE3, CPU3)
+
+    add(id="cpu3_fig3_crl_pd1_reward_gt_raw", statement=c._S3_PD1, kind="greater",
+        summary=f"{label}: CRL PD-1 reward > raw", metric="reward", a=pd1, b=raw)
+    add(id="cpu3_fig3_crl_pd5_easy_gt_pd1", statement=c._S3_PD5, kind="greater",
+        summary=f"{label}: CRL PD-5 easy success > PD-1", metric="easy_success", a=pd5, b=pd1)
+    for metric, what in (("easy_success", "easy success"), ("reward", "reward")):
+        add(id=f"cpu3_fig3_crl_pd5_{metric}_gt_raw", statement=_S3_CAPTION, kind="greater",
+            summary=f"{label}: CRL PD-5 beats raw actions, {what}", metric=metric, a=pd5, b=raw)
+    return out
+
+
+_S3_CAPTION = "Reducing the effective horizon increases performance for both PPO and CRL."
+"""Figure 3's caption: the design card's "PD-5 beats raw actions" in the paper's words."""
+
+
+def cpu3_fig4_claims() -> list:
+    """Figure 4's critic claims at 3 cubes: the orderings raw > PD-1 > PD-5 of the distance
+    ratio (the raw-space one the figure draws, `FIG4_DISTANCE_RATIO`) and of the shortcut
+    accuracy, critic accuracy below raw's for PD-1 and PD-5, and the paper's magnitudes
+    (~150, ~9, ~2; shortcut accuracy with raw actions nearly 100%)."""
+    out = []
+    label = f"3 cubes, {budget_label(CPU3)}"
+    arms = {"raw": "crl_3c_raw", "pd1": "crl_3c_pd1", "pd5": "crl_3c_pd5"}
+    crl = c.Control(arms["raw"], "reward", None,
+                    "the critic's diagnostics are those of a learning CRL: the reward of one of "
+                    "the figure's CRL runs rose above its untrained first evaluation",
+                    others=(arms["pd1"], arms["pd5"]))
+    add = _adder(out, CPU3_FIGURE4, CPU3, control=crl)
+    ratio = FIG4_DISTANCE_RATIO
+
+    for metric, statement, what in ((ratio, c._S4_RATIO, "distance ratio (raw space)"),
+                                    ("shortcut_accuracy", c._S4_SHORTCUT, "shortcut accuracy")):
+        add(id=f"cpu3_fig4_{metric}_pd1_lt_raw", statement=statement, kind="less",
+            summary=f"{label}: CRL {what} PD-1 < raw", metric=metric, a=arms["pd1"], b=arms["raw"])
+        add(id=f"cpu3_fig4_{metric}_pd5_lt_pd1", statement=statement, kind="less",
+            summary=f"{label}: CRL {what} PD-5 < PD-1", metric=metric, a=arms["pd5"], b=arms["pd1"])
+    for tag, name in (("pd1", "PD-1"), ("pd5", "PD-5")):
+        add(id=f"cpu3_fig4_critic_accuracy_{tag}_lt_raw", statement=c._S4_CRITIC, kind="less",
+            summary=f"{label}: CRL critic accuracy {name} < raw", metric="critic_accuracy",
+            a=arms[tag], b=arms["raw"])
+    for tag, target in zip(("raw", "pd1", "pd5"), c.DISTANCE_RATIO_TARGETS):
+        add(id=f"cpu3_fig4_distance_ratio_{tag}_about_{target:g}", statement=c._S4_RATIO,
+            kind="magnitude", summary=f"{label}: CRL distance ratio (raw space) {tag} ~ {target:g}",
+            metric=ratio, a=arms[tag], target=target, window=c.DISTANCE_RATIO_WINDOWS[target],
+            why=c._WHY_MAG)
+    add(id="cpu3_fig4_shortcut_raw_nearly_1", statement=c._S4_NEARLY, kind="above",
+        summary=f"{label}: CRL shortcut accuracy raw > 0.9", metric="shortcut_accuracy",
+        a=arms["raw"], bound=0.9, why=c._WHY_NEARLY)
+    return out
+
+
+c.register(analogue_claims() + cpu3_claims() + cpu3_fig7_claims() + cpu3_fig6_claims()
+           + cpu3_fig3_claims() + cpu3_fig4_claims())

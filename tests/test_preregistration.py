@@ -1,0 +1,60 @@
+"""The pre-registration ledger (paper_checks.preregistration): generated from the claims,
+and git history read right in both orders (definition before runs, runs before definition)."""
+
+import subprocess
+
+import pytest
+
+from paper_checks import preregistration as prereg
+from paper_checks.claims import CLAIMS
+
+BY_ID = {c.id: c for c in CLAIMS}
+
+
+def test_the_committed_ledger_is_generated_from_the_claims():
+    assert prereg.main(["--check"]) == 0, "python -m paper_checks.preregistration --write"
+
+
+def test_a_ledger_row_changes_when_a_claims_margin_or_arm_changes():
+    import dataclasses
+    claim = BY_ID["cpu3_fig6_r48_not_gt_r12"]
+    assert prereg.row(dataclasses.replace(claim, margin=0.2))["limit"] != prereg.row(claim)["limit"]
+    assert prereg.row(dataclasses.replace(claim, a="crl_3c_pd5_r6"))["a"] == "crl_3c_pd5_r6"
+
+
+def _repo(tmp_path):
+    def git(*args):
+        subprocess.run(["git", *args], cwd=tmp_path, check=True, capture_output=True)
+    git("init", "-q")
+    git("config", "user.email", "t@t")
+    git("config", "user.name", "t")
+    return git
+
+
+def _commit(git, root, path, text, message):
+    f = root / path
+    f.parent.mkdir(parents=True, exist_ok=True)
+    f.write_text(text)
+    git("add", path)
+    git("commit", "-qm", message)
+
+
+@pytest.mark.parametrize("definition_first", [True, False])
+def test_registration_reads_which_came_first(tmp_path, definition_first):
+    claim = BY_ID["cpu3_fig6_r6_gt_r2"]
+    git = _repo(tmp_path)
+    steps = [("paper_checks/preregistered.csv", prereg.ledger_text([claim]), "claims"),
+             ("results/cpu3/runs/crl_3c_pd5_r2/seed0/run.json", "{}", "run")]
+    for path, text, message in (steps if definition_first else steps[::-1]):
+        _commit(git, tmp_path, path, text, message)
+    got = prereg.registration(claim, "cpu3", root=tmp_path)
+    assert got.state == ("pre-registered" if definition_first else "defined after its runs")
+    assert got.registered and got.first_run
+
+
+def test_a_claim_without_committed_runs_and_outside_git(tmp_path):
+    claim = BY_ID["cpu3_fig6_r6_gt_r2"]
+    assert prereg.registration(claim, "cpu3", root=tmp_path).state == "no git history"
+    git = _repo(tmp_path)
+    _commit(git, tmp_path, "paper_checks/preregistered.csv", prereg.ledger_text([claim]), "claims")
+    assert prereg.registration(claim, "cpu3", root=tmp_path).state == "no runs committed"
