@@ -17,7 +17,7 @@ def test_every_table_of_figures_is_derived_from_the_specs():
     assert set(specs) - set(experiments.FIGURES) == {"fig2"}
     assert plots.LAYOUTS == {n: s.layout for n, s in specs.items() if s.trained}
     assert captions.CAPTIONS == {n: s.caption for n, s in specs.items()}
-    assert set(captions.BEYOND_THE_PAPER) == {"ext_reset", "cpu_controls", "gpu_controls", "cpu_trends", "cpu3_fig1", "cpu3_fig7"}
+    assert set(captions.BEYOND_THE_PAPER) == {"ext_reset", "cpu_controls", "gpu_controls", "cpu_trends", "cpu3_fig1", "cpu3_fig7", "cpu3_fig6", "cpu3_fig3", "cpu3_fig4"}
     assert experiments.DEFAULT_FIGURES == tuple(n for n, s in specs.items() if s.default)
     assert "cpu_trends" not in experiments.DEFAULT_FIGURES and "fig2" in experiments.DEFAULT_FIGURES
     for name, spec in specs.items():

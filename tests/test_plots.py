@@ -9,7 +9,8 @@ import pytest
 
 from repro.pipeline import plots
 from repro.pipeline.aggregate import COLUMNS
-from repro.registry.experiments import FIGURES
+from repro.registry.experiments import EXPERIMENTS, FIGURES, SCALES
+from repro.registry.figures import SPECS
 
 
 def synthetic_table(experiments, steps=(0, 1000, 2000)):
@@ -33,11 +34,11 @@ def test_every_panel_draws_one_curve_per_experiment(figure):
     assert len(visible) == len(layout.panels)
     for ax, panel in zip(visible, layout.panels):
         assert len(ax.get_lines()) == len(panel.experiments)
-        assert ax.get_xlabel() == "environment steps"
+        assert ax.get_xlabel() == "agent decisions"
         assert ax.get_ylabel() == plots.METRIC_LABELS[panel.metric]
     assert record["curves"] == sum(len(p.experiments) for p in layout.panels)
     assert record["missing"] == []
-    assert fig.legends, "one figure-level legend"
+    assert fig.legends or any(ax.get_legend() for ax in visible), "a legend"
     plt.close(fig)
 
 
@@ -157,3 +158,105 @@ def test_fig2_without_benchmark_fails_clearly(tmp_path, capsys):
 def test_fig2_refuses_a_table_without_the_contract_columns():
     with pytest.raises(ValueError, match="lacks columns"):
         plots.draw_throughput_figure(bench_table().drop(columns=["backend"]), renders=[])
+
+
+# ---------------------------------------------------------------- read at a glance (issue 40)
+
+
+def _styles(record):
+    return [(c["experiment"], c["colour"], c["dashed"]) for p in record["panels"] for c in p["curves"]]
+
+
+def test_one_colour_and_line_style_per_arm_in_every_figure():
+    """CRL was orange in one figure and blue in another (colours went by legend order)."""
+    seen: dict[str, set] = {}
+    for figure in FIGURES:
+        fig, record = plots.draw_training_figure(figure, synthetic_table(FIGURES[figure]), "smoke")
+        plt.close(fig)
+        for panel in record["panels"]:
+            styles = [(c["colour"], c["dashed"]) for c in panel["curves"]]
+            assert len(set(styles)) == len(styles), f"{figure}, {panel['title']}: two curves alike"
+        for experiment, colour, dashed in _styles(record):
+            seen.setdefault(plots.arm_of(experiment), set()).add((colour, dashed))
+    assert {arm: s for arm, s in seen.items() if len(s) > 1} == {}
+    assert seen["crl_pd5"] == {(plots.ARM_STYLES["crl_pd5"][0], False)}
+
+
+def test_every_registry_arm_has_its_own_style_and_the_layouts_dashes_agree():
+    arms = {plots.arm_of(e) for e in EXPERIMENTS}
+    assert arms <= set(plots.ARM_STYLES), sorted(arms - set(plots.ARM_STYLES))
+    for name, layout in plots.LAYOUTS.items():
+        for experiment in layout.dashed:
+            assert plots.arm_style(experiment)[1] == "--", (name, experiment)
+
+
+def test_titles_are_the_specs_words_not_internal_names():
+    for figure in ("cpu3_fig1", "cpu3_fig6", "cpu_trends"):
+        fig, record = plots.draw_training_figure(figure, synthetic_table(FIGURES[figure]), "cpu3")
+        title = fig._suptitle.get_text()
+        plt.close(fig)
+        assert title.splitlines()[0] == SPECS[figure].title
+        assert figure not in title
+
+
+def _run_json(root, scale, experiment, seed, commit, depth, width):
+    folder = root / scale / "runs" / experiment / f"seed{seed}"
+    folder.mkdir(parents=True)
+    (folder / "run.json").write_text(json.dumps({
+        "code": {"commit": commit},
+        "config": {"agent": {"depth": depth, "width": width, "architecture": "mlp"}}}))
+
+
+def test_the_footer_names_scale_cubes_decisions_towers_seeds_episodes_and_commit(tmp_path):
+    """config.yaml promised the scale "in its footer"; the figures had none."""
+    scale, paper = SCALES["cpu3"], SCALES["paper"]
+    _run_json(tmp_path, "cpu3", "crl_3c_pd5", 0, "abcdef0123456789", 3, 77)
+    table = synthetic_table(["crl_3c_pd5", "ppo_3c_pd5"])
+    fig, record = plots.draw_training_figure("cpu3_fig6", table, "cpu3", runs_root=tmp_path)
+    drawn = [t.get_text().replace("\n", " ") for t in fig.texts]
+    plt.close(fig)
+    foot = record["footer"]
+    assert foot in drawn
+    paper_cubes = sorted({EXPERIMENTS[e].task.num_cubes for e in SPECS["fig6"].experiments})
+    assert foot.startswith("scale cpu3 \u00b7 3 cubes")
+    assert f"(paper's fig6: {', '.join(map(str, paper_cubes))} cubes)" in foot
+    assert f"{scale.env_steps:,} decisions per run" in foot
+    assert f"{100 * scale.env_steps / paper.env_steps:.3g}% of the paper's" in foot
+    assert "towers 3 x 77" in foot
+    planned = len(SPECS["cpu3_fig6"].experiments) * scale.seeds
+    assert f"seeds {2 * min(2, scale.seeds)} of {planned} planned" in foot
+    assert f"{scale.eval_episodes} episodes per evaluation" in foot
+    assert "abcdef0" in foot
+
+
+def test_the_footer_without_runs_says_the_scale_cap():
+    fig, record = plots.draw_training_figure("cpu_trends", synthetic_table(FIGURES["cpu_trends"]), "cpu")
+    plt.close(fig)
+    cap = SCALES["cpu"]
+    assert f"towers at most {cap.max_depth} x {cap.max_width}" in record["footer"]
+    assert "paper's" in record["footer"] and "commit: no runs" in record["footer"]
+
+
+def test_bands_are_clipped_to_the_metric_range():
+    """A rate of mean 0.95 and sd 0.2 drew its band to 1.15."""
+    rows = [(e, step, m, 0.95 if e.startswith("crl") else 0.05, 0.2, 3, "")
+            for e in FIGURES["cpu3_fig1"] for step in (0, 1000) for m in ("success", "easy_success", "reward")]
+    fig, record = plots.draw_training_figure("cpu3_fig1", pd.DataFrame(rows, columns=COLUMNS), "cpu3")
+    for ax, panel in zip(fig.axes, record["panels"]):
+        ys = np.concatenate([c.get_paths()[0].vertices[:, 1] for c in ax.collections])
+        if panel["metric"] in plots.RATES:
+            assert ys.min() >= 0.0 and ys.max() <= 1.0, panel["metric"]
+        else:  # reward: unbounded, the band is the full sd
+            assert ys.max() == pytest.approx(0.95 + 0.2)
+    plt.close(fig)
+
+
+def test_cpu_trends_has_a_legend_per_group_of_panels_not_one_of_nine():
+    fig, record = plots.draw_training_figure("cpu_trends", synthetic_table(FIGURES["cpu_trends"]), "cpu")
+    legends = [ax.get_legend() for ax in fig.axes if ax.get_legend() is not None]
+    assert not fig.legends and len(legends) >= 3
+    for ax in fig.axes:
+        if ax.get_legend() is not None:
+            shown = {t.get_text() for t in ax.get_legend().get_texts()}
+            assert shown == {line.get_label() for line in ax.get_lines()}
+    plt.close(fig)
