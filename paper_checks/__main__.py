@@ -1,7 +1,8 @@
 """python -m paper_checks --scale SCALE --results-dir results --out results/SCALE/claims.csv
 
 Judges every claim of the paper on the results of one scale, writes claims.csv and
-claims.md (beside it) atomically, and prints the table. Exits 0 whatever the verdicts
+claims.md (beside it: the verdicts first, then every judged claim, the NOT TESTABLE ones in
+an appendix) atomically, and prints claims.md. Exits 0 whatever the verdicts
 (a CONTRADICTED claim is a finding for the report, not a broken pipeline) unless
 --strict is given, which exits 1 on any CONTRADICTED claim.
 """
@@ -22,7 +23,9 @@ from .stats import CONTRADICTED, RULE
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m paper_checks", description=__doc__.splitlines()[2])
+    parser = argparse.ArgumentParser(prog="python -m paper_checks",
+                                     description=__doc__.split("\n\n", 1)[1].strip(),
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--scale", required=True, choices=sorted(SCALES))
     parser.add_argument("--results-dir", default=contracts.RESULTS, type=Path)
     parser.add_argument("--out", type=Path, help="claims.csv path (default RESULTS_DIR/SCALE/claims.csv)")

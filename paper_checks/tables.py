@@ -7,14 +7,15 @@ import math
 from collections import Counter
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from repro.contracts import CLAIMS_COLUMNS as COLUMNS  # claims.csv, in order
-from repro.registry.experiments import get_scale
+from repro.registry.experiments import budget_label, get_scale
 from repro.atomic import atomic_write_text
 
-from .claims import EARLY, METHOD_NAMES, PAPER_STEPS, Verdict
-from .stats import OUTCOMES, RULE, Rule, fmt
+from .claims import EARLY, METHOD_NAMES, PAPER_STEPS, Verdict, family_rule
+from .stats import CONTRADICTED, NOT_TESTABLE, OUTCOMES, RULE, Rule, fmt
 
 
 def to_frame(verdicts: list[Verdict], rule: Rule = RULE) -> pd.DataFrame:
@@ -46,46 +47,141 @@ def _cell(text) -> str:
     return str(text).replace("|", "\\|").replace("\n", " ")
 
 
-def _p(v: Verdict) -> str:
-    if math.isnan(v.p_value):
+SUMMARY_BEGIN, SUMMARY_END = "<!-- verdicts -->", "<!-- /verdicts -->"
+"""Markers around claims.md's verdict summary (the report's landing page shows that block)."""
+
+
+def _budget(scale: str) -> str:
+    """The budget a verdict is about: `budget_label` ('2 x 256 towers, 1.3% of the paper's
+    steps', as the analogue claims' summaries say it) or, where the towers are uncapped,
+    'the paper's towers, 2.5% of the paper's steps'."""
+    sc = get_scale(scale)
+    if sc.max_depth is not None and sc.max_width is not None:
+        return budget_label(scale)
+    return f"the paper's towers, {100 * sc.env_steps / PAPER_STEPS:.3g}% of the paper's steps"
+
+
+def directed_p(verdicts: list[Verdict], rule: Rule = RULE) -> dict[int, tuple[float, float]]:
+    """id(verdict) -> (p, adjusted p) of the direction its verdict is about: the claim's for
+    SUPPORTED and NOT SHOWN, the opposite's (`p_contra`, adjusted as the family adjusts it:
+    `claims.family_rule`) for CONTRADICTED; NaN where there is none. A CONTRADICTED row
+    showed the claim's p (0.996) beside a reason that cites the opposite's (0.00367)."""
+    members = [v for v in verdicts if v.family]
+    contra_adjusted: dict[int, float] = {}
+    if members:
+        _, _, qc = family_rule(np.array([v.verdict for v in members]),
+                               np.array([v.p_value for v in members]),
+                               np.array([v.p_contra for v in members]),
+                               np.ones(len(members), bool), rule)
+        contra_adjusted = {id(v): float(q) for v, q in zip(members, qc)}
+    out = {}
+    for v in verdicts:
+        if v.verdict == CONTRADICTED:
+            out[id(v)] = (v.p_contra, contra_adjusted.get(id(v), math.nan))
+        else:
+            out[id(v)] = (v.p_value, v.p_holm)
+    return out
+
+
+def _p_text(p: float, adjusted: float) -> str:
+    if math.isnan(p):
         return ""
-    if math.isnan(v.p_holm):
-        return f"{v.p_value:.3g}"
-    return f"{v.p_value:.3g} ({v.p_holm:.3g})"
+    return f"{p:.3g}" if math.isnan(adjusted) else f"{p:.3g} ({adjusted:.3g})"
+
+
+def _mean_text(arm) -> str:
+    return f"`{arm.experiment}` {fmt(arm.level)} (n = {arm.n})"
+
+
+def verdict_line(v: Verdict, p: tuple[float, float], scale: str) -> str:
+    """One judged verdict in one line: verdict, figure, the claim in words, the two means
+    with their n, the p of the verdict's direction and, unless the claim names it, the budget."""
+    arms = [a for a in (v.a, v.b) if a is not None]
+    metric = (v.a or v.b).metric.replace("_", " ") if arms else ""
+    metric = "" if metric in v.claim.summary else metric + ": "
+    means = metric + " vs ".join(_mean_text(a) for a in arms) if arms else v.compared
+    line = f"- **{v.verdict}** {v.claim.figure}: {v.claim.summary} \u2014 {means}"
+    p_value, adjusted = p
+    if not math.isnan(p_value):
+        which = "the opposite's p" if v.verdict == CONTRADICTED else "p"
+        line += f"; {which} {p_value:.3g}" + ("" if math.isnan(adjusted) else f", adjusted {adjusted:.3g}")
+    budget = _budget(scale)
+    if budget not in v.claim.summary:
+        line += f"; at {budget}"
+    return _cell(line) + "."
+
+
+def summary(verdicts: list[Verdict], scale: str, rule: Rule = RULE) -> list[str]:
+    """The verdicts first: the counts, then each judged verdict in one line (SUPPORTED,
+    CONTRADICTED, NOT SHOWN, in that order), between `SUMMARY_BEGIN` and `SUMMARY_END`."""
+    counts = Counter(v.verdict for v in verdicts)
+    judged = [v for o in OUTCOMES if o != NOT_TESTABLE for v in verdicts if v.verdict == o]
+    ps = directed_p(verdicts, rule)
+    head = (f"**Verdicts at `{scale}`**: " + ", ".join(f"{counts[o]} {o}" for o in OUTCOMES)
+            + f" of {len(verdicts)} claims")
+    if counts[NOT_TESTABLE]:
+        head += f" (the {counts[NOT_TESTABLE]} {NOT_TESTABLE}: appendix)"
+    lines = [SUMMARY_BEGIN, head + ".", ""]
+    lines += [verdict_line(v, ps[id(v)], scale) for v in judged] or ["No claim is judged at this scale."]
+    return lines + [SUMMARY_END]
+
+
+def _control(v: Verdict) -> str:
+    if not v.claim.control:
+        return ""
+    return f"{v.claim.control.describe()}: {v.control_verdict or 'not judged'}"
 
 
 def to_markdown(verdicts: list[Verdict], scale: str, rule: Rule = RULE) -> str:
-    """A markdown table, one row per claim, opened by the budget and the verdict counts."""
-    counts = Counter(v.verdict for v in verdicts)
+    """The budget, the verdicts first (`summary`), every judged claim in a table, and the
+    NOT TESTABLE claims in an appendix grouped by their reason."""
+    judged = [v for v in verdicts if v.verdict != NOT_TESTABLE]
+    untestable = [v for v in verdicts if v.verdict == NOT_TESTABLE]
+    ps = directed_p(verdicts, rule)
     lines = [
         f"## Paper claims at scale `{scale}`",
         "",
         budget_line(scale),
         "",
-        ", ".join(f"{counts[o]} {o}" for o in OUTCOMES) + f" of {len(verdicts)} claims. "
+        *summary(verdicts, scale, rule),
+        "",
+        "### Every judged claim",
+        "",
         f"One-sided {(1 - rule.alpha):.0%} confidence bounds (Welch or one-sample t; TOST for "
         f"margins) on each seed's mean of its last {rule.final_evals} evaluations within the last "
         f"{rule.final_fraction:.0%} of its steps, no narrower than the evaluation resolves; every "
         f"claim needs a SUPPORTED learning control (else NOT SHOWN: the agent did not learn); the "
         f"directional claims ({sum(v.family for v in verdicts)} tested) are decided together "
         f"({METHOD_NAMES[rule.multiplicity]} at {rule.alpha:g}); MDE: the distance from the limit "
-        f"detectable with power {rule.power:g}; p (adjusted, directional claims). "
-        f"The rule: docs/statistics.md.",
+        f"detectable with power {rule.power:g}; p: of the direction the verdict is about (the "
+        f"claim's, or for {CONTRADICTED} the opposite's), adjusted over the directional claims in "
+        f"brackets. The rule: docs/statistics.md.",
         "",
-        "| Figure | Claim | Verdict | Label | Limit | Compared | MDE | p (adjusted) | Seeds | Control | Reason | The paper says |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
-    for v in verdicts:
-        seeds = v.seeds_text()
-        control = f"{v.claim.control.describe()}: {v.control_verdict}" if v.claim.control else ""
-        lines.append(
-            "| " + " | ".join(_cell(x) for x in (
-                v.claim.figure, v.claim.summary, f"**{v.verdict}**", v.label, v.claim.limit(),
-                v.compared, "" if math.isnan(v.mde) else fmt(v.mde), _p(v), seeds, control, v.reason,
-                v.claim.statement,
-            )) + " |"
-        )
-    return "\n".join(lines) + "\n"
+    if judged:
+        lines += [
+            "| Figure | Claim | Verdict | Label | Limit | Compared | MDE | p (adjusted) | Seeds | Control | Reason | The paper says |",
+            "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        ]
+        for v in judged:
+            lines.append("| " + " | ".join(_cell(x) for x in (
+                v.claim.figure, v.claim.summary, v.verdict, v.label, v.claim.limit(), v.compared,
+                "" if math.isnan(v.mde) else fmt(v.mde), _p_text(*ps[id(v)]), v.seeds_text(),
+                _control(v), v.reason, v.claim.statement,
+            )) + " |")
+    else:
+        lines.append("No claim is judged at this scale.")
+    if untestable:
+        n = len(untestable)
+        lines += ["", f"### Appendix: {n} claim{'s' if n > 1 else ''} {NOT_TESTABLE} at `{scale}`", ""]
+        by_reason: dict[str, list[Verdict]] = {}
+        for v in untestable:
+            by_reason.setdefault(v.reason, []).append(v)
+        for reason, group in by_reason.items():
+            lines += [f"{_cell(reason)} ({len(group)}):", ""]
+            lines += [f"- {v.claim.figure}: {_cell(v.claim.summary)} (`{v.claim.id}`)" for v in group]
+            lines.append("")
+    return "\n".join(lines).rstrip("\n") + "\n"
 
 
 def claims_table(claims=None) -> str:
