@@ -11,6 +11,7 @@ import numpy as np
 import pandas as pd
 
 from repro.contracts import CLAIMS_COLUMNS as COLUMNS  # claims.csv, in order
+from repro.pipeline.captions import SUMMARY_BEGIN, SUMMARY_END  # the report shows that block
 from repro.registry.experiments import budget_label, get_scale
 from repro.atomic import atomic_write_text
 
@@ -47,8 +48,6 @@ def _cell(text) -> str:
     return str(text).replace("|", "\\|").replace("\n", " ")
 
 
-SUMMARY_BEGIN, SUMMARY_END = "<!-- verdicts -->", "<!-- /verdicts -->"
-"""Markers around claims.md's verdict summary (the report's landing page shows that block)."""
 
 
 def _budget(scale: str) -> str:
@@ -117,7 +116,7 @@ def summary(verdicts: list[Verdict], scale: str, rule: Rule = RULE) -> list[str]
     counts = Counter(v.verdict for v in verdicts)
     judged = [v for o in OUTCOMES if o != NOT_TESTABLE for v in verdicts if v.verdict == o]
     ps = directed_p(verdicts, rule)
-    head = (f"**Verdicts at `{scale}`**: " + ", ".join(f"{counts[o]} {o}" for o in OUTCOMES)
+    head = (f"**Verdicts** at `{scale}`: " + ", ".join(f"{counts[o]} {o}" for o in OUTCOMES)
             + f" of {len(verdicts)} claims")
     if counts[NOT_TESTABLE]:
         head += f" (the {counts[NOT_TESTABLE]} {NOT_TESTABLE}: appendix)"

@@ -1,6 +1,15 @@
 # Provenance of every run behind the figures (from run.json): done, incomplete, invalid
 # and missing runs, with the seeds that diverged.
-# The HTML report itself is `snakemake --report report.html`.
+# The HTML report itself is `snakemake --report report.html`. Its landing page
+# (report/workflow.rst, whose template sees only the config) opens with the scale's verdicts:
+# repro.pipeline.captions.landing reads them from claims.md's summary block. Snakemake's
+# "Missing metadata" warning (one per committed output built in another clone) is kept to
+# one line.
+
+from repro.pipeline.captions import REPORT_KEY, landing, quiet_missing_metadata
+
+config[REPORT_KEY] = landing(SCALE)
+quiet_missing_metadata()
 
 
 rule provenance:

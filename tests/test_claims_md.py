@@ -37,6 +37,7 @@ def test_the_summary_opens_claims_md_with_counts_and_one_line_per_judged_verdict
     table = next(i for i, line in enumerate(lines) if line.startswith("| Figure |"))
     assert begin < end < table, "verdicts first, then the table"
     counts = {o: sum(v.verdict == o for v in verdicts) for o in (SUPPORTED, CONTRADICTED, NOT_SHOWN, NOT_TESTABLE)}
+    assert lines[begin + 1].startswith("**Verdicts** at `paper`: ")
     assert ", ".join(f"{n} {o}" for o, n in counts.items()) in lines[begin + 1]
     judged = [v for v in verdicts if v.verdict != NOT_TESTABLE]
     one_liners = [line for line in lines[begin:end] if line.startswith("- ")]
