@@ -195,7 +195,51 @@ def test_log_prob_is_a_density_of_the_squashed_action():
     assert abs(np.sum(dens) * (a[1] - a[0]) - 1.0) < 1e-3
 
 
+def test_log_prob_of_the_stored_pre_tanh_action_is_exact_where_atanh_is_not():
+    """The rollout stores u and the ratio recomputes log pi(tanh(u)) from u (as the authors'
+    ppo_pd.py stores `raw_action`), so a saturated action costs nothing: against a float64
+    reference (norm.logpdf(u) - log(1 - tanh(u)^2) in the stable form) up to |u| = 15. A
+    recomputation from the action through atanh, at |a| near 1 in float32, cannot: tanh(9.5)
+    rounds to 1 - 6e-8, whose atanh is 8.66, and tanh(15) to 1, whose atanh is inf (issue
+    42's first suspect, which this package does not do)."""
+    from scipy import stats
+
+    u = np.array([[-15.0, -9.5, -3.0, 0.0, 2.0, 9.5, 15.0]]).T.astype(np.float32)
+    loc, scale = 0.3, 1.7
+    dist = ppo_networks.GaussianParams(loc=jnp.full_like(jnp.asarray(u), loc),
+                                       scale=jnp.full_like(jnp.asarray(u), scale))
+    got = np.asarray(ppo_networks.log_prob(dist, jnp.asarray(u)))
+    u64 = u[:, 0].astype(np.float64)
+    log_det = 2.0 * (np.log(2.0) - np.abs(u64) - np.log1p(np.exp(-2.0 * np.abs(u64))))
+    want = stats.norm.logpdf(u64, loc, scale) - log_det
+    np.testing.assert_allclose(got, want, rtol=1e-5)
+    with np.errstate(divide="ignore"):
+        recovered = np.arctanh(np.tanh(u[:, 0]))  # float32, as an action would be stored
+    lost = ~np.isfinite(recovered) | (np.abs(recovered - u[:, 0]) > 0.5)
+    np.testing.assert_array_equal(lost, np.abs(u[:, 0]) > 9.1)  # 9.5 -> 8.66, 15 -> inf
+
+
 # ---------------------------------------------------------------- normaliser
+
+
+def test_input_clip_matches_numpy_and_is_on_by_default():
+    """Issue 42: an entry that barely moved in the statistics so far (here spread 3e-5, a
+    resting cube's tilt after the first cpu iteration) normalises to ~3e3 once it moves by
+    0.1; PPOConfig's default `input_clip` (10) holds it at 10, as np.clip of the numpy
+    normalisation. Unclipped (the authors' ppo.py, `input_clip=None`) it stays ~3e3."""
+    rng = np.random.default_rng(5)
+    data = np.stack([rng.normal(0.0, 1.0, 64), 1.0 + rng.normal(0.0, 3e-5, 64)], -1)
+    stats = ppo_networks.update_statistics(ppo_networks.init_statistics(2), jnp.asarray(data, jnp.float32))
+    probe = np.array([[0.5, 1.1], [-30.0, 0.9]], np.float32)
+    mean, std = data.mean(0), np.clip(data.std(0), 1e-6, 1e6)
+    clip = PPOConfig().input_clip
+    assert clip == 10.0
+    got = np.asarray(ppo_networks.normalize(stats, jnp.asarray(probe), True, clip))
+    np.testing.assert_allclose(got, np.clip((probe - mean) / std, -clip, clip), rtol=1e-3, atol=1e-4)
+    raw = np.asarray(ppo_networks.normalize(stats, jnp.asarray(probe), True, None))
+    assert np.abs(raw[:, 1]).min() > 1e3 and np.abs(got).max() == clip
+
+
 
 
 def test_running_statistics_match_numpy():
@@ -334,14 +378,39 @@ def test_agent_interface(point_agent, point_env):
     state, metrics = agent.train_chunk(state)
     assert int(state.iteration) == cfg.iterations_per_chunk
     assert set(metrics) == {"total_loss", "policy_loss", "value_loss", "entropy", "approx_kl",
-                            "clip_fraction", "train_reward", "nonfinite_episodes",
-                            "terminated_episodes"}
+                            "clip_fraction", "max_abs_log_ratio", "start_approx_kl",
+                            "start_clip_fraction", "max_abs_input", "train_reward",
+                            "nonfinite_episodes", "terminated_episodes", "numeric_fault"}
     assert all(np.ndim(v) == 0 and np.isfinite(v) for v in metrics.values())
     changed = jax.tree.map(lambda a, b: not np.array_equal(a, np.asarray(b)), before, state.params)
     assert all(jax.tree.leaves(changed))
     result = agent.evaluate(state, jax.random.PRNGKey(1))
     assert set(result) == {"reward", "success", "easy_success"}
     assert float(state.normalizer.count) == cfg.iterations_per_chunk * 32
+
+
+def test_the_update_starts_at_ratio_one(point_env):
+    """Issue 42: by default (`loss_normalizer="rollout"`) the update evaluates the policy
+    under the statistics the rollout acted with, so before the first gradient step every
+    ratio is exactly 1 (start_approx_kl 0, start_clip_fraction 0), and the mean approx_kl
+    is that of the parameter steps alone. Under the authors' order ("updated": the loss sees
+    the statistics with the rollout folded in, the ratio's denominator the old ones) the
+    first iteration starts away from 1 (the identity -> first-batch statistics): the cpu
+    runs' clip fraction of 0.6-0.7 at their first evaluation."""
+    from repro.agents.ppo.train import make_agent
+
+    starts = {}
+    for order in ("rollout", "updated"):
+        cfg = dataclasses.replace(POINT_PPO_CFG, loss_normalizer=order)
+        agent = make_agent(cfg, env=point_env)
+        state = agent.init(jax.random.PRNGKey(0))
+        for _ in range(agent.num_chunks):
+            state, metrics = agent.train_chunk(state)
+            starts.setdefault(order, []).append((float(metrics["start_approx_kl"]),
+                                                 float(metrics["start_clip_fraction"])))
+    assert all(abs(kl) < 1e-6 and clip == 0.0 for kl, clip in starts["rollout"])
+    kl, clip = starts["updated"][0]
+    assert kl > 1e-3 and clip > 0.0
 
 
 @pytest.mark.slow

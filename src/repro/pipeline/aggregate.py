@@ -14,8 +14,12 @@ columns `COLUMNS`:
 - `diverged`: the seeds (space-separated) that had diverged by that point: from the first
   evaluation with a non-finite value in any column (`repro.runs.formats.divergence`) the seed is
   named in every metric's rows, and its non-finite values carry its last finite ones
-  (docs/statistics.md, "Diverged seeds": `repro.runs.formats.carry_forward`). Each such seed is
-  also named in the log.
+  (docs/statistics.md, "Diverged seeds": `repro.runs.formats.carry_forward`). A seed with a
+  **numeric fault** (`repro.runs.done_rule.numeric_fault`: a PPO update whose approx_kl or
+  losses were non-finite or far outside PPO's range) is diverged from that evaluation on
+  too, and there *every* metric carries its last value from before the fault (a faulty
+  update's policy is not averaged in, even where its numbers are finite: `carry_from`).
+  Each such seed is also named in the log.
 
     python -m repro.pipeline.aggregate --figure fig6 --scale smoke --out results/smoke/fig6.csv \
         results/smoke/runs/*/seed*
@@ -30,7 +34,7 @@ import numpy as np
 import pandas as pd
 
 from repro import contracts
-from repro.runs import formats
+from repro.runs import done_rule, formats
 from repro.runs.folder import RunFolder
 from repro.atomic import atomic_write_text
 from repro.registry.experiments import ALL_FIGURES, experiments_for
@@ -65,6 +69,8 @@ def load_runs(paths, scale: str | None = None) -> tuple[pd.DataFrame, list[str]]
         if len(scales) > 1:
             raise formats.RunError(f"runs of several scales ({', '.join(sorted(scales))}) in one figure")
         metrics, carried = formats.carry_forward(status.metrics)
+        if isinstance(status.diverged, done_rule.NumericFault):
+            metrics, carried = carry_from(metrics, carried, status.diverged.env_steps)
         if status.diverged:
             notes.append(f"{found.experiment} seed {found.seed} {status.diverged.describe()}: "
                          "its later non-finite values carry its last finite ones")
@@ -88,6 +94,27 @@ def load_runs(paths, scale: str | None = None) -> tuple[pd.DataFrame, list[str]]
     if not frames:
         return pd.DataFrame(columns=PER_SEED_COLUMNS), notes
     return pd.concat(frames, ignore_index=True)[PER_SEED_COLUMNS], notes
+
+
+def carry_from(metrics: formats.Metrics, carried: dict[str, list[bool]], env_steps: int
+               ) -> tuple[formats.Metrics, dict[str, list[bool]]]:
+    """From the first evaluation at or after `env_steps` (a numeric fault), every metric
+    column holds its last value of an earlier evaluation (missing where there is none) and
+    is marked carried; earlier rows and the timing columns are left as they are."""
+    carried = {c: list(flags) for c, flags in carried.items()}
+    last: dict[str, float | None] = dict.fromkeys(metrics.metric_columns)
+    rows = []
+    for i, row in enumerate(metrics.rows):
+        new = dict(row)
+        for c in metrics.metric_columns:
+            if row["env_steps"] < env_steps:
+                if row[c] is not None:
+                    last[c] = row[c]
+            else:
+                new[c] = last[c]
+                carried[c][i] = True
+        rows.append(new)
+    return formats.Metrics(metrics.path, metrics.columns, tuple(rows)), carried
 
 
 def _seed_list(group: pd.DataFrame) -> str:

@@ -22,17 +22,27 @@ run, and its `run.json` must name the same one. The folder is in one of four sta
 Writing a run folder is `repro.runs.folder`; metrics.csv and run.json are
 `repro.runs.formats`. `python -m repro.runs.done_rule FOLDER...` prints the state of folders.
 
+A complete run can have **diverged**: a non-finite measured value (`repro.runs.formats.divergence`)
+or a **numeric fault** (`numeric_fault`): an evaluation whose chunk held a PPO update with a
+non-finite loss or approx_kl, or one far outside PPO's range (`repro.agents.ppo.config.FAULT_LIMITS`:
+approx_kl or |policy_loss| above 10; metrics.csv's `numeric_fault` column counts such updates,
+and for runs that predate the column the logged approx_kl and policy_loss are held to the
+same limits). `RunStatus.diverged` is the earlier of the two; figures and claims carry the
+seed's last good values from there (`repro.pipeline.aggregate`).
+
 This module imports no JAX and no pandas: the Snakefile reads it at every start.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Mapping
 
+from repro.agents.ppo.config import FAULT_LIMITS
 from repro.registry import experiments
 from repro.contracts import MANIFEST, METRICS, Identity, folder_of, identity_of
 from repro.runs.formats import (CHECKPOINT_NAME, Divergence, Metrics, MetricsError, RunError,
@@ -56,6 +66,46 @@ def overrides_problem(folder: str | os.PathLike, config: Mapping | None) -> str 
     return (f"--set {sets}: a run with overrides is not the registry's {experiment}, so it "
             f"cannot be {folder} (the results/<scale>/runs layout the pipeline reads); "
             "give --out (or --out-root) outside it")
+
+
+FAULT_COLUMN = "numeric_fault"
+"""metrics.csv column (PPO) counting the chunk's updates that broke FAULT_LIMITS."""
+
+
+@dataclass(frozen=True)
+class NumericFault(Divergence):
+    """Where a seed first logged a numeric fault (module docstring), and why."""
+
+    reason: str = ""
+
+    def describe(self) -> str:
+        return f"numeric fault at env_steps {self.env_steps:,} ({self.reason})"
+
+
+def numeric_fault(metrics: Metrics) -> NumericFault | None:
+    """The first evaluation whose row reports a numeric fault, or None: `numeric_fault` > 0,
+    or a FAULT_LIMITS metric (approx_kl, policy_loss) beyond its limit in absolute value.
+    Non-finite values are `repro.runs.formats.divergence`'s."""
+    for row in metrics.rows:
+        found, reasons = [], []
+        count = row.get(FAULT_COLUMN)
+        if count is not None and math.isfinite(count) and count > 0:
+            found.append(FAULT_COLUMN)
+            reasons.append(f"{count:g} faulty update{'s' if count != 1 else ''}")
+        for column, limit in FAULT_LIMITS.items():
+            value = row.get(column)
+            if value is not None and math.isfinite(value) and abs(value) > limit:
+                found.append(column)
+                reasons.append(f"{column} {value:.3g}, limit {limit:g}")
+        if found:
+            return NumericFault(row["env_steps"], tuple(found), "; ".join(reasons))
+    return None
+
+
+def first_divergence(metrics: Metrics) -> Divergence | None:
+    """The earlier of the run's first non-finite value and its first numeric fault."""
+    found = [d for d in (divergence(metrics), numeric_fault(metrics)) if d is not None]
+    return min(found, key=lambda d: d.env_steps) if found else None
 
 
 @dataclass
@@ -154,7 +204,7 @@ def inspect_run(folder: str | os.PathLike, expect: Identity | None = None) -> Ru
         status.state = "invalid"
         status.reasons = [f"{metrics_path}: lacks the columns {lacking} that run.json's columns name"]
         return status
-    status.metrics, status.diverged = metrics, divergence(metrics)
+    status.metrics, status.diverged = metrics, first_divergence(metrics)
     scale_name = (found or expected).scale if (found or expected) else None
     scale = experiments.SCALES.get(scale_name) if scale_name else None
     if scale is None:

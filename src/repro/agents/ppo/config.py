@@ -11,9 +11,52 @@ tower fields are shared with every agent (`repro.agents.agent_config.AgentConfig
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
+from typing import ClassVar, Literal
 
 from repro.agents.agent_config import AgentConfig, task_fields
+
+
+LossNormalizer = Literal["updated", "rollout"]
+LOSS_NORMALIZERS: tuple[str, ...] = ("updated", "rollout")
+"""Values of `PPOConfig.loss_normalizer`."""
+
+
+class _Choices:
+    """A `--set` range of named choices (the interface of `repro.registry.config.Range`)."""
+
+    def __init__(self, choices: tuple[str, ...]):
+        self.choices = choices
+
+    def problem(self, value) -> str | None:
+        return None if value in self.choices else f"must be one of {', '.join(self.choices)}"
+
+    def describe(self) -> str:
+        return "one of " + ", ".join(self.choices)
+
+
+class _PositiveOrNone:
+    """A `--set` range: a finite number > 0, or none."""
+
+    def problem(self, value) -> str | None:
+        if value is None:
+            return None
+        if isinstance(value, bool) or not math.isfinite(value) or value <= 0:
+            return "must be a finite number > 0 or none"
+        return None
+
+    def describe(self) -> str:
+        return "(0, inf) or none"
+
+FAULT_LIMITS = {"approx_kl": 10.0, "policy_loss": 10.0}
+"""An update (one PPO iteration) is a numeric fault when any of its losses or its approx_kl
+is non-finite, or when one of these metrics' iteration mean exceeds the limit in absolute
+value. A working PPO update has approx_kl about 0.001-0.1 (clip 0.3) and, with standardised
+advantages, |policy_loss| <= (1 + clip) E|A| ~ 1; the value loss has the reward's scale and
+is held to finiteness only. The agent counts such updates in metrics.csv's `numeric_fault`
+column, and the done rule (`repro.runs.done_rule.numeric_fault`) applies the same limits to
+metrics.csv rows, so runs that predate the column are judged too."""
 
 
 @dataclass(frozen=True)
@@ -54,6 +97,20 @@ class PPOConfig(AgentConfig):
     authors' learn_step)."""
     normalize_observations: bool = True
     """Running mean/std normalisation of the network input concat(obs, goal)."""
+    loss_normalizer: LossNormalizer = "rollout"
+    """Which normaliser the update evaluates the policy and value under: "rollout" (the
+    statistics the rollout acted with; its data are folded in for the next rollout, so the
+    ratio is exactly 1 before the first gradient step) or "updated" (the authors' ppo.py and
+    Brax: the statistics with this rollout folded in, while the ratio's denominator was
+    taken under the ones it acted with, so the ratio starts away from 1: clip fraction 0.6-0.7
+    in the first iteration at the cpu batch). A listed difference (docs/agents_reference.md,
+    "PPO's numbers, issue 42")."""
+    input_clip: float | None = 10.0
+    """Clip of the normalised network input to [-input_clip, input_clip]; None: unclipped,
+    as the authors' ppo.py (`Actor.__call__`, `Value.__call__`). An entry that barely moved
+    so far (a resting cube's tilt, std ~3e-5 after the first cpu iteration) normalises to
+    1e3-1e5 once it moves; the clip keeps it at 10. A listed difference
+    (docs/agents_reference.md, "PPO's numbers, issue 42")."""
     reward_scaling: float = 1.0
     """Multiplier of the dense reward before GAE (1: the reward as the environment gives it)."""
     max_grad_norm: float | None = None
@@ -65,8 +122,14 @@ class PPOConfig(AgentConfig):
     min_std: float = 0.001
     """Floor of the pre-tanh Gaussian's standard deviation (softplus(raw) + min_std)."""
 
+    field_ranges: ClassVar[dict] = {"loss_normalizer": _Choices(LOSS_NORMALIZERS),
+                                    "input_clip": _PositiveOrNone()}
+    """`--set` ranges of PPO's own fields that `repro.registry.config.RANGES` does not hold."""
+
     def __post_init__(self):
         super().__post_init__()
+        if self.loss_normalizer not in LOSS_NORMALIZERS:
+            raise ValueError(f"loss_normalizer {self.loss_normalizer!r}; allowed: {LOSS_NORMALIZERS}")
         if self.unroll_length % self.num_minibatches:
             raise ValueError(
                 f"unroll_length ({self.unroll_length}) must be divisible by num_minibatches "

@@ -107,6 +107,10 @@ class LossMetrics(NamedTuple):
     entropy: jax.Array
     approx_kl: jax.Array
     clip_fraction: jax.Array
+    max_abs_log_ratio: jax.Array
+    """max |log pi(a|s) - log pi_old(a|s)| over the minibatch: the tail that (ratio - 1) -
+    log ratio, the KL estimator, grows with (exponentially for ratio >> 1, linearly for
+    ratio << 1)."""
 
 
 def ppo_loss(
@@ -151,5 +155,6 @@ def ppo_loss(
         # (ratio - 1) - log ratio: the low-variance KL(old || new) estimator (Schulman 2020).
         approx_kl=jnp.mean((ratio - 1.0) - log_ratio),
         clip_fraction=jnp.mean((jnp.abs(ratio - 1.0) > clip_epsilon).astype(jnp.float32)),
+        max_abs_log_ratio=jnp.max(jnp.abs(log_ratio)),
     )
     return total, metrics

@@ -65,16 +65,19 @@ def update_statistics(stats: RunningStatistics, batch: jax.Array) -> RunningStat
     return RunningStatistics(count=total, mean=mean, sum_sq=sum_sq)
 
 
-def normalize(stats: RunningStatistics, x: jax.Array, enabled: bool = True) -> jax.Array:
-    """(x - mean) / std, unclipped as in the authors' ppo.py (Actor / Value `__call__`), with
-    std = sqrt(variance) clipped to [STD_MIN, STD_MAX]; identity while no sample was seen
-    (the authors' initial statistics are mean 0, std 1)."""
+def normalize(stats: RunningStatistics, x: jax.Array, enabled: bool = True,
+              clip: float | None = None) -> jax.Array:
+    """(x - mean) / std, by default unclipped as in the authors' ppo.py (Actor / Value
+    `__call__`), with std = sqrt(variance) clipped to [STD_MIN, STD_MAX]; identity while no
+    sample was seen (the authors' initial statistics are mean 0, std 1). `clip`: the result
+    clipped to [-clip, clip] (PPOConfig.input_clip)."""
     if not enabled:
         return x
     var = stats.sum_sq / jnp.maximum(stats.count, 1.0)
     std = jnp.clip(jnp.sqrt(var), STD_MIN, STD_MAX)
     seen = stats.count > 0
-    return jnp.where(seen, (x - stats.mean) / std, x)
+    out = jnp.where(seen, (x - stats.mean) / std, x)
+    return out if clip is None else jnp.clip(out, -clip, clip)
 
 
 # ---------------------------------------------------------------- tanh-Gaussian policy

@@ -39,17 +39,42 @@ from repro.agents import resets
 from repro.agents.base import Agent, jitted_agent, task_env, training_envs
 from repro.agents.ppo import losses
 from repro.agents.ppo import networks as ppo_networks
-from repro.agents.ppo.config import PPOConfig
+from repro.agents.ppo.config import FAULT_LIMITS, PPOConfig
 from repro.stacking.protocol import Env
 
 METRIC_NAMES = (
     "total_loss", "policy_loss", "value_loss", "entropy", "approx_kl", "clip_fraction",
-    "train_reward", "nonfinite_episodes", "terminated_episodes",
+    "max_abs_log_ratio", "start_approx_kl", "start_clip_fraction", "max_abs_input",
+    "train_reward", "nonfinite_episodes", "terminated_episodes", "numeric_fault",
 )
 """Chunk metrics (metrics.csv columns after the shared ones): the LossMetrics averaged over
-the chunk's SGD steps, the mean rollout reward per decision, and the numbers of episodes in
-the chunk ended by a non-finite physics state and by any terminal event (non-finite or, with
-early termination, out of the workspace)."""
+the chunk's SGD steps (`max_abs_log_ratio`: the largest over them); `start_approx_kl` and
+`start_clip_fraction`, those of each iteration's first minibatch, before any gradient step
+(what the normaliser's change alone does to the ratio; averaged over the chunk's
+iterations); `max_abs_input`, the largest |normalised input| of the rollout under the
+statistics it acted with, before any `input_clip`;
+the mean rollout reward per decision; the numbers of episodes in the chunk ended by a
+non-finite physics state and by any terminal event (non-finite or, with early termination,
+out of the workspace); and `numeric_fault`, the chunk's iterations whose update broke
+`config.FAULT_LIMITS` (`update_fault`)."""
+
+_CHUNK_MAX = ("max_abs_log_ratio", "max_abs_input")
+_CHUNK_SUM = ("nonfinite_episodes", "terminated_episodes", "numeric_fault")
+
+
+def update_fault(loss_metrics) -> jax.Array:
+    """1.0 when one iteration's update is a numeric fault (`config.FAULT_LIMITS`): a loss or
+    approx_kl of any of its minibatch steps non-finite, or the iteration mean of a limited
+    metric beyond its limit in absolute value; else 0.0. `loss_metrics` holds per-step
+    arrays (epochs x minibatches)."""
+    checked = ("total_loss", "policy_loss", "value_loss", "entropy", "approx_kl")
+    values = loss_metrics._asdict()
+    bad = jnp.zeros((), bool)
+    for name in checked:
+        bad |= ~jnp.all(jnp.isfinite(values[name]))
+    for name, limit in FAULT_LIMITS.items():
+        bad |= jnp.abs(jnp.mean(values[name])) > limit
+    return bad.astype(jnp.float32)
 
 
 @flax.struct.dataclass
@@ -106,7 +131,7 @@ def time_step_minibatches(batch, key: jax.Array, num_minibatches: int):
 def _policy(cfg: PPOConfig, nets: ppo_networks.PPONetworks):
     def act(params: dict, obs: jax.Array, goal: jax.Array) -> jax.Array:
         x = ppo_networks.normalize(params["normalizer"], ppo_networks.network_input(obs, goal),
-                                   cfg.normalize_observations)
+                                   cfg.normalize_observations, cfg.input_clip)
         dist = nets.policy_dist(ppo_networks.PPOParams(policy=params["policy"], value=None), x)
         return ppo_networks.deterministic_action(dist)
 
@@ -152,7 +177,7 @@ def make_agent(cfg: PPOConfig, env: Env | None = None) -> Agent:
 
     def inputs_of(normalizer, obs, goal):
         x = ppo_networks.network_input(obs, goal)
-        return ppo_networks.normalize(normalizer, x, cfg.normalize_observations)
+        return ppo_networks.normalize(normalizer, x, cfg.normalize_observations, cfg.input_clip)
 
     def init(key: jax.Array) -> TrainState:
         params_key, env_key, train_key = jax.random.split(key, 3)
@@ -238,14 +263,24 @@ def make_agent(cfg: PPOConfig, env: Env | None = None) -> Agent:
             normalizer = ppo_networks.update_statistics(
                 normalizer, ppo_networks.network_input(tr.obs, tr.goal)
             )
-        batch = prepare_batch(state.params, normalizer, tr)
+        # "updated": the authors' (Brax's) order, the update sees the statistics with this
+        # rollout folded in; "rollout": the statistics the rollout acted with.
+        loss_stats = normalizer if cfg.loss_normalizer == "updated" else state.normalizer
+        batch = prepare_batch(state.params, loss_stats, tr)
         (params, opt_state, _), loss_metrics = jax.lax.scan(
             sgd_epoch, (state.params, state.opt_state, batch), jax.random.split(sgd_key, cfg.num_epochs)
         )
         metrics = {name: jnp.mean(value) for name, value in loss_metrics._asdict().items()}
+        metrics["max_abs_log_ratio"] = jnp.max(loss_metrics.max_abs_log_ratio)
+        metrics["start_approx_kl"] = loss_metrics.approx_kl[0, 0]
+        metrics["start_clip_fraction"] = loss_metrics.clip_fraction[0, 0]
+        unclipped = ppo_networks.normalize(state.normalizer, ppo_networks.network_input(tr.obs, tr.goal),
+                                           cfg.normalize_observations)
+        metrics["max_abs_input"] = jnp.max(jnp.abs(unclipped))
         metrics["train_reward"] = jnp.mean(tr.reward) / cfg.reward_scaling
         metrics["nonfinite_episodes"] = jnp.sum(tr.nonfinite)
         metrics["terminated_episodes"] = jnp.sum(tr.termination)
+        metrics["numeric_fault"] = update_fault(loss_metrics)
         env_state = resets.maybe_hard_reset(batched_reset, env_state, reset_key, state.iteration,
                                             cfg.hard_reset_interval, cfg.num_envs)
         new_state = TrainState(
@@ -257,7 +292,9 @@ def make_agent(cfg: PPOConfig, env: Env | None = None) -> Agent:
     def train_chunk(state: TrainState) -> tuple[TrainState, dict]:
         state, metrics = jax.lax.scan(train_iteration, state, None, length=cfg.iterations_per_chunk)
         summary = {name: jnp.mean(v) for name, v in metrics.items()}
-        for name in ("nonfinite_episodes", "terminated_episodes"):
+        for name in _CHUNK_MAX:
+            summary[name] = jnp.max(metrics[name])
+        for name in _CHUNK_SUM:
             summary[name] = jnp.sum(metrics[name])
         return state, summary
 
