@@ -61,9 +61,11 @@ AutoResetMode = Literal["first_state", "fresh"]
 AUTO_RESETS = get_args(AutoResetMode)
 """How a finished training environment restarts: its own first state (the authors'), or a
 fresh start and goal."""
-Backend = Literal["mjx", "host"]
+Backend = Literal["mjx", "mjx_warp", "host"]
 BACKENDS = get_args(Backend)
-"""Physics backends: MJX on the accelerator, or native MuJoCo on the host (Figure 2);
+"""Physics backends: MJX on the accelerator in its JAX implementation ("mjx") or its Warp
+implementation ("mjx_warp", `mjx.put_model(m, impl="warp")`: a GPU, warp-lang, not
+bit-deterministic), or native MuJoCo on the host (Figure 2);
 `repro.stacking.registry.ENV_CLASSES` holds their implementations."""
 RUN_STATES = ("complete", "incomplete", "invalid", "absent")
 """States of a run folder under the done rule (repro.runs.done_rule.inspect_run); only complete counts."""

@@ -48,8 +48,11 @@ class Task:
     """How a finished training environment restarts: from its own first state (same cubes,
     same goal; the authors' AutoResetWrapper) or from a fresh draw (the ext_reset figure)."""
     backend: Backend = "mjx"
-    """Where the physics runs: "mjx" (every registry run but the cpu scale's) or "host"
-    (native MuJoCo on the CPU threads; several times faster on a CPU from 3 cubes,
+    """Where the physics runs: "mjx" (MJX's JAX implementation; every registry run but the
+    cpu scale's), "mjx_warp" (MJX's Warp implementation, `impl="warp"`: 3-4x the JAX
+    physics on a GPU; needs warp-lang, the `warp` extra; contact and constraint buffers
+    sized per world, `repro.stacking.warp`; reruns differ by about 1e-5, docs/gpu.md) or
+    "host" (native MuJoCo on the CPU threads; several times faster on a CPU from 3 cubes,
     results/bench/, so `--set backend=host` is the fast way to try a variant on a CPU)."""
 
     def __post_init__(self):

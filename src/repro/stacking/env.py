@@ -73,8 +73,20 @@ class StackingEnv:
         self.episode_raw_steps = task.episode_steps or episode_raw_steps(task.num_cubes)
         self.episode_length = math.ceil(self.episode_raw_steps / self.raw_steps_per_decision)
         self.mj_model = scene.build_model(task.num_cubes, solver)
-        self.mjx_model = mjx.put_model(self.mj_model)
-        self._template = mjx.make_data(self.mj_model)
+        self.mjx_model, self._template = self._device_model()
+
+    def _device_model(self) -> tuple[mjx.Model, mjx.Data]:
+        """(model, one world's data template) of MJX's JAX implementation; the Warp
+        backend (`repro.stacking.warp`) puts them with `impl="warp"`."""
+        return mjx.put_model(self.mj_model), mjx.make_data(self.mj_model)
+
+    @staticmethod
+    def merge_data(cond: jax.Array, a: mjx.Data, b: mjx.Data) -> mjx.Data:
+        """`a` where `cond`, else `b`, for one world's physics data: MJX's `Data.where`,
+        which is `jnp.where` on every leaf under the JAX implementation and, under Warp,
+        keeps `b`'s buffers shared by all worlds (contacts), which a leaf-wise tree map
+        would break (MJX refuses that merge)."""
+        return b.where(cond, a)
 
     # sizes -----------------------------------------------------------------------------
     @property
@@ -186,7 +198,7 @@ class StackingEnv:
             # A non-finite state ends the episode and is flagged; the last finite state is
             # kept so that NaNs never reach the agent.
             keep = alive & finite
-            new = jax.tree.map(lambda a, b: jnp.where(keep, a, b), new, data)
+            new = self.merge_data(keep, new, data)
             d = self._distances(new, state.goal)  # one matching per raw step serves all below
             metrics = matching.success_metrics(d)
             out = control.out_of_box(self.cube_pos(new))
@@ -284,7 +296,7 @@ class AutoReset:
         for name in ("steps", "select", "first_qpos", "first_qvel", "first_select"):
             info[name] = pick(restart.info[name], info[name])
         return stepped.replace(
-            data=jax.tree.map(pick, restart.data, stepped.data),
+            data=self.env.merge_data(done, restart.data, stepped.data),
             obs=pick(restart.obs, stepped.obs),
             goal=pick(restart.goal, stepped.goal),
             info=info,

@@ -14,12 +14,17 @@ import functools
 from repro.stacking.env import StackingEnv
 from repro.stacking.host import HostStackingEnv
 from repro.stacking.scene import SolverOptions
+from repro.stacking.warp import WarpStackingEnv
 from repro.task import FIELDS, Task
 
-ENV_CLASSES: dict[str, type[StackingEnv]] = {"mjx": StackingEnv, "host": HostStackingEnv}
-"""Backend name -> env class: "mjx" steps physics on the accelerator; "host" with native
-MuJoCo on the CPU through a host callback (the original BuilderBench architecture, for the
-Figure 2 comparison). `repro.contracts.BACKENDS` names them (a test keeps the two equal)."""
+ENV_CLASSES: dict[str, type[StackingEnv]] = {"mjx": StackingEnv, "mjx_warp": WarpStackingEnv,
+                                             "host": HostStackingEnv}
+"""Backend name -> env class: "mjx" steps physics on the accelerator with MJX's JAX
+implementation, "mjx_warp" with its Warp implementation (`repro.stacking.warp`: refused
+with the allowed backends named where warp-lang is missing, before anything compiles);
+"host" with native MuJoCo on the CPU through a host callback (the original BuilderBench
+architecture, for the Figure 2 comparison). `repro.contracts.BACKENDS` names them (a test
+keeps the two equal)."""
 BACKENDS = tuple(ENV_CLASSES)
 
 
