@@ -1,0 +1,45 @@
+#!/bin/bash
+# Issue 42's CPU runs, one PPO process at a time under nice -n 19 (two CRL runs share the 2
+# cores): the KL anatomy of cpu ppo_1c_pd5 seed 2 (the authors' order and unclipped input,
+# each change alone, both), PD-1 seed 1 under the authors' settings, the cpu arm
+# ppo_2c_pd1 rerun with today's defaults (3 seeds), then the cpu3 sweep (3 cubes PD-5,
+# 2.56M decisions, seed 0) in order of what it tells. Every run is a `repro train` folder
+# (run.json: commit, config, overrides, device) under results/bench/.
+#   bash benchmarks/ppo_issue42_queue.sh [stage...]   stages: anatomy pd1 rerun sweep
+set -u
+cd "$(dirname "$0")/.."
+. .venv/bin/activate
+LOG=${LOG:-/tmp/ppo42}; mkdir -p "$LOG"
+B=results/bench
+AUTHORS="--set loss_normalizer=updated --set input_clip=none"
+train() {  # out experiment scale seed sets...
+  local out=$1 exp=$2 scale=$3 seed=$4; shift 4
+  if python -m repro.runs.done_rule "$out" >/dev/null 2>&1; then echo "done: $out"; return; fi
+  echo "$(date -u +%H:%M:%S) start $out $*"
+  nice -n 19 python -m repro train --experiment "$exp" --seed "$seed" --scale "$scale" \
+      --out "$out" --checkpoint-every 1 --quiet "$@" > "$LOG/$(echo "$out" | tr / _).log" 2>&1
+  echo "$(date -u +%H:%M:%S) end $out rc $?"
+}
+stages=${*:-anatomy pd1 rerun sweep}
+for stage in $stages; do case $stage in
+anatomy)
+  A=$B/ppo_kl_anatomy
+  train $A/authors_seed2 ppo_1c_pd5 cpu 2 $AUTHORS
+  train $A/rollout_only_seed2 ppo_1c_pd5 cpu 2 --set loss_normalizer=rollout --set input_clip=none
+  train $A/clip_only_seed2 ppo_1c_pd5 cpu 2 --set loss_normalizer=updated --set input_clip=10
+  train $A/defaults_seed2 ppo_1c_pd5 cpu 2 ;;
+pd1)
+  train $B/ppo_kl_anatomy/pd1_authors_seed1 ppo_2c_pd1 cpu 1 $AUTHORS ;;
+rerun)
+  for s in 1 0 2; do train $B/ppo_cpu_rerun/ppo_2c_pd1/seed$s ppo_2c_pd1 cpu $s; done ;;
+sweep)
+  S=$B/ppo_cpu3_sweep
+  train $S/e1280_u40_m4_x8 ppo_3c_pd5 cpu3 0 --set num_epochs=8
+  train $S/e1280_u40_m4_x1 ppo_3c_pd5 cpu3 0
+  train $S/e256_u40_m4_x4 ppo_3c_pd5 cpu3 0 --set num_envs=256 --set num_epochs=4
+  train $S/e1280_u40_m4_x8_lr3e-4 ppo_3c_pd5 cpu3 0 --set num_epochs=8 --set learning_rate=3e-4
+  train $S/e1280_u40_m8_x8 ppo_3c_pd5 cpu3 0 --set num_minibatches=8 --set num_epochs=8
+  train $S/e640_u80_m8_x4 ppo_3c_pd5 cpu3 0 --set num_envs=640 --set unroll_length=80 --set num_minibatches=8 --set num_epochs=4
+  train $S/e1280_u40_m4_x1_authors ppo_3c_pd5 cpu3 0 $AUTHORS ;;
+*) echo "unknown stage $stage" >&2; exit 2;;
+esac; done
