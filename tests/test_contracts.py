@@ -174,7 +174,7 @@ def test_states_and_outcomes_are_the_contracts():
 
 def test_check_choice_names_the_allowed_values():
     assert contracts.check_choice("control", "pd", contracts.CONTROLS) == "pd"
-    with pytest.raises(ValueError, match=r"unknown backend 'gpu'; allowed: mjx, host"):
+    with pytest.raises(ValueError, match=r"unknown backend 'gpu'; allowed: mjx, mjx_warp, host"):
         contracts.check_choice("backend", "gpu", contracts.BACKENDS)
 
 
