@@ -7,9 +7,18 @@
 # one line.
 
 from repro.pipeline.captions import REPORT_KEY, landing, quiet_missing_metadata
+from repro.pipeline.cluster import slurm_notice
 
 config[REPORT_KEY] = landing(SCALE)
 quiet_missing_metadata()
+
+# `snakemake --profile slurm` (and its dry run) says where the training jobs go: partition,
+# account, and whether sbatch is here at all.
+if workflow.is_main_process:
+    _notice = slurm_notice(sys.argv, workflow.resource_settings.default_resources.args,
+                           workflow.resource_settings.overwrite_resources)
+    if _notice:
+        print(_notice, file=sys.stderr)
 
 
 rule provenance:

@@ -4,7 +4,10 @@
 #
 # Keep your cluster's settings out of this file: pass them on the command line, e.g.
 #   snakemake --profile slurm --default-resources slurm_partition=gpu slurm_account=myproj
-# or put them in a profile of your own next to this one (see docs/pipeline.md).
+# or put them in a profile of your own next to this one (see docs/pipeline.md). At start-up
+# (a dry run `snakemake --profile slurm -n` too) the pipeline prints the partition and
+# account the training jobs go to, and whether `sbatch` is on PATH
+# (repro.pipeline.cluster, called from rules/report.smk).
 #
 # What each training job asks for:
 #   one GPU     the train rule's resource gpu=1, which the plugin turns into
