@@ -99,3 +99,24 @@ def test_committed_readme_table_is_generated():
     text = (ROOT / "README.md").read_text()
     assert status.BLOCK.of(text) == status.table(ROOT / contracts.RESULTS), (
         "README.md's status table is stale: run `python -m repro.pipeline.status --write README.md`")
+
+
+def test_in_a_git_tree_only_tracked_run_folders_count(tmp_path):
+    """The fast tier failed after the README's main command: the table read the user's
+    untracked results/smoke/ ("README.md's status table is stale")."""
+    import subprocess
+
+    repo = tmp_path / "repo"
+    root = repo / contracts.RESULTS
+    write(root, "crl_4c_pd5", 0)
+    git = ["git", "-C", str(repo), "-c", "user.name=t", "-c", "user.email=t@t"]
+    subprocess.run([*git, "init", "-q"], check=True)
+    subprocess.run([*git, "add", "."], check=True)
+    subprocess.run([*git, "commit", "-q", "-m", "committed run"], check=True)
+    committed = status.table(root)
+    write(root, "crl_4c_pd5", 1)  # the user's own run: untracked
+    write(root, "ppo_1c_pd5", 0)
+    assert status.table(root) == committed
+    assert parse(committed)["smoke", "fig6"]["complete"] == "1"
+    everything = {(r.scale, r.figure): r for r in status.rows(root, tracked=False)}
+    assert everything["smoke", "fig6"].complete == 2

@@ -13,15 +13,21 @@ extra seed). The table is what the README shows between `<!-- status:begin -->` 
     python -m repro.pipeline.status                    # print the table
     python -m repro.pipeline.status --check README.md  # exit 1 when the README's table differs
     python -m repro.pipeline.status --write README.md  # replace the README's table
+
+The README's table is of the committed results: where the results tree is in a git work
+tree, only run folders git tracks count (`tracked_folders`), so a user's own runs (the
+smoke scale of the README's main command, a run not committed yet) leave it unchanged.
 """
 
 from __future__ import annotations
 
 import os
+import subprocess
 from dataclasses import dataclass
 from pathlib import Path
 
 from repro import contracts, generated
+from repro.runs.done_rule import RunStatus as _Status
 from repro.runs.folder import RunFolder, RunStatus
 from repro.registry import experiments
 from repro.pipeline import run_plan
@@ -64,6 +70,25 @@ def run_folders(scale: str, root: str | os.PathLike = contracts.RESULTS) -> list
                   if sub.is_dir() and contracts.seed_of_dir(sub.name) is not None)
 
 
+def tracked_folders(root: str | os.PathLike = contracts.RESULTS) -> set[Path] | None:
+    """The run folders under `root` that hold a file git tracks (resolved paths), or None
+    where `root` is not in a git work tree (then every folder counts)."""
+    root = Path(root)
+    if not root.is_dir():
+        return None
+    try:
+        listed = subprocess.run(["git", "-C", str(root), "ls-files", "-z", "--", "."],
+                                capture_output=True, text=True, check=True).stdout
+    except (OSError, subprocess.CalledProcessError):
+        return None
+    folders = set()
+    for name in filter(None, listed.split("\0")):
+        path = root / name
+        if contracts.seed_of_dir(path.parent.name) is not None:
+            folders.add(path.parent.resolve())
+    return folders
+
+
 def _seeds(counts: list[int]) -> str:
     lo, hi = min(counts), max(counts)
     return str(lo) if lo == hi else f"{lo}-{hi}"
@@ -85,15 +110,21 @@ def _row(scale: str, figure: str, statuses: dict[tuple[str, int], RunStatus],
     )
 
 
-def rows(root: str | os.PathLike = contracts.RESULTS) -> list[Row]:
-    """The table's rows: every scale (registry order) with run folders under `root`."""
+def rows(root: str | os.PathLike = contracts.RESULTS, tracked: bool = True) -> list[Row]:
+    """The table's rows: every scale (registry order) with run folders under `root`; with
+    `tracked` (and `root` in a git work tree) only the folders git tracks count, the others
+    as absent."""
+    kept = tracked_folders(root) if tracked else None
     out = []
     for scale in experiments.SCALES:
-        found = run_folders(scale, root)
+        found = [f for f in run_folders(scale, root) if kept is None or f.resolve() in kept]
         if not found:
             continue
         figures = [f for f in experiments.figures_for(scale) if f in experiments.FIGURES]
         statuses = run_plan.survey(figures, scale, root=root)
+        if kept is not None:
+            statuses = {k: (v if Path(v.folder).resolve() in kept else _Status(v.folder, "absent"))
+                        for k, v in statuses.items()}
         for figure in figures:
             keys = run_plan.planned_runs([figure], scale)
             out.append(_row(scale, figure, {k: statuses[k] for k in keys}))
