@@ -212,6 +212,25 @@ def claims_table(claims=None) -> str:
     return "\n".join(lines) + "\n"
 
 
+def episode_floor_table(rule: Rule = RULE) -> str:
+    """Per scale: episodes per evaluation, evaluations in a seed's final window (`final_window`
+    of its evenly spaced evaluations), the episodes behind a seed's final rate and the floor
+    on its standard deviation at a rate of 0 (`floor_sd`). docs/statistics.md carries it
+    verbatim (a test keeps the two equal)."""
+    from repro.registry.experiments import SCALES
+
+    from .stats import final_window, floor_sd
+
+    lines = ["| scale | episodes per evaluation | evaluations in the final window | episodes behind a seed's rate | floor at a rate of 0 |",
+             "| --- | ---: | ---: | ---: | ---: |"]
+    for sc in SCALES.values():
+        steps = [sc.env_steps * i / (sc.num_evals - 1) for i in range(sc.num_evals)]
+        evals = len(final_window(steps, steps, rule))
+        floor = float(floor_sd("success", 0.0, sc.eval_episodes, evals))
+        lines.append(f"| `{sc.name}` | {sc.eval_episodes} | {evals} | {sc.eval_episodes * evals} | {floor:.4f} |")
+    return "\n".join(lines) + "\n"
+
+
 def write(verdicts: list[Verdict], out_csv: str | Path, scale: str, rule: Rule = RULE) -> Path:
     """Write claims.csv at `out_csv` and claims.md beside it; return the markdown path."""
     out_csv = Path(out_csv)
@@ -240,6 +259,7 @@ def write_docs(path: str | Path, power_table: str | None = None) -> None:
     from `power.markdown(power.table())`) the power table."""
     path = Path(path)
     text = replace_block(path.read_text(), "claims-table", claims_table())
+    text = replace_block(text, "episode-floor", episode_floor_table())
     if power_table is not None:
         text = replace_block(text, "power-table", power_table)
     atomic_write_text(path, text)
