@@ -6,6 +6,12 @@
 #          the very same commands with the smoke scale's batches
 OUT=${OUT:-gpu_out}; SCALE=${SCALE:-gpu}; mkdir -p $OUT/logs
 case $SCALE in smoke|gpu|paper) ;; *) echo "SCALE=$SCALE: allowed smoke, gpu, paper" >&2; exit 2;; esac
+# A warm machine keeps /tmp between calls: wheels installed there by an earlier call (or
+# warp-lang joined by benchmarks/warp_transport.sh) serve a snapshot made without .whl/.
+if [ -d /tmp/site ] && ! python3 -c "import mujoco.mjx, flax" 2>/dev/null \
+    && PYTHONPATH=/tmp/site${PYTHONPATH:+:$PYTHONPATH} python3 -c "import mujoco.mjx, flax" 2>/dev/null; then
+  export PYTHONPATH=/tmp/site${PYTHONPATH:+:$PYTHONPATH}
+fi
 # (the wheels are cp312: another Python goes straight to the check below)
 if [ -d .whl ] && python3 -c "import sys; sys.exit(sys.version_info[:2] != (3, 12))" \
     && ! python3 -c "import mujoco.mjx, flax" 2>/dev/null; then

@@ -21,7 +21,10 @@ git rev-parse HEAD > .snap/COMMIT
 # The wheels but MuJoCo's viewer and its GL bindings (mujoco-studio, pyopengl, glfw: 12 MB
 # that `import mujoco, mujoco.mjx` does not need, its renderers being optional imports), so
 # that the tree and the snapshot fit the 64 MiB a GPU call carries.
-if [ -d .whl ]; then
+# WHEELS=0 leaves them out: a later call on the same warm machine finds them installed
+# in /tmp/site (gpu_prologue.sh), and the room goes to what it carries beside (a part of
+# the warp-lang wheel, benchmarks/warp_transport.sh).
+if [ -d .whl ] && [ "${WHEELS:-1}" != 0 ]; then
   mkdir .snap/.whl
   for w in .whl/*.whl; do
     case $(basename $w) in mujoco_studio-*|pyopengl-*|glfw-*) ;; *) cp $w .snap/.whl/;; esac

@@ -196,3 +196,11 @@ def test_a_contact_buffer_too_small_stops_the_run():
 
     with pytest.raises(Exception, match="overflowed"):
         jax.block_until_ready(jax.jit(jax.vmap(f))(keys))
+
+
+def test_every_backend_names_its_physics_in_the_benchmark_rows():
+    assert set(contracts.BENCH_IMPLS) == set(contracts.BACKENDS)
+    assert len(set(contracts.BENCH_IMPLS.values())) == len(contracts.BACKENDS)
+    for columns in (contracts.BENCH_COLUMNS, contracts.BENCH_ENV_COLUMNS):
+        assert columns.index("impl") == columns.index("backend") + 1
+        assert {"device", "commit", "warp"} <= set(columns)

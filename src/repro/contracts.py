@@ -263,21 +263,26 @@ FIGURE_COLUMNS = ("experiment", "env_steps", "metric", "mean", "std", "n_seeds",
 PER_SEED_COLUMNS = ("experiment", "seed", "env_steps", "metric", "value", "carried")
 """The per-seed long table a figure CSV is aggregated from."""
 
-BENCH_VERSION_COLUMNS = ("jax", "mujoco", "platform", "commit")
+BENCH_VERSION_COLUMNS = ("jax", "mujoco", "warp", "platform", "commit")
 """What every benchmark row ends with, so that a number names the software that made it
 (repro.bench.throughput.versions)."""
 BENCH_ENV_COLUMNS = (
-    "device", "backend", "agent", "num_cubes", "control", "pd_steps", "num_envs",
+    "device", "backend", "impl", "agent", "num_cubes", "control", "pd_steps", "num_envs",
     "solver_iterations", "ls_iterations", "decisions_per_s", "raw_steps_per_s",
     "physics_steps_per_s", "compile_s", "peak_mem_mb", "load1", "cpu_share", "cpu_count",
 ) + BENCH_VERSION_COLUMNS
 """The physics throughput table (`python -m repro bench-env`)."""
 BENCH_COLUMNS = (
-    "device", "backend", "agent", "num_cubes", "control", "pd_steps", "num_envs",
+    "device", "backend", "impl", "agent", "num_cubes", "control", "pd_steps", "num_envs",
     "unroll_length", "batch_size", "iterations_timed", "decisions_per_s", "raw_steps_per_s",
     "compile_s", "peak_mem_mb", "status", "load1", "cpu_share", "cpu_count",
 ) + BENCH_VERSION_COLUMNS
-"""The training throughput table results/bench/sps.csv (`python -m repro bench`)."""
+"""The training throughput table results/bench/sps.csv (`python -m repro bench`). `impl`
+names the physics of the row's backend (`BENCH_IMPLS`); `warp` is warp-lang's version
+where it is installed."""
+BENCH_IMPLS = {"mjx": "mjx-jax", "mjx_warp": "mjx-warp", "host": "native-mujoco"}
+"""The `impl` column of a benchmark row of each backend: MJX's JAX implementation, MJX's
+Warp implementation, native MuJoCo on the host's CPU threads."""
 FIGURE2_COLUMNS = ("device", "backend", "agent", "num_cubes", "control", "pd_steps", "num_envs",
                    "decisions_per_s", "raw_steps_per_s", "peak_mem_mb")
 """The columns of the throughput table that Figure 2 and the speed-up claims read; a table

@@ -33,6 +33,7 @@ from repro.agents import registry
 from repro.agents.registry import make_agent
 from repro.atomic import atomic_write_bytes, atomic_write_text
 from repro.driver.training import git_commit
+from repro.stacking import warp as stacking_warp
 
 ENV_FIELDS = list(contracts.BENCH_ENV_COLUMNS)
 
@@ -52,7 +53,8 @@ def peak_memory_mb() -> float | None:
 
 
 def versions() -> dict:
-    return {"jax": jax.__version__, "mujoco": mujoco.__version__, "platform": platform.platform(),
+    return {"jax": jax.__version__, "mujoco": mujoco.__version__,
+            "warp": stacking_warp.warp_version(), "platform": platform.platform(),
             "commit": git_commit()["commit"]}
 
 
@@ -106,7 +108,8 @@ def bench_env_row(num_cubes, control, num_envs, num_decisions, solver, backend="
     decisions = num_envs * num_decisions / secs
     raw = decisions * env.raw_steps_per_decision
     return {
-        "device": device_name(), "backend": backend, "agent": "physics", "num_cubes": num_cubes,
+        "device": device_name(), "backend": backend, "impl": contracts.BENCH_IMPLS[backend],
+        "agent": "physics", "num_cubes": num_cubes,
         "control": control, "pd_steps": env.pd_steps if control == "pd" else 1,
         "num_envs": num_envs, "solver_iterations": solver.iterations,
         "ls_iterations": solver.ls_iterations, "decisions_per_s": round(decisions),
@@ -164,7 +167,8 @@ def add_env_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--solver", default="4/8",
                    help="comma-separated solver iterations/line-search iterations, e.g. 4/8,1/4")
     p.add_argument("--backends", default="mjx",
-                   help="comma-separated: mjx, host (native MuJoCo on the CPU threads)")
+                   help="comma-separated: mjx (MJX's JAX implementation), mjx_warp (its Warp "
+                        "implementation), host (native MuJoCo on the CPU threads)")
     p.add_argument("--out", default=contracts.bench_env_csv())
     p.add_argument("--append", action="store_true", help="add rows to an existing CSV")
 
@@ -251,8 +255,8 @@ def bench_train_row(agent_name: str, num_cubes: int, backend: str, unroll: int |
     cfg = dataclasses.replace(cfg, env_steps=cfg.steps_per_iteration * iterations, num_evals=2)
     env = stacking.make(num_cubes, "pd", 5, backend=backend)
     row = {
-        "device": device_name(), "backend": backend, "agent": agent_name,
-        "num_cubes": num_cubes, "control": "pd", "pd_steps": 5, "num_envs": cfg.num_envs,
+        "device": device_name(), "backend": backend, "impl": contracts.BENCH_IMPLS[backend],
+        "agent": agent_name, "num_cubes": num_cubes, "control": "pd", "pd_steps": 5, "num_envs": cfg.num_envs,
         "unroll_length": cfg.unroll_length, "batch_size": getattr(cfg, "batch_size", None),
         "iterations_timed": cfg.iterations_per_chunk, **machine_load(), **versions(),
     }
@@ -285,7 +289,7 @@ def train_parser() -> argparse.ArgumentParser:
                                 description="training throughput of PPO and CRL (Figure 2)")
     p.add_argument("--agents", default="ppo,crl", help="comma-separated: ppo, crl")
     p.add_argument("--cubes", type=_ints, default=[1, 2, 3, 4, 5, 6, 7, 8, 9])
-    p.add_argument("--backends", default="mjx,host", help="comma-separated: mjx, host")
+    p.add_argument("--backends", default="mjx,host", help="comma-separated: mjx, mjx_warp, host")
     p.add_argument("--unroll", type=int, default=None,
                    help="override the unroll length (default: the paper's)")
     p.add_argument("--iterations", type=int, default=1, help="timed iterations per row")
