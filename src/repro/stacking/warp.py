@@ -182,7 +182,14 @@ class WarpStackingEnv(StackingEnv):
         self._physics_one = worlds_batched(self._step_worlds, lambda p: _attr(p) in shared)
 
     def _device_model(self):
+        from mujoco.mjx.third_party.mujoco_warp._src.types import OverflowType
         model = mjx.put_model(self.mj_model, impl="warp")
+        # The solver runs a fixed 4 / 8 iterations by design (scene.SolverOptions), which
+        # Warp would print a warning about from every world at every step; buffer
+        # overflows still print, and stop the run (`_step_worlds`).
+        opt = model.opt
+        quiet = opt._impl.warn_overflow & ~int(OverflowType.ITERATIONS | OverflowType.LS_ITERATIONS)  # noqa: SLF001
+        model = model.replace(opt=opt.replace(_impl=opt._impl.replace(warn_overflow=quiet)))  # noqa: SLF001
         data = mjx.make_data(self.mj_model, impl="warp", naconmax=self.contacts_per_world,
                              njmax=self.rows_per_world)
         return model, data
