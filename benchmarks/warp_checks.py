@@ -12,8 +12,8 @@ the checks are short-horizon and statistical, and one CSV row each (`--out`):
    many leading decisions stay within the fixture's per-episode position tolerance (the
    one tests/test_golden.py holds MJX's JAX replay to: 3 x the solver-only difference, at
    least 5e-5 m).
-3. **policy**: one kept policy evaluated under both over `--episodes` episodes (blocks of
-   32 fresh episodes, the same keys for both); reward, success and easy success must agree
+3. **policy**: one kept policy evaluated under both over `--episodes` episodes (BLOCKS
+   blocks of fresh episodes, the same keys for both); reward, success and easy success must agree
    within twice the standard error of their difference.
 
     python benchmarks/warp_checks.py --out warp_checks.csv \
@@ -44,7 +44,9 @@ AGREE_TOL_M = 1e-3
 """Cube-position agreement (m) the first AGREE_DECISIONS decisions must hold (the prototype
 measured 2.4e-6 after one decision and 1.9 mm after ten)."""
 GOLDEN_FACTOR, GOLDEN_FLOOR_M = 3.0, 5e-5
-BLOCK = 32
+BLOCKS = 8
+"""A policy's episodes are evaluated in this many blocks of fresh episodes: the spread of
+the block means gives the reward's standard error."""
 IMPLS = {"mjx": "mjx-jax", "mjx_warp": "mjx-warp"}
 COLUMNS = ("check", "setting", "impl", "metric", "value", "se", "tolerance", "passed", "n",
            "device", "jax", "mujoco", "warp", "commit")
@@ -138,7 +140,8 @@ def check_policy(run_dir, episodes, seed=7) -> list[dict]:
     from repro.task import Task
     import dataclasses
 
-    blocks = max(1, math.ceil(episodes / BLOCK))
+    blocks = BLOCKS
+    size = max(1, episodes // blocks)
     results = {}
     for backend, impl in IMPLS.items():
         probe = kept_policy.load(run_dir)
@@ -146,9 +149,9 @@ def check_policy(run_dir, episodes, seed=7) -> list[dict]:
         assert isinstance(task, Task)
         kept = kept_policy.load(run_dir, env=stacking.make(task))
         keys = [jax.random.fold_in(kept_policy.fresh_key(seed), b) for b in range(blocks)]
-        results[impl] = [kept_policy.evaluate(kept, k, BLOCK) for k in keys]
+        results[impl] = [kept_policy.evaluate(kept, k, size) for k in keys]
     rows = []
-    n = blocks * BLOCK
+    n = blocks * size
     setting = f"{run_dir} ({n} episodes)"
     for metric in ("reward", "success", "easy_success"):
         per = {impl: np.array([r[metric] for r in res]) for impl, res in results.items()}
@@ -156,7 +159,7 @@ def check_policy(run_dir, episodes, seed=7) -> list[dict]:
         for impl, values in per.items():
             mean = float(values.mean())
             if metric == "reward":
-                se = float(values.std(ddof=1) / math.sqrt(blocks)) if blocks > 1 else float("nan")
+                se = float(values.std(ddof=1) / math.sqrt(blocks))
             else:
                 se = kept_policy.binomial_se(mean, n)
             ses[impl] = se
