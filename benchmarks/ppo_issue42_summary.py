@@ -1,0 +1,122 @@
+"""Issue 42's summary CSVs, from run folders only (no number typed by hand): one row per
+PPO run, with what the issue asks of each (approx_kl at every evaluation, the first
+iteration's clip fraction, the peak rule) and the diagnostics that explain it.
+
+    python benchmarks/ppo_issue42_summary.py                 # all three tables
+    python benchmarks/ppo_issue42_summary.py --only sweep    # results/bench/ppo_cpu3_sweep.csv
+
+Tables: results/bench/ppo_kl_anatomy.csv (cpu ppo_1c_pd5 seed 2 and ppo_2c_pd1 seed 1
+under the authors' update order and unclipped input, each change alone and both: today's
+defaults), results/bench/ppo_cpu_rerun.csv (the cpu arm ppo_2c_pd1 rerun with today's
+defaults beside the committed results/cpu/runs ones), results/bench/ppo_cpu3_sweep.csv
+(the cpu3 sweep beside the committed cpu3 arm). Folders that are not complete are skipped
+and listed on stderr.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import glob
+import math
+import sys
+from pathlib import Path
+
+from repro.registry.experiments import holds_peak
+from repro.runs import done_rule
+
+ROOT = Path(__file__).resolve().parents[1]
+BENCH = ROOT / "results/bench"
+
+TABLES = {
+    "anatomy": (BENCH / "ppo_kl_anatomy.csv",
+                [BENCH / "ppo_kl_anatomy" / "*", ROOT / "results/cpu/runs/ppo_1c_pd5/seed2",
+                 ROOT / "results/cpu/runs/ppo_2c_pd1/seed1"]),
+    "rerun": (BENCH / "ppo_cpu_rerun.csv",
+              [BENCH / "ppo_cpu_rerun/ppo_2c_pd1/seed*", ROOT / "results/cpu/runs/ppo_*/seed*"]),
+    "sweep": (BENCH / "ppo_cpu3_sweep.csv",
+              [BENCH / "ppo_cpu3_sweep/*", ROOT / "results/cpu3/runs/ppo_3c_pd5/seed*"]),
+}
+
+
+def _values(metrics, column):
+    return [r[column] for r in metrics.rows if r.get(column) is not None] if column in metrics.columns else []
+
+
+def _max(values):
+    finite = [v for v in values if math.isfinite(v)]
+    return max(finite) if finite else None
+
+
+def row_of(folder: Path) -> dict | None:
+    status = done_rule.inspect_run(folder)
+    if not status.done:
+        print(f"skipped: {status.describe()}", file=sys.stderr)
+        return None
+    record, metrics = status.record, status.metrics
+    agent = record["config"]["agent"]
+    overrides = record["config"].get("overrides") or {}
+    trained = metrics.rows[1:]
+    reward = [r["reward"] for r in metrics.rows]
+    easy = [r["easy_success"] for r in metrics.rows]
+    kl = _values(metrics, "approx_kl")
+    first = trained[0]
+    variant = folder.name if folder.is_relative_to(BENCH) else "committed"
+    if folder.is_relative_to(BENCH) and folder.name.startswith("seed"):
+        variant = "rerun"
+    return {
+        "variant": variant, "folder": str(folder.relative_to(ROOT)),
+        "experiment": record["experiment"], "scale": record["scale"], "seed": record["seed"],
+        "overrides": " ".join(f"{k}={v}" for k, v in overrides.items()),
+        "loss_normalizer": agent.get("loss_normalizer", "updated (before issue 42)"),
+        "input_clip": ("none" if agent["input_clip"] is None else agent["input_clip"])
+        if "input_clip" in agent else "none (before issue 42)",
+        "backend": agent["task"]["backend"], "num_envs": agent["num_envs"],
+        "unroll_length": agent["unroll_length"], "num_minibatches": agent["num_minibatches"],
+        "num_epochs": agent["num_epochs"], "learning_rate": agent["learning_rate"],
+        "gradient_steps": agent["num_minibatches"] * agent["num_epochs"]
+        * math.ceil(agent["env_steps"] / (agent["num_envs"] * agent["unroll_length"])),
+        "decisions": metrics.rows[-1]["env_steps"],
+        "reward_untrained": reward[0], "reward_peak": max(reward), "reward_last": reward[-1],
+        "holds_peak_reward": holds_peak(reward[-1], max(reward)),
+        "easy_success_peak": max(easy), "easy_success_last": easy[-1],
+        "max_approx_kl": _max(kl), "evals_kl_over_10": sum(1 for v in kl if not v <= 10),
+        "first_clip_fraction": first.get("clip_fraction"),
+        "first_start_clip_fraction": first.get("start_clip_fraction"),
+        "max_start_approx_kl": _max(_values(metrics, "start_approx_kl")),
+        "max_abs_input": _max(_values(metrics, "max_abs_input")),
+        "numeric_fault_updates": sum(_values(metrics, "numeric_fault")) if "numeric_fault" in metrics.columns else None,
+        "diverged": status.diverged.describe() if status.diverged else "",
+        "value_loss_first": first.get("value_loss"), "value_loss_last": trained[-1].get("value_loss"),
+        "entropy_first": first.get("entropy"), "entropy_last": trained[-1].get("entropy"),
+        "last_clip_fraction": trained[-1].get("clip_fraction"),
+        "last_approx_kl": trained[-1].get("approx_kl"),
+        "train_s": record.get("train_s"), "wall_s": record.get("wall_s"),
+        "commit": record["code"]["commit"][:12], "device": record["device"].get("device_kind"),
+        "host": record["device"].get("host"),
+    }
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--only", choices=list(TABLES), action="append")
+    args = parser.parse_args(argv)
+    for name in args.only or list(TABLES):
+        out, patterns = TABLES[name]
+        folders = []
+        for pattern in patterns:
+            folders += sorted(Path(p) for p in glob.glob(str(pattern)) if Path(p).is_dir())
+        rows = [r for r in (row_of(f) for f in folders) if r is not None]
+        if not rows:
+            print(f"{out}: no complete runs", file=sys.stderr)
+            continue
+        with open(out, "w", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+            writer.writeheader()
+            writer.writerows(rows)
+        print(f"wrote {out.relative_to(ROOT)} ({len(rows)} runs)")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
