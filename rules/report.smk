@@ -15,8 +15,9 @@ quiet_missing_metadata()
 # `snakemake --profile slurm` (and its dry run) says where the training jobs go: partition,
 # account, and whether sbatch is here at all.
 if workflow.is_main_process:
-    _notice = slurm_notice(sys.argv, workflow.resource_settings.default_resources.args,
-                           workflow.resource_settings.overwrite_resources)
+    _defaults = workflow.resource_settings.default_resources  # None without --default-resources
+    _notice = slurm_notice(sys.argv, getattr(_defaults, "args", None) or [],
+                           workflow.resource_settings.overwrite_resources or {})
     if _notice:
         print(_notice, file=sys.stderr)
 
@@ -41,3 +42,34 @@ rule provenance:
     shell:
         "python -m repro.pipeline.provenance --scale {wildcards.scale} --figures {params.figures} "
         "{params.seeds} --out {output} > {log} 2>&1"
+
+
+# One rendered episode per 3-cube arm of the configured figures, for the report: the kept
+# policy of the arm's best seed (repro.pipeline.episodes), its reward and success beside it.
+# The policy is committed and never changes, so it is `ancient`: a fresh clone's checkout
+# order (figures/ before results/) does not make a committed GIF look stale. The report shows
+# them once `all` asks for EPISODES (episode_targets).
+
+from repro.pipeline import episodes as _episodes
+
+EPISODES = _episodes.episode_targets(config["figures"], SCALE, SEEDS)
+
+
+rule episode:
+    input:
+        lambda wc: ancient(_episodes.policy_input(wc.scale, wc.experiment, SEEDS)),
+    output:
+        gif=report(
+            "figures/{scale}/episodes/{experiment}.gif",
+            caption="../report/episode.rst",
+            category="Episodes",
+            labels=lambda wildcards, output: _episodes.labels(output.json),
+        ),
+        json="figures/{scale}/episodes/{experiment}.json",
+    log:
+        "logs/{scale}/episode/{experiment}.log",
+    conda:
+        "../envs/repro.yaml"
+    shell:
+        "python -m repro.pipeline.episodes --scale {wildcards.scale} --experiment {wildcards.experiment} "
+        "--out {output.gif} > {log} 2>&1 || (cat {log} >&2; exit 1)"

@@ -56,3 +56,13 @@ def test_a_dry_run_with_the_profile_prints_it(tmp_path):
     assert done.returncode == 0, done.stderr[-3000:]
     assert "SLURM (dry run)" in done.stderr and "partition: gpu" in done.stderr
     assert "account: not set" in done.stderr
+
+
+def test_a_dry_run_without_the_profile_prints_no_notice():
+    """Without --default-resources Snakemake hands the Snakefile no default resources (None):
+    the notice's reading of them must not break a plain run."""
+    done = subprocess.run([str(Path(sys.executable).parent / "snakemake"), "-n", "--nolock",
+                           "--config", "scale=cpu3", "train=false", "--", "results/cpu3/claims.csv"],
+                          cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert "SLURM" not in done.stderr

@@ -1,0 +1,193 @@
+"""One rendered episode per arm for the report: the kept policy of an arm's best seed at a
+3-cube figure, as a GIF with its episode's reward and success beside it (issue 40: look,
+not only read).
+
+    python -m repro.pipeline.episodes --scale cpu3 --experiment stablecrl_3c_pd5 \
+        --out figures/cpu3/episodes/stablecrl_3c_pd5.gif
+
+The arms are the 3-cube experiments of the configured figures with a complete run whose
+policy.msgpack is on disk (`episode_arms`; the gpu scale's committed runs keep no policy);
+the best seed is the one whose last evaluation (metrics.csv's last row) has the highest
+success, then easy success, then reward (`best_seed`). The episode is the first of that
+evaluation's keys: `repro.driver.policy.render` draws it and `repro.driver.policy.evaluate`
+of one episode on the same key gives its reward and success (evaluate splits its key into
+one per episode; the render uses that split), written beside the GIF as JSON.
+
+Selecting arms imports no JAX (the Snakefile reads it); rendering does.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import sys
+from pathlib import Path
+
+from repro import contracts
+from repro.atomic import atomic_write_json
+from repro.pipeline import run_plan
+from repro.registry import experiments as registry
+
+CUBES = 3
+"""The figures' task size whose arms get an episode (the paper's smallest task)."""
+
+SIZE = (320, 240)
+"""Width and height of the GIF (80 KB for a 3-cube PD-5 episode)."""
+
+ORDER = ("success", "easy_success", "reward")
+"""What makes a seed the best: its last evaluation's values, compared in this order."""
+
+
+def episode_path(scale: str, experiment: str, suffix: str = ".gif") -> str:
+    """figures/<scale>/episodes/<experiment>.gif (its JSON: the same name, .json)."""
+    return f"figures/{scale}/episodes/{experiment}{suffix}"
+
+
+def _last_row(folder: Path) -> dict[str, float] | None:
+    try:
+        with open(folder / contracts.METRICS, newline="") as f:
+            rows = list(csv.DictReader(f))
+    except OSError:
+        return None
+    if not rows:
+        return None
+    out = {}
+    for name in ORDER:
+        try:
+            out[name] = float(rows[-1].get(name, "nan"))
+        except ValueError:
+            out[name] = float("nan")
+    return out
+
+
+def kept_seeds(scale: str, experiment: str, seeds: int | None = None,
+               root: str | os.PathLike = contracts.RESULTS) -> dict[int, dict[str, float]]:
+    """Seed -> last evaluation, of the planned seeds whose run is complete and keeps its policy."""
+    from repro.runs.folder import RunFolder
+
+    out = {}
+    for seed in run_plan.planned_seeds(experiment, scale, seeds):
+        folder = RunFolder.of(scale, experiment, seed, root)
+        status = folder.inspect()
+        path = Path(status.folder)
+        if status.done and (path / contracts.POLICY).is_file():
+            row = _last_row(path)
+            if row is not None:
+                out[seed] = row
+    return out
+
+
+def best_seed(scale: str, experiment: str, seeds: int | None = None,
+              root: str | os.PathLike = contracts.RESULTS) -> int | None:
+    """The kept seed whose last evaluation is best (`ORDER`; NaN counts lowest; ties: the
+    lowest seed), or None when no seed keeps its policy."""
+    kept = kept_seeds(scale, experiment, seeds, root)
+    if not kept:
+        return None
+
+    def rank(seed):
+        row = kept[seed]
+        return tuple(-1e300 if row[m] != row[m] else row[m] for m in ORDER) + (-seed,)
+
+    return max(kept, key=rank)
+
+
+def episode_arms(figures, scale: str, seeds: int | None = None,
+                 root: str | os.PathLike = contracts.RESULTS) -> list[str]:
+    """The 3-cube experiments of `figures` (those drawn from runs) with a kept policy, each once."""
+    arms: dict[str, None] = {}
+    for figure in figures:
+        if figure not in registry.FIGURES:
+            continue
+        for experiment in registry.FIGURES[figure]:
+            if registry.EXPERIMENTS[experiment].task.num_cubes == CUBES and experiment not in arms:
+                if best_seed(scale, experiment, seeds, root) is not None:
+                    arms[experiment] = None
+    return list(arms)
+
+
+def episode_targets(figures, scale: str, seeds: int | None = None,
+                    root: str | os.PathLike = contracts.RESULTS) -> list[str]:
+    """The GIFs the pipeline builds for the report at `scale` (`episode_arms`)."""
+    return [episode_path(scale, e) for e in episode_arms(figures, scale, seeds, root)]
+
+
+def policy_input(scale: str, experiment: str, seeds: int | None = None,
+                 root: str | os.PathLike = contracts.RESULTS) -> str:
+    """The policy file the episode rule reads (`best_seed`'s); a ValueError naming the arms
+    that have one where this experiment has none."""
+    seed = best_seed(scale, experiment, seeds, root)
+    if seed is None:
+        arms = episode_arms(registry.figures_for(scale), scale, seeds, root)
+        raise ValueError(f"{experiment} at scale {scale}: no complete run keeps its policy; arms "
+                         f"with one: {', '.join(arms) or 'none'}")
+    return str(Path(contracts.run_dir(scale, experiment, seed, root)) / contracts.POLICY)
+
+
+def labels(json_path: str | os.PathLike) -> dict[str, str]:
+    """The report's labels of an episode GIF, from its JSON."""
+    try:
+        info = json.loads(Path(json_path).read_text())
+    except (OSError, ValueError):
+        return {"arm": Path(json_path).stem}
+    return {"arm": info["experiment"], "seed": str(info["seed"]),
+            "reward": f"{info['reward']:.1f}", "success": "yes" if info["success"] else "no",
+            "easy success": "yes" if info["easy_success"] else "no"}
+
+
+def render(scale: str, experiment: str, out: str | os.PathLike, seeds: int | None = None,
+           root: str | os.PathLike = contracts.RESULTS) -> dict:
+    """Render the best seed's episode to `out` and write its JSON beside it; returns the JSON."""
+    seed = best_seed(scale, experiment, seeds, root)
+    if seed is None:
+        raise ValueError(f"{experiment} at scale {scale}: no complete run keeps its policy "
+                         f"({contracts.POLICY}); seeds planned: "
+                         f"{run_plan.planned_seeds(experiment, scale, seeds)}")
+    from repro.runs import preflight
+
+    backend = preflight.gl_backend()  # before anything imports mujoco
+    if backend is None:
+        raise RuntimeError("no MuJoCo GL backend renders on this machine; on Debian install "
+                           "libegl1 and libegl-mesa0 (egl) or libosmesa6 (osmesa)")
+    os.environ["MUJOCO_GL"] = backend
+    import jax
+
+    from repro.driver import policy
+
+    folder = contracts.run_dir(scale, experiment, seed, root)
+    kept = policy.load(Path(folder) / contracts.POLICY)
+    key = policy.final_evaluation_key(kept)
+    drawn = policy.render(kept, out, jax.random.split(key, 1)[0], size=SIZE)
+    measured = policy.evaluate(kept, key, episodes=1)  # the same episode (module docstring)
+    info = {"experiment": experiment, "scale": scale, "seed": seed, "run": folder,
+            "reward": measured["reward"], "success": bool(measured["success"] > 0),
+            "easy_success": bool(measured["easy_success"] > 0), "frames": drawn["frames"],
+            "fps": round(drawn["fps"], 3), "rendered_success": drawn["success"]}
+    atomic_write_json(Path(out).with_suffix(".json"), info)
+    return info
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m repro.pipeline.episodes", description=__doc__.split("\n")[0])
+    parser.add_argument("--scale", required=True, choices=list(registry.SCALES))
+    parser.add_argument("--experiment", required=True, choices=list(registry.EXPERIMENTS))
+    parser.add_argument("--out", required=True, help="GIF to write (its JSON goes beside it)")
+    parser.add_argument("--seeds", type=int, help="seeds per experiment, as the pipeline's `seeds`")
+    parser.add_argument("--root", default=contracts.RESULTS, help="results tree")
+    args = parser.parse_args(argv)
+    if not args.out.endswith(".gif"):
+        parser.error(f"--out {args.out}: a .gif")
+    try:
+        info = render(args.scale, args.experiment, args.out, args.seeds, args.root)
+    except (ValueError, RuntimeError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 1
+    print(f"wrote {args.out}: {info['experiment']} seed {info['seed']}, reward {info['reward']:.1f}, "
+          f"success {info['success']}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
