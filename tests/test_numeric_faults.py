@@ -148,7 +148,9 @@ def test_no_figure_averages_a_faulty_evaluation_in(tmp_path, capsys):
                ppo_run(tmp_path, 2, ppo_rows(reward=(0.3, 0.6, 1.1)))]
     out = tmp_path / "fig1.csv"
     assert aggregate.main(["--figure", "fig1", "--scale", SCALE, "--out", str(out), *map(str, folders)]) == 0
-    assert "DIVERGED ppo_4c_pd5 seed 1 numeric fault at env_steps" in capsys.readouterr().err
+    log = capsys.readouterr().err
+    assert ("DIVERGED ppo_4c_pd5 seed 1 numeric fault at env_steps 2,000 (approx_kl 2.9e+03, limit 10): "
+            "from there every metric carries its last value before the fault") in log
     table = pd.read_csv(out, dtype={"diverged": str})
     table["diverged"] = table["diverged"].fillna("")
     reward = table[(table.experiment == "ppo_4c_pd5") & (table.metric == "reward")].set_index("env_steps")

@@ -71,7 +71,10 @@ def load_runs(paths, scale: str | None = None) -> tuple[pd.DataFrame, list[str]]
         metrics, carried = formats.carry_forward(status.metrics)
         if isinstance(status.diverged, done_rule.NumericFault):
             metrics, carried = carry_from(metrics, carried, status.diverged.env_steps)
-        if status.diverged:
+        if isinstance(status.diverged, done_rule.NumericFault):
+            notes.append(f"{found.experiment} seed {found.seed} {status.diverged.describe()}: "
+                         "from there every metric carries its last value before the fault")
+        elif status.diverged:
             notes.append(f"{found.experiment} seed {found.seed} {status.diverged.describe()}: "
                          "its later non-finite values carry its last finite ones")
         steps = [row["env_steps"] for row in metrics.rows]
