@@ -5,7 +5,7 @@
 # ppo_2c_pd1 rerun with today's defaults (3 seeds), then the cpu3 sweep (3 cubes PD-5,
 # 2.56M decisions, seed 0) in order of what it tells. Every run is a `repro train` folder
 # (run.json: commit, config, overrides, device) under results/bench/.
-#   bash benchmarks/ppo_issue42_queue.sh [stage...]   stages: anatomy pd1 rerun rerun_all sweep
+#   bash benchmarks/ppo_issue42_queue.sh [stage...]   stages: anatomy pd1 rerun rerun_all cap sweep
 set -u
 cd "$(dirname "$0")/.."
 . .venv/bin/activate
@@ -20,7 +20,7 @@ train() {  # out experiment scale seed sets...
       --out "$out" --checkpoint-every 1 --quiet "$@" > "$LOG/$(echo "$out" | tr / _).log" 2>&1
   echo "$(date -u +%H:%M:%S) end $out rc $?"
 }
-stages=${*:-anatomy pd1 rerun rerun_all sweep}
+stages=${*:-anatomy pd1 rerun rerun_all cap sweep}
 for stage in $stages; do case $stage in
 anatomy)
   A=$B/ppo_kl_anatomy
@@ -35,6 +35,10 @@ rerun)
 rerun_all)  # the other committed cpu PPO arms, with today's defaults
   for e in ppo_2c_raw ppo_2c_pd5 ppo_1c_pd5; do
     for s in 0 1 2; do train $B/ppo_cpu_rerun/$e/seed$s $e cpu $s; done
+  done ;;
+cap)  # issue 31's cpu batch (64 x 40, 4 x 8: 1,280 steps in 102,400 decisions), which collapsed
+  for s in 0 1 2; do
+    train $B/ppo_cap_check/e64_u40_m4_x8_seed$s ppo_2c_pd5 cpu $s --set num_envs=64 --set num_epochs=8
   done ;;
 sweep)
   S=$B/ppo_cpu3_sweep
