@@ -9,7 +9,9 @@ Tables: results/bench/ppo_kl_anatomy.csv (cpu ppo_1c_pd5 seed 2 and ppo_2c_pd1 s
 under the authors' update order and unclipped input, each change alone and both: today's
 defaults), results/bench/ppo_cpu_rerun.csv (the cpu arm ppo_2c_pd1 rerun with today's
 defaults beside the committed results/cpu/runs ones), results/bench/ppo_cpu3_sweep.csv
-(the cpu3 sweep beside the committed cpu3 arm). Folders that are not complete are skipped
+(the cpu3 sweep beside the committed cpu3 arm), results/bench/ppo_cap_check.csv (issue 31's
+cpu batch of 1,280 gradient steps, which collapsed, with today's defaults beside its
+issue-31 runs). Folders that are not complete are skipped
 and listed on stderr.
 """
 
@@ -34,6 +36,8 @@ TABLES = {
                  ROOT / "results/cpu/runs/ppo_2c_pd1/seed1"]),
     "rerun": (BENCH / "ppo_cpu_rerun.csv",
               [BENCH / "ppo_cpu_rerun/ppo_2c_pd1/seed*", ROOT / "results/cpu/runs/ppo_*/seed*"]),
+    "cap": (BENCH / "ppo_cap_check.csv",
+            [BENCH / "ppo_cap_check/*", BENCH / "ppo_batch_sweep/baseline_e64_u40_m4_x8/seed*"]),
     "sweep": (BENCH / "ppo_cpu3_sweep.csv",
               [BENCH / "ppo_cpu3_sweep/*", ROOT / "results/cpu3/runs/ppo_3c_pd5/seed*"]),
 }
@@ -62,8 +66,10 @@ def row_of(folder: Path) -> dict | None:
     kl = _values(metrics, "approx_kl")
     first = trained[0]
     variant = folder.name if folder.is_relative_to(BENCH) else "committed"
-    if folder.is_relative_to(BENCH) and folder.name.startswith("seed"):
+    if folder.is_relative_to(BENCH / "ppo_cpu_rerun"):
         variant = "rerun"
+    elif folder.is_relative_to(BENCH / "ppo_batch_sweep"):
+        variant = f"issue31_{folder.parent.name}"
     return {
         "variant": variant, "folder": str(folder.relative_to(ROOT)),
         "experiment": record["experiment"], "scale": record["scale"], "seed": record["seed"],
@@ -71,7 +77,7 @@ def row_of(folder: Path) -> dict | None:
         "loss_normalizer": agent.get("loss_normalizer", "updated (before issue 42)"),
         "input_clip": ("none" if agent["input_clip"] is None else agent["input_clip"])
         if "input_clip" in agent else "none (before issue 42)",
-        "backend": agent["task"]["backend"], "num_envs": agent["num_envs"],
+        "backend": agent.get("task", agent).get("backend"), "num_envs": agent["num_envs"],
         "unroll_length": agent["unroll_length"], "num_minibatches": agent["num_minibatches"],
         "num_epochs": agent["num_epochs"], "learning_rate": agent["learning_rate"],
         "gradient_steps": agent["num_minibatches"] * agent["num_epochs"]
