@@ -260,3 +260,17 @@ def test_cpu_trends_has_a_legend_per_group_of_panels_not_one_of_nine():
             shown = {t.get_text() for t in ax.get_legend().get_texts()}
             assert shown == {line.get_label() for line in ax.get_lines()}
     plt.close(fig)
+
+
+def test_panel_titles_name_their_metric_once_and_log_axes_read_plain_numbers():
+    for figure in ("cpu3_fig4", "cpu_trends", "fig5"):
+        fig, record = plots.draw_training_figure(figure, synthetic_table(FIGURES[figure]), "smoke")
+        fig.canvas.draw()
+        for ax, panel in zip(fig.axes, record["panels"]):
+            label = plots.METRIC_LABELS[panel["metric"]]
+            title = ax.get_title().replace("\n", " ")
+            assert title.count(label) == 1, (figure, title)
+            if ax.get_yscale() == "log":
+                ticks = [t.get_text() for t in ax.get_yticklabels(which="both") if t.get_text()]
+                assert ticks and not any("times" in t or "^" in t for t in ticks), ticks
+        plt.close(fig)

@@ -32,6 +32,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.ticker  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 import seaborn as sns  # noqa: E402
@@ -350,13 +351,18 @@ def draw_training_figure(figure: str, table: pd.DataFrame, scale: str = "", runs
         if not drawn:
             ax.text(0.5, 0.5, "no runs yet", transform=ax.transAxes, ha="center", va="center")
         metric = METRIC_LABELS.get(panel.metric, panel.metric)
-        title = panel.title if metric in panel.title else f"{panel.title}: {metric}"
+        # The panel's title says what it shows: "<title>: <metric>" unless it names the metric
+        # already (or is the metric's label cut short: "distance ratio").
+        title = (panel.title if metric in panel.title
+                 else metric if metric.startswith(panel.title) else f"{panel.title}: {metric}")
         ax.set_title(_wrap(title, int(11 * fig.get_figwidth() / layout.ncols)))
         ax.set_xlabel(X_LABEL)
         ax.set_ylabel(metric)
         ax.ticklabel_format(axis="x", style="sci", scilimits=(0, 0))
         if panel.log_y and drawn:
             ax.set_yscale("log")
+            for axis in (ax.yaxis.set_major_formatter, ax.yaxis.set_minor_formatter):
+                axis(matplotlib.ticker.LogFormatter(labelOnlyBase=False))  # 2, 5, 20: not 2 x 10^0
         elif panel.metric in RATES:
             ax.set_ylim(-0.03, 1.03)
         record["panels"].append({"title": panel.title, "metric": panel.metric, "curves": drawn})
