@@ -49,7 +49,7 @@ if has cache; then
   stamp cache
   du -sh $WARP_CACHE_PATH 2>/dev/null
   tar -czf $OUT/warp_kernel_cache.tgz -C $(dirname $WARP_CACHE_PATH) $(basename $WARP_CACHE_PATH) && ls -la $OUT/warp_kernel_cache.tgz
-  probe="import time; t=time.time(); import jax; from repro.bench import throughput as b; r=b.bench_env_row(${ENV_CUBES%%,*}, 'pd', 64, 5, b.stacking.SolverOptions(), 'mjx_warp'); print('first call (compile) s', r['compile_s'], 'process s', round(time.time()-t, 1))"
+  probe="import time; t=time.time(); import jax; from repro.bench import throughput as b; r=b.bench_env_row(${ENV_CUBES_FIRST:-3}, 'pd', 64, 5, b.stacking.SolverOptions(), 'mjx_warp'); print('first call (compile) s', r['compile_s'], 'process s', round(time.time()-t, 1))"
   # The cold compile is the checks' first Warp program (their log); here the cache is put
   # away, restored from the archive that comes back, and a fresh process timed with it.
   mv $WARP_CACHE_PATH $WARP_CACHE_PATH.kept && mkdir -p $(dirname $WARP_CACHE_PATH) && tar -xzf $OUT/warp_kernel_cache.tgz -C $(dirname $WARP_CACHE_PATH)

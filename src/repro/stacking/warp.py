@@ -210,7 +210,8 @@ class WarpStackingEnv(StackingEnv):
             if leaf.shape and leaf.shape[0]:
                 new[name] = (getattr(like._impl, name) if like is not None  # noqa: SLF001
                              else jnp.zeros((naconmax, *leaf.shape[1:]), leaf.dtype))
-        return data.replace(_impl=impl.replace(naconmax=naconmax, **new))
+        # Warp's convex-collision (CCD) buffer is shared by the worlds too: as many entries.
+        return data.replace(_impl=impl.replace(naconmax=naconmax, naccdmax=naconmax, **new))
 
     def _step_worlds(self, data: mjx.Data, ctrl: jax.Array) -> mjx.Data:
         """One raw control step of W worlds (per-world leaves with a leading axis W)."""
