@@ -71,5 +71,5 @@ rule episode:
     conda:
         "../envs/repro.yaml"
     shell:
-        "python -m repro.pipeline.episodes --scale {wildcards.scale} --experiment {wildcards.experiment} "
+        "python -m repro.pipeline.episode_render --scale {wildcards.scale} --experiment {wildcards.experiment} "
         "--out {output.gif} > {log} 2>&1 || (cat {log} >&2; exit 1)"

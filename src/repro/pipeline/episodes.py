@@ -2,7 +2,7 @@
 3-cube figure, as a GIF with its episode's reward and success beside it (issue 40: look,
 not only read).
 
-    python -m repro.pipeline.episodes --scale cpu3 --experiment stablecrl_3c_pd5 \
+    python -m repro.pipeline.episode_render --scale cpu3 --experiment stablecrl_3c_pd5 \
         --out figures/cpu3/episodes/stablecrl_3c_pd5.gif
 
 The arms are the 3-cube experiments of the configured figures with a complete run whose
@@ -13,22 +13,21 @@ evaluation's keys: `repro.driver.policy.render` draws it and `repro.driver.polic
 of one episode on the same key gives its reward and success (evaluate splits its key into
 one per episode; the render uses that split), written beside the GIF as JSON.
 
-Selecting arms imports no JAX (the Snakefile reads it); rendering does.
+This module selects (no JAX: the Snakefile reads it); `repro.pipeline.episode_render`
+renders.
 """
 
 from __future__ import annotations
 
-import argparse
 import csv
 import json
 import os
-import sys
 from pathlib import Path
 
 from repro import contracts
-from repro.atomic import atomic_write_json
 from repro.pipeline import run_plan
 from repro.registry import experiments as registry
+from repro.runs.folder import RunFolder
 
 CUBES = 3
 """The figures' task size whose arms get an episode (the paper's smallest task)."""
@@ -65,8 +64,6 @@ def _last_row(folder: Path) -> dict[str, float] | None:
 def kept_seeds(scale: str, experiment: str, seeds: int | None = None,
                root: str | os.PathLike = contracts.RESULTS) -> dict[int, dict[str, float]]:
     """Seed -> last evaluation, of the planned seeds whose run is complete and keeps its policy."""
-    from repro.runs.folder import RunFolder
-
     out = {}
     for seed in run_plan.planned_seeds(experiment, scale, seeds):
         folder = RunFolder.of(scale, experiment, seed, root)
@@ -137,57 +134,3 @@ def labels(json_path: str | os.PathLike) -> dict[str, str]:
             "easy success": "yes" if info["easy_success"] else "no"}
 
 
-def render(scale: str, experiment: str, out: str | os.PathLike, seeds: int | None = None,
-           root: str | os.PathLike = contracts.RESULTS) -> dict:
-    """Render the best seed's episode to `out` and write its JSON beside it; returns the JSON."""
-    seed = best_seed(scale, experiment, seeds, root)
-    if seed is None:
-        raise ValueError(f"{experiment} at scale {scale}: no complete run keeps its policy "
-                         f"({contracts.POLICY}); seeds planned: "
-                         f"{run_plan.planned_seeds(experiment, scale, seeds)}")
-    from repro.runs import preflight
-
-    backend = preflight.gl_backend()  # before anything imports mujoco
-    if backend is None:
-        raise RuntimeError("no MuJoCo GL backend renders on this machine; on Debian install "
-                           "libegl1 and libegl-mesa0 (egl) or libosmesa6 (osmesa)")
-    os.environ["MUJOCO_GL"] = backend
-    import jax
-
-    from repro.driver import policy
-
-    folder = contracts.run_dir(scale, experiment, seed, root)
-    kept = policy.load(Path(folder) / contracts.POLICY)
-    key = policy.final_evaluation_key(kept)
-    drawn = policy.render(kept, out, jax.random.split(key, 1)[0], size=SIZE)
-    measured = policy.evaluate(kept, key, episodes=1)  # the same episode (module docstring)
-    info = {"experiment": experiment, "scale": scale, "seed": seed, "run": folder,
-            "reward": measured["reward"], "success": bool(measured["success"] > 0),
-            "easy_success": bool(measured["easy_success"] > 0), "frames": drawn["frames"],
-            "fps": round(drawn["fps"], 3), "rendered_success": drawn["success"]}
-    atomic_write_json(Path(out).with_suffix(".json"), info)
-    return info
-
-
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m repro.pipeline.episodes", description=__doc__.split("\n")[0])
-    parser.add_argument("--scale", required=True, choices=list(registry.SCALES))
-    parser.add_argument("--experiment", required=True, choices=list(registry.EXPERIMENTS))
-    parser.add_argument("--out", required=True, help="GIF to write (its JSON goes beside it)")
-    parser.add_argument("--seeds", type=int, help="seeds per experiment, as the pipeline's `seeds`")
-    parser.add_argument("--root", default=contracts.RESULTS, help="results tree")
-    args = parser.parse_args(argv)
-    if not args.out.endswith(".gif"):
-        parser.error(f"--out {args.out}: a .gif")
-    try:
-        info = render(args.scale, args.experiment, args.out, args.seeds, args.root)
-    except (ValueError, RuntimeError) as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 1
-    print(f"wrote {args.out}: {info['experiment']} seed {info['seed']}, reward {info['reward']:.1f}, "
-          f"success {info['success']}", file=sys.stderr)
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())
