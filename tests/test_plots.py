@@ -274,3 +274,9 @@ def test_panel_titles_name_their_metric_once_and_log_axes_read_plain_numbers():
                 ticks = [t.get_text() for t in ax.get_yticklabels(which="both") if t.get_text()]
                 assert ticks and not any("times" in t or "^" in t for t in ticks), ticks
         plt.close(fig)
+
+
+def test_fig2_is_titled_in_words(tmp_path):
+    fig, _ = plots.draw_throughput_figure(bench_table(), [])
+    assert fig._suptitle.get_text().splitlines()[0] == SPECS["fig2"].title
+    plt.close(fig)

@@ -446,7 +446,7 @@ def draw_throughput_figure(bench: pd.DataFrame, renders: list[str]) -> tuple[plt
         record["curves"] += sum(1 for d in drawn if d["points"])
     bottom = _legend(fig, axes[n_left:])
     devices = ", ".join(sorted(set(map(str, bench["device"]))))
-    fig.suptitle(f"fig2 (device: {devices})", fontsize=10)
+    fig.suptitle(f"{SPECS['fig2'].title or 'fig2'}\ndevice: {devices}", fontsize=10)
     fig.tight_layout(rect=(0, bottom, 1, 0.96))
     return fig, record
 
