@@ -34,19 +34,24 @@ def test_only_three_cube_arms_with_a_kept_policy_get_an_episode(tmp_path):
     kept(tmp_path, "crl_3c_pd5", 0)
     kept(tmp_path, "crl_4c_pd5", 0)
     kept(tmp_path, "ppo_3c_pd5", 0, policy=False)
-    arms = episodes.episode_arms(["fig1", "fig6"], "smoke", root=tmp_path)
-    assert arms == ["crl_3c_pd5"]
+    kept(tmp_path, "stablecrl_3c_pd5", 0)
+    assert episodes.episode_arms(["fig1", "fig6"], "smoke", root=tmp_path) == []  # 3 to 5 cubes; 4
+    arms = episodes.episode_arms(["fig1", "cpu3_fig1", "cpu3_fig7"], "smoke", root=tmp_path)
+    assert arms == ["crl_3c_pd5", "stablecrl_3c_pd5"]
     assert all(EXPERIMENTS[a].task.num_cubes == episodes.CUBES for a in arms)
-    assert set(arms) <= set(FIGURES["fig1"])
-    assert episodes.episode_targets(["fig1"], "smoke", root=tmp_path) == ["figures/smoke/episodes/crl_3c_pd5.gif"]
+    assert [f for f in FIGURES if episodes.three_cube_figure(f)] == [
+        f for f in FIGURES if {EXPERIMENTS[e].task.num_cubes for e in FIGURES[f]} == {episodes.CUBES}]
+    assert episodes.episode_targets(["cpu3_fig1"], "smoke", root=tmp_path) == [
+        "figures/smoke/episodes/crl_3c_pd5.gif", "figures/smoke/episodes/stablecrl_3c_pd5.gif"]
 
 
 def test_an_arm_without_a_policy_is_refused_naming_those_with_one(tmp_path):
     kept(tmp_path, "crl_3c_pd5", 0)
+    kept(tmp_path, "crl_3c_pd5_r12", 0, policy=False)
     assert episodes.policy_input("smoke", "crl_3c_pd5", root=tmp_path).endswith(
         f"crl_3c_pd5/seed0/{contracts.POLICY}")
     with pytest.raises(ValueError, match="stablecrl_3c_pd5 at scale smoke: no complete run keeps its "
-                                         "policy; arms with one: crl_3c_pd5"):
+                                         "policy; arms with one: none"):
         episodes.policy_input("smoke", "stablecrl_3c_pd5", root=tmp_path)
 
 

@@ -5,8 +5,8 @@ not only read).
     python -m repro.pipeline.episode_render --scale cpu3 --experiment stablecrl_3c_pd5 \
         --out figures/cpu3/episodes/stablecrl_3c_pd5.gif
 
-The arms are the 3-cube experiments of the configured figures with a complete run whose
-policy.msgpack is on disk (`episode_arms`; the gpu scale's committed runs keep no policy);
+The arms are those of the configured figures of the 3-cube task alone (`three_cube_figure`:
+cpu3's figures) with a complete run whose policy.msgpack is on disk (`episode_arms`);
 the best seed is the one whose last evaluation (metrics.csv's last row) has the highest
 success, then easy success, then reward (`best_seed`). The episode is the first of that
 evaluation's keys: `repro.driver.policy.render` draws it and `repro.driver.policy.evaluate`
@@ -91,17 +91,24 @@ def best_seed(scale: str, experiment: str, seeds: int | None = None,
     return max(kept, key=rank)
 
 
+def three_cube_figure(figure: str) -> bool:
+    """Whether a figure drawn from runs is of the 3-cube task alone (cpu3's figures and
+    gpu_controls; not Figure 1, whose panels run 3 to 5 cubes)."""
+    arms = registry.FIGURES.get(figure, [])
+    return bool(arms) and all(registry.EXPERIMENTS[e].task.num_cubes == CUBES for e in arms)
+
+
 def episode_arms(figures, scale: str, seeds: int | None = None,
                  root: str | os.PathLike = contracts.RESULTS) -> list[str]:
-    """The 3-cube experiments of `figures` (those drawn from runs) with a kept policy, each once."""
+    """The arms of the 3-cube figures among `figures` (`three_cube_figure`) with a kept
+    policy, each once, in figure order."""
     arms: dict[str, None] = {}
     for figure in figures:
-        if figure not in registry.FIGURES:
+        if not three_cube_figure(figure):
             continue
         for experiment in registry.FIGURES[figure]:
-            if registry.EXPERIMENTS[experiment].task.num_cubes == CUBES and experiment not in arms:
-                if best_seed(scale, experiment, seeds, root) is not None:
-                    arms[experiment] = None
+            if experiment not in arms and best_seed(scale, experiment, seeds, root) is not None:
+                arms[experiment] = None
     return list(arms)
 
 
