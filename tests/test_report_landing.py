@@ -28,7 +28,8 @@ def render_landing(scale: str, results: Path) -> str:
 
     text = (ROOT / "report" / "workflow.rst").read_text()
     rst = Environment(trim_blocks=True, lstrip_blocks=True).from_string(text).render(snakemake=Snakemake)
-    return publish_parts(rst, writer_name="html", settings_overrides={"report_level": 5})["html_body"]
+    # halt_level 2: a malformed landing page (a warning of docutils) fails the test
+    return publish_parts(rst, writer_name="html", settings_overrides={"report_level": 5, "halt_level": 2})["html_body"]
 
 
 def write_claims(results: Path, scale: str) -> list[Verdict]:
@@ -87,3 +88,12 @@ def test_missing_metadata_warnings_are_one_line(caplog):
     messages = [r.getMessage() for r in caplog.records]
     assert len(messages) == 2 and messages[1] == "another warning"
     assert "results/cpu3/f0.csv" in messages[0] and "no Snakemake metadata" in messages[0]
+
+
+def test_the_landing_page_lists_the_other_scales_counts(tmp_path):
+    write_claims(tmp_path, "cpu3")
+    write_claims(tmp_path, "gpu")
+    html = render_landing("cpu3", tmp_path)
+    assert "Other scales" in html and "gpu</tt>: 1 SUPPORTED, 1 CONTRADICTED" in html
+    assert "cpu3</tt>: 1 SUPPORTED" not in html.split("Other scales")[1]
+    assert "Other scales" not in render_landing("cpu3", tmp_path / "none")

@@ -70,6 +70,24 @@ def verdict_summary(scale: str, root: str | os.PathLike = contracts.RESULTS) -> 
     return "\n".join(_rst(line) for line in block.strip().splitlines())
 
 
+def other_scales(scale: str, root: str | os.PathLike = contracts.RESULTS) -> str:
+    """One line per other scale with a claims.md summary: its counts and where to read them."""
+    from repro.registry.experiments import SCALES
+
+    lines = []
+    for other in SCALES:
+        path = Path(contracts.claims_csv(other, root)).with_suffix(".md")
+        if other == scale or not path.is_file():
+            continue
+        text = path.read_text()
+        if SUMMARY_BEGIN not in text:
+            continue
+        head = text.split(SUMMARY_BEGIN, 1)[1].strip().splitlines()[0]
+        counts = head.split(": ", 1)[-1].rstrip(".")
+        lines.append(f"- ``{other}``: {counts} (``{path.as_posix()}``)")
+    return ("Other scales (their reports: ``--config scale=NAME``):\n\n" + "\n".join(lines)) if lines else ""
+
+
 def towers_text(scale: str) -> str:
     """What a scale does to the networks: '2 x 256 towers at most' or 'the paper's towers'."""
     sc = get_scale(scale)
@@ -82,7 +100,8 @@ def landing(scale: str, root: str | os.PathLike = contracts.RESULTS) -> dict[str
     """What report/workflow.rst fills in: the scale's verdicts, its description and what
     it does to the towers."""
     sc = get_scale(scale)
-    return {"verdicts": verdict_summary(scale, root), "scale_doc": sc.doc, "towers": towers_text(scale)}
+    return {"verdicts": verdict_summary(scale, root), "others": other_scales(scale, root),
+            "scale_doc": sc.doc, "towers": towers_text(scale)}
 
 
 class OneMissingMetadataLine(logging.Filter):
