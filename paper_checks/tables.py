@@ -16,7 +16,7 @@ from repro.registry.experiments import budget_label, get_scale
 from repro.atomic import atomic_write_text
 
 from .claims import EARLY, METHOD_NAMES, PAPER_STEPS, Verdict, family_rule
-from .stats import CONTRADICTED, NOT_TESTABLE, OUTCOMES, RULE, Rule, fmt
+from .stats import CONTRADICTED, NOT_TESTABLE, OUTCOMES, RULE, SUPPORTED, Rule, fmt
 
 
 def to_frame(verdicts: list[Verdict], rule: Rule = RULE) -> pd.DataFrame:
@@ -51,13 +51,19 @@ def _cell(text) -> str:
 
 
 def _budget(scale: str) -> str:
-    """The budget a verdict is about: `budget_label` ('2 x 256 towers, 1.3% of the paper's
-    steps', as the analogue claims' summaries say it) or, where the towers are uncapped,
-    'the paper's towers, 2.5% of the paper's steps'."""
+    """The budget a verdict is about: '2 x 256 towers, 0.0512% of the paper's steps' (the
+    paper's towers where the scale caps none)."""
     sc = get_scale(scale)
-    if sc.max_depth is not None and sc.max_width is not None:
-        return budget_label(scale)
-    return f"the paper's towers, {100 * sc.env_steps / PAPER_STEPS:.3g}% of the paper's steps"
+    towers = (f"{sc.max_depth} x {sc.max_width} towers" if sc.max_depth is not None and sc.max_width is not None
+              else "the paper's towers")
+    return f"{towers}, {100 * sc.env_steps / PAPER_STEPS:.3g}% of the paper's steps"
+
+
+def _names_budget(summary: str, scale: str) -> bool:
+    """Whether a claim's summary names the budget already (cpu3's analogues carry
+    `budget_label`'s '2 x 256 towers, 1.3% of the paper's steps')."""
+    sc = get_scale(scale)
+    return _budget(scale) in summary or (sc.max_depth is not None and budget_label(scale) in summary)
 
 
 def directed_p(verdicts: list[Verdict], rule: Rule = RULE) -> dict[int, tuple[float, float]]:
@@ -104,9 +110,11 @@ def verdict_line(v: Verdict, p: tuple[float, float], scale: str) -> str:
     if not math.isnan(p_value):
         which = "the opposite's p" if v.verdict == CONTRADICTED else "p"
         line += f"; {which} {p_value:.3g}" + ("" if math.isnan(adjusted) else f", adjusted {adjusted:.3g}")
-    budget = _budget(scale)
-    if budget not in v.claim.summary:
-        line += f"; at {budget}"
+    control = v.claim.control
+    if control is not None and v.control_verdict and v.control_verdict != SUPPORTED:
+        line += f"; its learning control ({control.describe()}) is {v.control_verdict}"
+    if not _names_budget(v.claim.summary, scale):
+        line += f"; at {_budget(scale)}"
     return _cell(line) + "."
 
 

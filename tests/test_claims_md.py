@@ -12,7 +12,7 @@ import pytest
 
 from claim_worlds import GPU, paper_spread, paper_world, reverse, write_runs
 from paper_checks import CONTRADICTED, NOT_SHOWN, NOT_TESTABLE, SUPPORTED, tables
-from paper_checks.claims import CLAIMS, Verdict, judge_all
+from paper_checks.claims import CLAIMS, PAPER_STEPS, Verdict, judge_all
 
 BY_ID = {c.id: c for c in CLAIMS}
 
@@ -94,3 +94,18 @@ def test_help_is_not_cut_off():
     description = " ".join(out.split("\n\n")[1].split())
     assert description.endswith("."), description
     assert "claims.md" in description
+
+
+def test_a_line_says_when_its_learning_control_failed():
+    """A NOT SHOWN line showed p = 0.006 for r = 1 < 0.2 at gpu without saying that its
+    control (r = 12 learning) was not judged: the verdict looked wrong."""
+    claim = next(c for c in CLAIMS if c.control is not None)
+    v = Verdict(claim, NOT_SHOWN, "the agent did not learn", GPU, control_verdict=NOT_TESTABLE,
+                p_value=0.006)
+    line = tables.verdict_line(v, (0.006, math.nan), "gpu")
+    assert f"its learning control ({claim.control.describe()}) is {NOT_TESTABLE}" in line
+    ok = Verdict(claim, SUPPORTED, "x", GPU, control_verdict=SUPPORTED, p_value=0.001)
+    assert "learning control" not in tables.verdict_line(ok, (0.001, math.nan), "gpu")
+    share = f"{100 * GPU.env_steps / PAPER_STEPS:.3g}%"
+    assert tables.verdict_line(ok, (0.001, math.nan), "gpu").endswith(
+        f"at the paper's towers, {share} of the paper's steps.")
