@@ -51,15 +51,40 @@ def rendered_dom(report: Path, browser: str | None = None) -> str:
     return re.sub(r"<script\b.*?</script>", "", done.stdout, flags=re.S | re.I)
 
 
-def screenshot(report: Path, out: Path, width: int = 1400, height: int = 1800,
-               browser: str | None = None) -> Path:
-    """A PNG of the report's landing page."""
+def screenshot(report: Path, out: Path, width: int = 1400, height: int = 3000,
+               browser: str | None = None, trim: bool = True) -> Path:
+    """A PNG of the report's landing page. The report centres its page vertically in the
+    window, so the window is tall and `trim` cuts the blank rows above and below the page
+    (those where the pane right of the sidebar is all background)."""
     browser = browser or _need_browser()
     out.parent.mkdir(parents=True, exist_ok=True)
     done = _run(browser, report, f"--window-size={width},{height}", f"--screenshot={out.resolve()}")
     if done.returncode != 0 or not out.is_file():
         raise RuntimeError(f"{browser} wrote no screenshot of {report}: {done.stderr[-2000:]}")
+    if trim:
+        _trim(out)
     return out
+
+
+SIDEBAR = 0.25
+"""Share of the width the report's sidebar takes (left of the page; never blank)."""
+
+MARGIN = 24
+"""Pixels kept above and below the page when trimming."""
+
+
+def _trim(png: Path) -> None:
+    import numpy as np
+    from PIL import Image
+
+    image = Image.open(png).convert("RGB")
+    pixels = np.asarray(image)
+    pane = pixels[:, int(SIDEBAR * pixels.shape[1]):]
+    background = pane[0, -1]
+    rows = np.flatnonzero((pane != background).any(axis=(1, 2)))
+    if rows.size:
+        top, bottom = max(0, rows[0] - MARGIN), min(pixels.shape[0], rows[-1] + MARGIN)
+        image.crop((0, top, pixels.shape[1], bottom)).save(png)
 
 
 def _need_browser() -> str:
@@ -75,7 +100,8 @@ def main(argv=None) -> int:
     parser.add_argument("report", type=Path, help="the report (snakemake --report report.html)")
     parser.add_argument("--out", type=Path, help="PNG of the landing page to write")
     parser.add_argument("--dom", type=Path, help="the rendered page (HTML, scripts removed) to write")
-    parser.add_argument("--size", default="1400x1800", help="window WIDTHxHEIGHT (default 1400x1800)")
+    parser.add_argument("--size", default="1400x3000", help="window WIDTHxHEIGHT (default 1400x3000; "
+                        "the PNG is trimmed to the page)")
     args = parser.parse_args(argv)
     if not args.report.is_file():
         parser.error(f"{args.report}: no such report; make it with snakemake --report {args.report}")
