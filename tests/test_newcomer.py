@@ -127,7 +127,8 @@ def test_a_newcomer_follows_the_readme_in_a_fresh_clone(tmp_path):
                    f"{run} 2>&1",
                    "rc=$?",
                    "echo \"@@ rc $rc ($((SECONDS - start)) s)\"; git status --porcelain | sed 's/^/@@ dirty /'",
-                   "[ $rc -eq 0 ] || exit $rc"]
+                   "[ $rc -eq 0 ] || exit $rc",
+                   "[ -z \"$(git status --porcelain)\" ] || exit 3"]  # the first dirty step ends it
     done = subprocess.run(["bash", "-c", "\n".join(script)], env=env, capture_output=True, text=True,
                           timeout=STEP_TIMEOUT_S * (len(steps) + 1))
     log = done.stdout + done.stderr
