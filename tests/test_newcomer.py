@@ -11,6 +11,7 @@ tier leaves it out), and a command with a scale placeholder (`scale=<scale>` or
 git tracks) is then rebuilt with `train=false` if the README did not already do so.
 
     pytest -q -m slow tests/test_newcomer.py      # about 10 minutes on 2 cores
+(the reading of the block is a fast test; the fresh clone is slow)
 """
 
 from __future__ import annotations
@@ -28,8 +29,6 @@ BEGIN, END = "<!-- newcomer:begin -->", "<!-- newcomer:end -->"
 PLACEHOLDER = re.compile(r"scale=(<scale>|SCALE|<s>)")
 STEP_TIMEOUT_S = 900
 """The most one command may take (the install is the longest: about 2 minutes)."""
-
-pytestmark = pytest.mark.slow
 
 
 def readme_commands(text: str) -> list[str]:
@@ -111,6 +110,7 @@ def _newcomer_env() -> dict[str, str]:
     return env
 
 
+@pytest.mark.slow
 def test_a_newcomer_follows_the_readme_in_a_fresh_clone(tmp_path):
     commands = readme_commands((ROOT / "README.md").read_text())
     clone = tmp_path / "clone"
