@@ -37,12 +37,13 @@ rerun_all)  # the other committed cpu PPO arms, with today's defaults
     for s in 0 1 2; do train $B/ppo_cpu_rerun/$e/seed$s $e cpu $s; done
   done ;;
 cap)  # issue 31's cpu batch (64 x 40, 4 x 8: 1,280 steps in 102,400 decisions), which collapsed
-  for s in 0 1 2; do
+  for s in ${CAP_SEEDS:-0 1 2}; do
     train $B/ppo_cap_check/e64_u40_m4_x8_seed$s ppo_2c_pd5 cpu $s --set num_envs=64 --set num_epochs=8
   done ;;
 sweep)
   S=$B/ppo_cpu3_sweep
   train $S/e1280_u40_m4_x8 ppo_3c_pd5 cpu3 0 --set num_epochs=8
+  train $S/e1280_u40_m4_x2 ppo_3c_pd5 cpu3 0 --set num_epochs=2
   train $S/e1280_u40_m4_x1 ppo_3c_pd5 cpu3 0
   train $S/e256_u40_m4_x4 ppo_3c_pd5 cpu3 0 --set num_envs=256 --set num_epochs=4
   train $S/e1280_u40_m4_x8_lr3e-4 ppo_3c_pd5 cpu3 0 --set num_epochs=8 --set learning_rate=3e-4
