@@ -20,9 +20,13 @@ Warp's kernels. Three things differ from the JAX implementation:
   set the run stops with `WarpBufferOverflow` naming the sizes. The test runs on the
   device: a scalar predicate, and a host callback only when it is true.
 - **Not bit-deterministic.** Warp's kernels add with atomics, so two runs of the same
-  seed differ by about 1e-5 (measured: 1.9e-5 in the cube positions after one rollout,
-  docs/gpu.md). No rule of the package compares runs bit for bit: resume compares code and
-  config, not numbers; the seed-group tests run the JAX implementation.
+  program differ: by about 1e-6 m in the cube positions after the first decisions (one H100,
+  2026-12-25; the prototype saw 1.9e-5 on an H200), growing as the contacts amplify it like
+  any other difference (2.5 mm after 12 decisions at 8 cubes;
+  results/bench/gpu_calls/2026-12-25_warp). No rule of the package compares runs bit for
+  bit: resume compares code and config, not numbers; the tests that compare a seed group
+  with single runs, a resumed run with an uninterrupted one and `repro eval` with its
+  evaluation row run the JAX implementation (docs/gpu.md says what differs under Warp).
 
 Merging per-world data (the non-finite keep and the auto-reset) goes through
 `StackingEnv.merge_data`, MJX's `Data.where`, which keeps the shared buffers whole.
@@ -49,8 +53,9 @@ WARP_REQUIREMENT = "warp-lang==1.18.0"
 """The warp-lang that mujoco-mjx 3.17's `warp` extra names (pyproject's `warp` extra pins
 it; another version may fail to generate MJX's kernels)."""
 RERUN_TOLERANCE = 1e-4
-"""Largest cube-position difference (m) two reruns of the same program may show (measured
-1.9e-5; the JAX implementation reruns bit for bit)."""
+"""Largest cube-position difference (m) two reruns of the same program may show after one
+decision (measured 1e-6 to 1.9e-5; later decisions drift further; the JAX implementation
+reruns bit for bit)."""
 
 # MuJoCo Warp's OverflowType bits that mean a buffer was too small (results are then
 # wrong); the solver's iteration caps (ITERATIONS, LS_ITERATIONS) are not buffer overflows.
