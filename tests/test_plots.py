@@ -280,3 +280,19 @@ def test_fig2_is_titled_in_words(tmp_path):
     fig, _ = plots.draw_throughput_figure(bench_table(), [])
     assert fig._suptitle.get_text().splitlines()[0] == SPECS["fig2"].title
     plt.close(fig)
+
+
+def test_arms_without_runs_are_named_unambiguously():
+    table = synthetic_table(["crl_3c_pd5", "ppo_3c_pd5", "crl_3c_pd5_r12"])
+    fig, record = plots.draw_training_figure("cpu3_fig6", table, "cpu3")
+    assert fig._suptitle.get_text().splitlines()[-1] == "no runs yet: r = 2, r = 6, r = 48"
+    plt.close(fig)
+    gpu_like = synthetic_table(["ppo_3c_pd5", "stablecrl_3c_pd5", "crl_4c_pd5"])
+    fig, record = plots.draw_training_figure("fig1", gpu_like, "gpu")
+    absent = len(FIGURES["fig1"]) - 3
+    assert fig._suptitle.get_text().splitlines()[-1] == (
+        f"no runs yet: {absent} of {len(FIGURES['fig1'])} arms (their panels say so)")
+    plt.close(fig)
+    fig, _ = plots.draw_training_figure("fig1", synthetic_table([e for e in FIGURES["fig1"] if e != "crl_3c_raw"]), "gpu")
+    assert fig._suptitle.get_text().splitlines()[-1] == "no runs yet: crl_3c_raw"  # 'CRL' is six arms
+    plt.close(fig)

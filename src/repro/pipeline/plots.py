@@ -302,6 +302,29 @@ def footer(figure: str, scale_name: str, drawn: dict[str, int], runs_root=None,
     return " \u00b7 ".join(parts)
 
 
+ABSENT_NAMED = 6
+"""The most arms without runs the subtitle names; beyond, it counts them."""
+
+
+def _absent(layout: Layout, missing: list[dict], drawn: dict[str, int]) -> str:
+    """The arms of no run at all: by legend label where the label names one arm of the
+    figure (cpu3_fig6: 'r = 2'), else by experiment (Figure 1's 'CRL' is six arms)."""
+    gone = list(dict.fromkeys(m["experiment"] for m in missing if m["experiment"] not in drawn))
+    if not gone:
+        return ""
+    if len(gone) > ABSENT_NAMED:
+        return f"{len(gone)} of {len(layout.experiments)} arms (their panels say so)"
+    owners: dict[str, set] = {}
+    for panel in layout.panels:
+        for experiment in panel.experiments:
+            owners.setdefault(curve_label(layout, experiment, panel), set()).add(experiment)
+    names = []
+    for experiment in gone:
+        label = curve_label(layout, experiment)
+        names.append(label if owners.get(label) == {experiment} else experiment)
+    return ", ".join(names)
+
+
 def _wrap(text: str, width: int) -> str:
     return "\n".join(textwrap.wrap(text, width)) if width > 0 else text
 
@@ -374,10 +397,9 @@ def draw_training_figure(figure: str, table: pd.DataFrame, scale: str = "", runs
     # no band (its std is empty), a diverged seed repeats its last finite value.
     if seed_counts and min(seed_counts) < 2:
         subtitle += "; no band where a point has 1 seed"
-    absent = dict.fromkeys(curve_label(layout, m["experiment"]) for m in record["missing"]
-                           if m["experiment"] not in drawn_seeds)
+    absent = _absent(layout, record["missing"], drawn_seeds)
     if absent:
-        subtitle += "\nno runs yet: " + ", ".join(absent)
+        subtitle += "\nno runs yet: " + absent
     if notes:
         subtitle += "\ndiverged, last finite value carried: " + ", ".join(notes)
     record["diverged"] = list(notes)
