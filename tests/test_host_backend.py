@@ -36,5 +36,5 @@ def test_host_backend_agrees_with_mjx():
 
 
 def test_unknown_backend():
-    with pytest.raises(ValueError, match="unknown backend 'warp'; allowed: mjx, host"):
+    with pytest.raises(ValueError, match="unknown backend 'warp'; allowed: mjx, mjx_warp, host"):
         stacking.make(2, backend="warp")
