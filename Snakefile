@@ -16,7 +16,8 @@ from snakemake.utils import min_version, validate
 
 from repro import contracts
 from repro.pipeline import run_plan
-from repro.registry.experiments import EXPERIMENTS, FIGURES, SCALES, figures_for, get_scale
+from repro.registry.experiments import (EXPERIMENTS, FIGURES, SCALES, figure_at, figure_names,
+                                        figures_for, get_scale)
 from repro.pipeline.captions import caption, section
 
 min_version("9.27")
@@ -36,8 +37,14 @@ for key, value in list(config.items()):
 validate(config, "config/schema.yaml", set_default=False)
 
 SCALE = config["scale"]
+if config["train"] is None:  # the scale's default: committed scales build from their runs
+    config["train"] = not get_scale(SCALE).committed
 if config["figures"] is None:  # the scale's own figures (the cpu scale names its two)
     config["figures"] = figures_for(SCALE)
+try:  # a paper figure's name stands for the scale's analogue (cpu3: fig6 -> cpu3_fig6)
+    config["figures"] = list(dict.fromkeys(figure_at(SCALE, f) for f in config["figures"]))
+except ValueError as err:
+    raise WorkflowError(f"config figures: {err}") from None
 SEEDS = config["seeds"]
 TRAINED = [f for f in config["figures"] if f in FIGURES]
 BENCH = contracts.BENCH_CSV
@@ -56,6 +63,15 @@ report: "report/workflow.rst"
 
 
 include: "rules/common.smk"
+
+
+if not config["train"]:  # never draw a figure of no run, nor wait for its table
+    EMPTY = [f for f in TRAINED if not has_done_run(f, SCALE)]
+    if EMPTY:
+        print(f"left out (no complete run at scale {SCALE}; --config train=true trains them): "
+              f"{', '.join(EMPTY)}", file=sys.stderr)
+    TRAINED = [f for f in TRAINED if f not in EMPTY]
+    config["figures"] = [f for f in config["figures"] if f not in EMPTY]
 
 
 # train=false never trains: without the rules that produce run folders, no option

@@ -29,8 +29,10 @@ properties:
     uniqueItems: true
 # registry:end
   train:
-    description: Train missing runs (true) or build from the runs present (false).
-    type: boolean
+    description: >-
+      Train missing runs (true), build from the runs present (false), or null for the
+      scale's default (false where its runs are committed).
+    type: ["boolean", "null"]
   check:
     description: Run paper_checks and show its verdicts in the report.
     type: boolean

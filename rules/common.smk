@@ -6,10 +6,24 @@ TRAIN_STAMP = "logs/{scale}/train/{experiment}/seed{seed}.trained"
 """The train job's only output: a stamp outside the run folder (rules/train.smk says why)."""
 
 
+def planned_figure(figure, scale):
+    """Stop, naming the scale's figures, when `figure` is not one of them (before any job)."""
+    if figure not in figures_for(scale) and figure != "fig2":
+        raise WorkflowError(f"scale {scale!r} does not plan figure {figure!r}; its figures: "
+                            f"{', '.join(figures_for(scale))}")
+
+
+def has_done_run(figure, scale):
+    return any(s.done for s in run_plan.survey([figure], scale, SEEDS).values())
+
+
 def run_inputs(figures, scale, name="metrics.csv"):
     """The files the figures' steps wait for: a done run's own file; for a run still to
     train or to resume (absent or incomplete), its train job's stamp; nothing for it with
-    train=false. An invalid folder stops the workflow (repro.runs.done_rule says why)."""
+    train=false. An invalid folder stops the workflow (repro.runs.done_rule says why), and
+    so does a figure the scale does not plan, or one of no complete run with train=false."""
+    for figure in figures:
+        planned_figure(figure, scale)
     files = []
     for (experiment, seed), status in run_plan.survey(figures, scale, SEEDS).items():
         folder = contracts.run_dir(scale, experiment, seed)
@@ -22,6 +36,10 @@ def run_inputs(figures, scale, name="metrics.csv"):
                                 "`python -m repro train --force` replaces it.")
         else:
             files.append(TRAIN_STAMP.format(scale=scale, experiment=experiment, seed=seed))
+    if not files and name == "metrics.csv":
+        raise WorkflowError(f"{', '.join(figures)} at scale {scale}: no complete run to draw "
+                            "(train=false); --config train=true trains them, "
+                            f"`snakemake -n --config scale={scale} train=true` lists them")
     return files
 
 

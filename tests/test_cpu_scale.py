@@ -27,7 +27,7 @@ COMMITTED = REPO / contracts.RESULTS / SCALE / contracts.RUNS
 
 
 @pytest.mark.parametrize("scale_name, figures, seeds", [
-    ("cpu", ["cpu_controls", "cpu_trends"], 3), ("cpu3", ["cpu3_fig1", "cpu3_fig7"], 5)])
+    ("cpu", ["cpu_controls", "cpu_trends"], 3), ("cpu3", ["cpu3_fig6", "cpu3_fig1", "cpu3_fig3", "cpu3_fig4", "cpu3_fig7"], 5)])
 def test_cpu_scales_step_native_mujoco_and_name_their_figures(scale_name, figures, seeds):
     scale = experiments.get_scale(scale_name)
     assert experiments.figures_for(scale_name) == figures
@@ -75,13 +75,14 @@ def _complete_runs(scale: str = SCALE) -> list[tuple[str, int]]:
 
 
 def test_docs_cpu3_table_lists_each_planned_run_once():
-    # cpu3_fig1 and cpu3_fig7 share two arms: their runs are one row each, not one per figure
+    # the cpu3 figures share arms (crl_3c_pd5 is in four): their runs are one row each, not
+    # one per figure
     table = cpu_summary.block3(REPO / contracts.RESULTS).split("Analogue claims")[0]
     rows = [tuple(cell.strip() for cell in line.split("|")[1:3]) for line in table.splitlines()
             if line.startswith("| ") and not line.startswith("| experiment")]
     planned = run_plan.planned_runs(experiments.figures_for("cpu3"), "cpu3")
     assert rows == [(e, str(s)) for e, s in planned]
-    assert len(set(rows)) == len(rows) == 25
+    assert len(set(rows)) == len(rows) == 50
 
 
 def test_docs_cpu_summary_is_generated_from_the_committed_runs():
@@ -90,6 +91,9 @@ def test_docs_cpu_summary_is_generated_from_the_committed_runs():
     assert out.returncode == 0, out.stderr
     out = subprocess.run([sys.executable, "-m", "repro.docgen.cpu_summary", "readme", "--check",
                           "README.md"], cwd=REPO, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    out = subprocess.run([sys.executable, "-m", "paper_checks.arms", "--check", "docs/cpu.md"],
+                         cwd=REPO, capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
 
 

@@ -182,7 +182,7 @@ def fig4_world(tmp_path_factory) -> Path:
     return work
 
 
-FIG4 = ["--config", "figures=[fig4]", "check=false", "seeds=null"]
+FIG4 = ["--config", "scale=smoke", "figures=[fig4]", "check=false", "seeds=null"]
 
 
 @pytest.fixture(scope="module")
@@ -250,7 +250,7 @@ def test_train_true_resumes_incomplete_runs_and_keeps_done_ones(fig4_world, tmp_
 
 def test_figures_carry_their_scale_in_path_and_metadata(fig4_world, fig4_built, tmp_path, capsys):
     dry = snakemake(fig4_world, "-n", "--config", "scale=gpu", "figures=[fig4, fig6]",
-                    "check=false", "train=false")
+                    "check=false", "train=true")
     assert dry.returncode == 0, dry.stderr[-2000:]
     assert "figures/gpu/fig4.pdf" in dry.stdout and "figures/smoke/" not in dry.stdout
     pdf = fig4_world / "figures/smoke/fig4.pdf"

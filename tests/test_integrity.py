@@ -576,7 +576,7 @@ def test_snakemake_never_deletes_a_complete_run(tmp_path):
             complete_run(work, seed, experiment)
     runs_tree = work / "results" / SCALE / "runs"
     before = _snapshot(runs_tree)
-    config = ["--config", "figures=[fig4]", "check=false", "seeds=null", "train=true"]
+    config = ["--config", f"scale={SCALE}", "figures=[fig4]", "check=false", "seeds=null", "train=true"]
     stamp = f"logs/{SCALE}/train/crl_4c_pd5/seed0.trained"
     metrics = f"results/{SCALE}/runs/crl_4c_pd5/seed0/metrics.csv"
 

@@ -16,6 +16,7 @@ import importlib.util
 import json
 import os
 import re
+import shutil
 import time
 from pathlib import Path
 
@@ -32,6 +33,7 @@ from repro.pipeline.run_plan import planned_runs
 from repro.registry.experiments import (ALL_FIGURES, EXPERIMENTS, FIGURES, SCALES, experiments_for,
                                figures_for, seeds_for)
 
+REPO_RESULTS = Path(__file__).resolve().parents[1] / "results"
 TRAIN_JOB = re.compile(r"rule train:.*?wildcards: scale=(\w+), experiment=(\w+), seed=(\d+)", re.S)
 
 
@@ -61,17 +63,18 @@ def test_dry_run_plans_the_registry_grid(workdir, scale):
     """Every figure at once (one DAG per scale, as `snakemake` without a target builds it):
     the train jobs are the union of the figures' grids, each run once, and each figure's
     aggregate job waits for exactly its own experiments x seeds."""
-    targets = [figure_target(figure, scale) for figure in ALL_FIGURES]
-    result = snakemake(workdir, "-n", *targets, "--config", f"scale={scale}")
+    planned = figures_for(scale)
+    targets = [figure_target(figure, scale) for figure in planned]
+    result = snakemake(workdir, "-n", *targets, "--config", f"scale={scale}", "train=true")
     assert result.returncode == 0, result.stderr + result.stdout
     grids = {f: sorted((scale, e, s) for e in experiments_for(f) for s in seeds_for(e, scale))
-             for f in ALL_FIGURES}
+             for f in planned}
     assert planned_train_jobs(result.stdout) == sorted({run for g in grids.values() for run in g})
     waits = {figure: sorted((sc, e, int(k)) for sc, e, k in STAMP.findall(inputs))
              for inputs, figure in AGGREGATE_JOB.findall(result.stdout)}
     assert waits == {f: g for f, g in grids.items() if f != "fig2"}
-    assert "rule fig2:" in result.stdout
-    assert result.stdout.count("rule plot:") == len(ALL_FIGURES) - 1
+    assert ("rule fig2:" in result.stdout) == ("fig2" in planned)
+    assert result.stdout.count("rule plot:") == len([f for f in planned if f != "fig2"])
 
 
 def test_short_figure_name_follows_the_config_scale(tmp_path):
@@ -87,6 +90,68 @@ def test_short_figure_name_follows_the_config_scale(tmp_path):
     assert "rule figure_of_config_scale:" in result.stdout and "rule plot:" in result.stdout
     grid = sorted(("smoke", e, s) for e in experiments_for("fig6") for s in seeds_for(e, "smoke"))
     assert planned_train_jobs(result.stdout) == grid
+
+
+def _committed_cpu3_runs(work: Path, figure: str, only=None) -> list[tuple[str, int]]:
+    """Copy the repository's committed cpu3 runs of `figure` (of the experiments `only`, if
+    given), run.json and metrics.csv, into `work`."""
+    copied = []
+    for experiment, seed in planned_runs([figure], "cpu3"):
+        if only and experiment not in only:
+            continue
+        src = REPO_RESULTS / "cpu3" / "runs" / experiment / f"seed{seed}"
+        if not RunFolder.of("cpu3", experiment, seed, REPO_RESULTS).inspect().done:
+            continue
+        dest = work / "results" / "cpu3" / "runs" / experiment / f"seed{seed}"
+        dest.mkdir(parents=True)
+        for name in ("run.json", "metrics.csv"):
+            shutil.copy2(src / name, dest / name)
+        copied.append((experiment, seed))
+    return copied
+
+
+def test_the_users_fig6_command_draws_the_3_cube_figure_from_committed_runs(tmp_path):
+    """`snakemake figures/fig6.pdf --cores 1` with the shipped config: cpu3's Figure 6
+    (cpu3_fig6) from the committed runs, no training planned, whatever runs are missing."""
+    work = copy_workflow(tmp_path / "w")
+    assert _committed_cpu3_runs(work, "cpu3_fig6"), "no committed cpu3 run of cpu3_fig6"
+    result = snakemake(work, "-n", "figures/fig6.pdf")
+    assert result.returncode == 0, result.stderr + result.stdout
+    assert planned_train_jobs(result.stdout) == []
+    assert "figures/cpu3/cpu3_fig6.pdf" in result.stdout
+    trained = snakemake(work, "-n", "figures/fig6.pdf", "--config", "train=true")
+    missing = [(e, s) for e, s in planned_runs(["cpu3_fig6"], "cpu3")
+               if not (work / "results/cpu3/runs" / e / f"seed{s}").exists()]
+    assert planned_train_jobs(trained.stdout) == sorted(("cpu3", e, s) for e, s in missing)
+
+
+@pytest.mark.parametrize("target, words", [
+    ("figures/fig9.pdf", ["no figure 'fig9'", "cpu3_fig6", "fig6"]),
+    ("figures/fig8.pdf", ["scale 'cpu3' has no figure 'fig8'", "fig6"]),
+    ("figures/cpu3/fig8.pdf", ["scale 'cpu3' does not plan figure 'fig8'", "cpu3_fig6"]),
+    ("figures/cpu3/cpu3_fig4.pdf", ["cpu3_fig4 at scale cpu3: no complete run", "train=true"]),
+])
+def test_a_figure_the_scale_cannot_draw_stops_before_any_job(tmp_path, target, words):
+    work = copy_workflow(tmp_path / "w")
+    result = snakemake(work, "--cores", "1", target)
+    assert result.returncode != 0
+    message = result.stdout + result.stderr
+    for word in words:
+        assert word in message, message[-3000:]
+    assert not list((work / "figures").rglob("*.pdf")) if (work / "figures").exists() else True
+
+
+def test_the_default_target_leaves_out_figures_of_no_run(tmp_path):
+    work = copy_workflow(tmp_path / "w")
+    assert _committed_cpu3_runs(work, "cpu3_fig1", only=["ppo_3c_pd5"])
+    result = snakemake(work, "-n")
+    assert result.returncode == 0, result.stderr + result.stdout
+    assert "left out (no complete run at scale cpu3" in result.stderr
+    for figure in ("cpu3_fig1", "cpu3_fig6"):  # the figures with PPO
+        assert f"figures/cpu3/{figure}.pdf" in result.stdout
+    for figure in ("cpu3_fig3", "cpu3_fig4", "cpu3_fig7"):
+        assert f"figures/cpu3/{figure}.pdf" not in result.stdout
+        assert f"results/cpu3/{figure}.csv" not in result.stdout
 
 
 def test_slurm_profile_plans_the_whole_paper(workdir):
@@ -157,7 +222,7 @@ def test_committed_runs_are_done_whatever_their_dates(tmp_path):
         fake_run(work, "smoke", experiment, seed, old if i % 2 else new)
     for code in ("Snakefile", "rules/train.smk", "config/config.yaml"):
         os.utime(work / code, None)  # code newer than half of the runs
-    result = snakemake(work, "-n", "figures/smoke/fig6.pdf")
+    result = snakemake(work, "-n", "figures/smoke/fig6.pdf", "--config", "scale=smoke")
     assert result.returncode == 0, result.stderr
     assert planned_train_jobs(result.stdout) == []
     assert "rule aggregate:" in result.stdout and "rule plot:" in result.stdout
@@ -169,7 +234,7 @@ def test_train_false_builds_figure_and_report_from_the_runs_present(tmp_path):
     present = [("crl_4c_pd5", 0), ("crl_4c_pd5", 1), ("crl_4c_pd5_r12", 0), ("ppo_4c_pd5", 0)]
     for experiment, seed in present:
         fake_run(work, "smoke", experiment, seed, time.time())
-    config = ["--config", "train=false", "figures=[fig6]", "check=false", "seeds=null"]
+    config = ["--config", "scale=smoke", "train=false", "figures=[fig6]", "check=false", "seeds=null"]
 
     dry = snakemake(work, "-n", *config)
     assert dry.returncode == 0, dry.stderr
@@ -199,11 +264,11 @@ def test_train_false_builds_figure_and_report_from_the_runs_present(tmp_path):
 @pytest.mark.slow
 def test_fig2_fails_clearly_until_the_benchmark_exists(tmp_path):
     work = copy_workflow(tmp_path / "w")
-    result = snakemake(work, "--cores", "1", "figures/fig2.pdf")
+    result = snakemake(work, "--cores", "1", "figures/fig2.pdf", "--config", "scale=smoke")
     assert result.returncode != 0
     assert "python -m repro bench" in result.stdout + result.stderr
     assert not (work / "figures/fig2.pdf").exists()
-    default = snakemake(work, "-n")
+    default = snakemake(work, "-n", "--config", "scale=smoke")
     assert "fig2 left out" in default.stderr and "rule fig2:" not in default.stdout
 
 

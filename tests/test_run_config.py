@@ -258,7 +258,7 @@ def test_one_typed_loader_reads_every_part_of_the_record():
         record = json.loads(json.dumps(contracts.to_record(part)))
         assert isinstance(record, dict) and contracts.from_record(type(part), record) == part
     scale = contracts.from_record(experiments.Scale, json.loads(json.dumps(contracts.to_record(cfg.scale))))
-    assert scale.figures == ("cpu3_fig1", "cpu3_fig7")
+    assert scale.figures == ("cpu3_fig6", "cpu3_fig1", "cpu3_fig3", "cpu3_fig4", "cpu3_fig7")
     agent = contracts.from_record(type(cfg.agent), json.loads(json.dumps(contracts.to_record(cfg.agent))))
     assert isinstance(agent.task, Task)
     with pytest.raises(ValueError, match=r"unknown Task fields \['cubes'\]; allowed: num_cubes"):

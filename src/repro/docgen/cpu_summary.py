@@ -147,19 +147,36 @@ def _verdicts(root, scale: str) -> list[str]:
 README_BLOCK = generated.Block("cpu3-verdicts")
 
 
+HEADLINE_CLAIMS = {
+    "cpu3_fig3_crl_pd5_easy_success_gt_raw": "PD-5 beats raw actions (CRL, easy success)",
+    "cpu3_fig3_crl_pd5_reward_gt_raw": "PD-5 beats raw actions (CRL, reward)",
+    "cpu3_fig6_r12_gt_r2": "r = 12 beats r = 2",
+}
+"""The claims the README names by verdict (the design card's two); claims.md has them all."""
+
+
 def readme_line(root: str | os.PathLike = contracts.RESULTS, scale: str = SCALE3) -> str:
-    """The README's one line on the cpu3 scale: runs complete and each claim's verdict."""
+    """The README's line on the cpu3 scale: runs complete, the verdicts counted, and the
+    headline claims' verdicts."""
     planned = run_plan.planned_runs(experiments.figures_for(scale), scale)
     done = _complete(scale, root)
     path = Path(contracts.claims_csv(scale, root))
-    verdicts = []
+    rows = []
     if path.is_file():
         with path.open(newline="") as f:
-            verdicts = [f"{r['summary'].split(': ', 1)[-1]}: **{r['verdict']}**"
-                        for r in csv.DictReader(f) if r["claim"].startswith(f"{scale}_")]
-    head = (f"`{scale}` (Figure 1's 3-cube PD-5 task, {experiments.budget_label(scale)}): "
+            rows = [r for r in csv.DictReader(f) if r["claim"].startswith(f"{scale}_")]
+    head = (f"`{scale}` (the paper's 3-cube task, {experiments.budget_label(scale)}): "
             f"{len(done)} of {len(planned)} runs complete")
-    return head + ("; " + "; ".join(verdicts) if verdicts else "; no claims judged yet") + "."
+    if not rows:
+        return head + "; no claims judged yet."
+    counts = {}
+    for r in rows:
+        counts[r["verdict"]] = counts.get(r["verdict"], 0) + 1
+    by_id = {r["claim"]: r["verdict"] for r in rows}
+    named = [f"{words}: **{by_id[c]}**" for c, words in HEADLINE_CLAIMS.items() if c in by_id]
+    tally = ", ".join(f"{n} {v}" for v, n in sorted(counts.items()))
+    return (f"{head}; {len(rows)} claims: {tally}" + "".join(f"; {n}" for n in named)
+            + f". Every verdict: [{path.as_posix()[:-4]}.md]({path.as_posix()[:-4]}.md).")
 
 
 def blocks(root: str | os.PathLike = contracts.RESULTS) -> tuple[str, str]:

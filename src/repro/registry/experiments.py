@@ -150,6 +150,10 @@ class Scale:
     figures: tuple[str, ...] | None = None
     """Figures the pipeline builds at this scale when the config leaves `figures` null;
     None means the paper's figures and ext_reset (the cpu scale names its own)."""
+    committed: bool = True
+    """Its runs are committed under results/<scale>/runs: the pipeline builds its figures from
+    them and trains only when asked (`train: true`); a scale that is not (smoke, paper)
+    trains its missing runs by default (config.yaml's `train: null`)."""
     agent_overrides: dict = field(default_factory=dict, hash=False)
     """Agent name -> agent config fields this scale changes (smoke: smaller rollouts and
     replay), applied by every agent's `config_for` after the task and budget. They change
@@ -214,6 +218,7 @@ SCALES: dict[str, Scale] = {
             episode_steps=60,
             runtime_minutes=10,
             mem_mb=4000,
+            committed=False,
             agent_overrides={
                 # BuilderBench's PPO: 2048 envs x 160 decisions, 32 minibatches.
                 "ppo": dict(num_envs=16, unroll_length=16, num_minibatches=4),
@@ -246,6 +251,7 @@ SCALES: dict[str, Scale] = {
             seeds=None,
             runtime_minutes=720,
             mem_mb=64000,
+            committed=False,
             # One before training and the authors' 50 (num_eval_steps, every script).
             doc="the paper's protocol: 2e8 steps, 3 seeds (10 for StableCRL-Scaled)",
         ),
@@ -513,6 +519,28 @@ def figures_for(scale: str) -> list[str]:
     """Figures the pipeline builds at a scale when the config's `figures` is null."""
     sc = get_scale(scale)
     return list(sc.figures if sc.figures is not None else DEFAULT_FIGURES)
+
+
+def figure_at(scale: str, name: str) -> str:
+    """The figure of `scale` that `figures/<name>.pdf` holds: `name` itself when the scale
+    plans it, else the scale's analogue of that paper figure (cpu3: fig6 -> cpu3_fig6). A name
+    the scale has no figure for is a ValueError listing the names it has."""
+    planned = figures_for(scale)
+    if name in planned or (name == "fig2" and name in ALL_FIGURES):
+        return name
+    for figure in planned:
+        if figures.SPECS[figure].analogue_of == name:
+            return figure
+    raise ValueError(f"scale {scale!r} has no figure {name!r}; its figures: "
+                     f"{', '.join(figure_names(scale))} (other scales: --config scale=...; "
+                     f"every figure: {', '.join(ALL_FIGURES)})")
+
+
+def figure_names(scale: str) -> list[str]:
+    """The names `figure_at` takes at `scale`: its figures and the paper figures they stand for."""
+    planned = figures_for(scale)
+    aliases = [figures.SPECS[f].analogue_of for f in planned if figures.SPECS[f].analogue_of]
+    return list(dict.fromkeys(planned + aliases))
 
 
 def seeds_for(experiment: str, scale: str) -> list[int]:

@@ -429,9 +429,10 @@ def _normal(value):
     return value
 
 
-SCALE_FIELDS_OF_NO_RUN = ("seeds", "figures", "runtime_minutes", "mem_mb", "doc")
-"""Scale fields that say what a scale plans or asks of a cluster, not what one run computes:
-a scale that adds a seed or a figure, or asks for more wall time, keeps its runs."""
+SCALE_FIELDS_OF_NO_RUN = ("seeds", "figures", "runtime_minutes", "mem_mb", "doc", "committed")
+"""Scale fields that say what a scale plans, asks of a cluster or how the pipeline treats
+its runs, not what one run computes: a scale that adds a seed or a figure, asks for more
+wall time or commits its runs keeps its runs."""
 
 
 def fingerprint(config: Mapping, seed: int) -> dict:
