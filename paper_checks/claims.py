@@ -882,6 +882,8 @@ def _judge_seeds(claim: Claim, j: _Judge) -> Verdict:
                       f"{fmt(t.mde)} from the limit")
             if k in ("not_greater", "comparable") and np.isfinite(t.hi) and t.mde > t.hi:
                 reason += f", wider than the margin {fmt(t.hi)}: too few seeds for this margin"
+            if k in ("greater", "less") and b is not None:
+                reason += "; " + _seeds_needed(claim, t, sa, sb, rule)
         if floors:
             reason += f"; {floors}"
     control_verdict, why = j.control(claim.control)
@@ -893,6 +895,19 @@ def _judge_seeds(claim: Claim, j: _Judge) -> Verdict:
     member = claim.directional and learned_ok and not math.isnan(t.p)
     return _done(claim, outcome, reason, notes, scale, a, b, est, low, high, t.p, t.mde, compared,
                  control_verdict, p_contra=t.p_contra, family=member)
+
+
+def _seeds_needed(claim: Claim, t: Test, sa: Summary, sb: Summary, rule: Rule) -> str:
+    """How many seeds per arm would decide an undecided ordering, if the observed difference
+    held (`stats.seeds_to_detect`), in words."""
+    gap = float(t.est) if claim.kind == "greater" else -float(t.est)
+    n = stats.seeds_to_detect(gap, sa.sd, sb.sd, rule, sa.floor, sb.floor)
+    if n is None and not gap > 0:
+        return "the observed difference points the other way: more seeds would not support it"
+    if n is None:
+        return "more than 1000 seeds per arm would be needed to detect the observed difference"
+    return (f"{n} seeds per arm would detect the observed difference with power {rule.power:g} "
+            f"(at today's spread)")
 
 
 def _back(claim: Claim, x) -> float:

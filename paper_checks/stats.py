@@ -267,6 +267,24 @@ def welch(mean_a, sd_a, n_a, mean_b, sd_b, n_b, floor_a=0.0, floor_b=0.0) -> Est
     return Estimate(est, se, df)
 
 
+def seeds_to_detect(gap, sd_a, sd_b, rule: "Rule" = None, floor_a=0.0, floor_b=0.0,
+                    most: int = 1000) -> int | None:
+    """Seeds per arm (the same for both) at which a difference `gap` away from the claim's
+    limit is detectable with power `rule.power` by the one-sided Welch bound at `rule.alpha`,
+    the arms' spreads staying as measured: the smallest n whose minimum detectable effect
+    (`decide`'s mde) is at most `gap`. None when `gap` <= 0 (the observed difference is on
+    the limit's wrong side: no seed count makes it so) or more than `most` would be needed."""
+    rule = rule or RULE
+    if not gap > 0:
+        return None
+    for n in range(2, most + 1):
+        e = welch(0.0, sd_a, n, 0.0, sd_b, n, floor_a, floor_b)
+        mde = (stats.t.ppf(1.0 - rule.alpha, e.df) + stats.t.ppf(rule.power, e.df)) * e.se
+        if mde <= gap:
+            return n
+    return None
+
+
 # -- the decision ------------------------------------------------------------------------
 
 

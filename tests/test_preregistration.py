@@ -58,3 +58,30 @@ def test_a_claim_without_committed_runs_and_outside_git(tmp_path):
     git = _repo(tmp_path)
     _commit(git, tmp_path, "paper_checks/preregistered.csv", prereg.ledger_text([claim]), "claims")
     assert prereg.registration(claim, "cpu3", root=tmp_path).state == "no runs committed"
+
+
+# -- seeds needed to decide an ordering (paper_checks.stats.seeds_to_detect) --------------
+
+
+def test_seeds_to_detect_gives_the_stated_power_by_simulation():
+    """Monte Carlo of the rule itself (two normal arms, one-sided Welch at alpha 0.05): at the
+    returned n the test rejects about 80% of the time, at n - 2 clearly less."""
+    import numpy as np
+    from scipy import stats as st
+
+    from paper_checks.stats import RULE, seeds_to_detect
+
+    gap, sd_a, sd_b = 0.15, 0.11, 0.08
+    n = seeds_to_detect(gap, sd_a, sd_b, RULE)
+    assert n is not None and 3 <= n <= 30
+
+    def power(k, draws=20000):
+        rng = np.random.default_rng(0)
+        a = gap + sd_a * rng.standard_normal((draws, k))
+        b = sd_b * rng.standard_normal((draws, k))
+        return float(np.mean(st.ttest_ind(a, b, axis=1, equal_var=False, alternative="greater").pvalue < 0.05))
+
+    assert 0.77 <= power(n) <= 0.90
+    assert power(n - 2) < 0.77
+    assert seeds_to_detect(-0.1, sd_a, sd_b, RULE) is None
+    assert seeds_to_detect(1e-6, sd_a, sd_b, RULE) is None  # beyond 1000 seeds
