@@ -45,10 +45,10 @@ sweep)
   train $S/e1280_u40_m4_x8 ppo_3c_pd5 cpu3 0 --set num_epochs=8
   train $S/e1280_u40_m4_x2 ppo_3c_pd5 cpu3 0 --set num_epochs=2
   train $S/e1280_u40_m4_x1 ppo_3c_pd5 cpu3 0
-  train $S/e256_u40_m4_x4 ppo_3c_pd5 cpu3 0 --set num_envs=256 --set num_epochs=4
-  train $S/e1280_u40_m4_x8_lr3e-4 ppo_3c_pd5 cpu3 0 --set num_epochs=8 --set learning_rate=3e-4
-  train $S/e1280_u40_m8_x8 ppo_3c_pd5 cpu3 0 --set num_minibatches=8 --set num_epochs=8
-  train $S/e640_u80_m8_x4 ppo_3c_pd5 cpu3 0 --set num_envs=640 --set unroll_length=80 --set num_minibatches=8 --set num_epochs=4
+  train $S/e1280_u40_m4_x1_lr3e-4 ppo_3c_pd5 cpu3 0 --set learning_rate=3e-4
+  train $S/e1280_u40_m4_x4 ppo_3c_pd5 cpu3 0 --set num_epochs=4
+  train $S/e256_u40_m4_x1 ppo_3c_pd5 cpu3 0 --set num_envs=256
+  train $S/e640_u80_m8_x1 ppo_3c_pd5 cpu3 0 --set num_envs=640 --set unroll_length=80 --set num_minibatches=8
   train $S/e1280_u40_m4_x1_authors ppo_3c_pd5 cpu3 0 $AUTHORS ;;
 *) echo "unknown stage $stage" >&2; exit 2;;
 esac; done
