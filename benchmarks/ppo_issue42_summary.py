@@ -35,7 +35,7 @@ TABLES = {
                 [BENCH / "ppo_kl_anatomy" / "*", ROOT / "results/cpu/runs/ppo_1c_pd5/seed2",
                  ROOT / "results/cpu/runs/ppo_2c_pd1/seed1"]),
     "rerun": (BENCH / "ppo_cpu_rerun.csv",
-              [BENCH / "ppo_cpu_rerun/ppo_2c_pd1/seed*", ROOT / "results/cpu/runs/ppo_*/seed*"]),
+              [BENCH / "ppo_cpu_rerun/*/seed*", ROOT / "results/cpu/runs/ppo_*/seed*"]),
     "cap": (BENCH / "ppo_cap_check.csv",
             [BENCH / "ppo_cap_check/*", BENCH / "ppo_batch_sweep/baseline_e64_u40_m4_x8/seed*"]),
     "sweep": (BENCH / "ppo_cpu3_sweep.csv",
