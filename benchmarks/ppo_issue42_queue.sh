@@ -5,7 +5,7 @@
 # ppo_2c_pd1 rerun with today's defaults (3 seeds), then the cpu3 sweep (3 cubes PD-5,
 # 2.56M decisions, seed 0) in order of what it tells. Every run is a `repro train` folder
 # (run.json: commit, config, overrides, device) under results/bench/.
-#   bash benchmarks/ppo_issue42_queue.sh [stage...]   stages: anatomy pd1 rerun rerun_all cap sweep
+#   bash benchmarks/ppo_issue42_queue.sh [stage...]   stages: anatomy pd1 rerun rerun_all cap sweep_x2 sweep
 set -u
 cd "$(dirname "$0")/.."
 . .venv/bin/activate
@@ -40,6 +40,8 @@ cap)  # issue 31's cpu batch (64 x 40, 4 x 8: 1,280 steps in 102,400 decisions),
   for s in ${CAP_SEEDS:-0 1 2}; do
     train $B/ppo_cap_check/e64_u40_m4_x8_seed$s ppo_2c_pd5 cpu $s --set num_envs=64 --set num_epochs=8
   done ;;
+sweep_x2)  # the sweep's second configuration alone
+  train $B/ppo_cpu3_sweep/e1280_u40_m4_x2 ppo_3c_pd5 cpu3 0 --set num_epochs=2 ;;
 sweep)
   S=$B/ppo_cpu3_sweep
   train $S/e1280_u40_m4_x8 ppo_3c_pd5 cpu3 0 --set num_epochs=8
