@@ -7,12 +7,14 @@ scale, whether the definition came first:
 
 - `registered`: the first commit whose ledger holds the claim's row exactly as it is now
   (a definition changed later counts from its change);
-- `first_run`: the first commit that added a run folder file of one of the arms the claim
-  reads, at that scale;
-- `state`: "pre-registered" when `registered` is an ancestor of `first_run` and not the same
-  commit; "defined after its runs" when the runs came first or in the same commit; "no runs
-  committed" when no arm has a committed run yet; "no git history" outside a clone (or in a
-  shallow one that holds neither commit).
+- per arm the claim compares (its `a` and `b`; a control's arms are not counted), the first
+  commit that added a file of its run folders at that scale;
+- `state`: "pre-registered" when every arm's first run comes after the definition (a later
+  commit of its history); "pre-registered against committed arms" when some arms had runs
+  already and the others came after (a prediction about the new arms, made knowing the
+  old); "defined after its runs" when every arm's runs came first or in the same commit;
+  "no runs committed" when no arm has a committed run yet; "no git history" outside a
+  clone (or in a shallow one that holds neither commit).
 
     python -m paper_checks.preregistration --write        # regenerate the ledger
     python -m paper_checks.preregistration --check        # exit 1 if it is stale
@@ -33,7 +35,8 @@ from .claims import CLAIMS, Claim, claims_for
 
 LEDGER = Path(__file__).with_name("preregistered.csv")
 COLUMNS = ("id", "scales", "figure", "kind", "metric", "a", "b", "limit", "window", "control")
-STATES = ("pre-registered", "defined after its runs", "no runs committed", "no git history")
+STATES = ("pre-registered", "pre-registered against committed arms", "defined after its runs",
+          "no runs committed", "no git history")
 
 
 def row(claim: Claim) -> dict[str, str]:
@@ -75,20 +78,26 @@ class Registration:
     registered: str = ""
     """Commit (short) and date at which the ledger first held the claim's current row."""
     first_run: str = ""
-    """Commit (short) and date of the first committed run file of an arm the claim reads."""
+    """The first committed run of each arm the claim compares: "arm at commit (date)"."""
+    known: tuple[str, ...] = ()
+    """Arms whose runs were committed before the definition."""
 
     def describe(self) -> str:
-        if self.state == "pre-registered":
-            return f"pre-registered: defined at {self.registered}, before its first run at {self.first_run}"
-        if self.state == "defined after its runs":
-            return f"defined after its runs: defined at {self.registered}, first run at {self.first_run}"
-        if self.state == "no runs committed":
+        if self.state == STATES[0]:
+            return f"pre-registered: defined at {self.registered}, before its arms' first runs ({self.first_run})"
+        if self.state == STATES[1]:
+            return (f"pre-registered against committed arms: defined at {self.registered}, before "
+                    f"the first runs of its new arms; arms already committed: "
+                    f"{', '.join(self.known)} ({self.first_run})")
+        if self.state == STATES[2]:
+            return f"defined after its runs: defined at {self.registered} ({self.first_run})"
+        if self.state == STATES[3]:
             return f"no runs committed yet (defined at {self.registered})"
         return "no git history to tell"
 
 
 def _first(root: Path, *args: str) -> tuple[str, str] | None:
-    """(full hash, 'short date') of the oldest commit `git log` lists for `args`."""
+    """(full hash, 'short (date)') of the oldest commit `git log` lists for `args`."""
     out = _git(root, "log", "--reverse", "--format=%H %h %cs", *args)
     if not out:
         return None
@@ -98,26 +107,45 @@ def _first(root: Path, *args: str) -> tuple[str, str] | None:
 
 def registration(claim: Claim, scale: str, root: Path | None = None,
                  results_dir: str = "results") -> Registration:
-    """Whether `claim`'s current definition was committed before the first run it reads at
-    `scale` (module docstring)."""
+    """Whether `claim`'s current definition was committed before the runs of the arms it
+    compares at `scale` (its control's arms are not counted: module docstring)."""
     root = Path(root or LEDGER.parent.parent)
     if _git(root, "rev-parse", "--is-inside-work-tree") != "true":
-        return Registration(claim.id, scale, STATES[3])
+        return Registration(claim.id, scale, STATES[4])
     ledger = LEDGER.relative_to(LEDGER.parent.parent).as_posix()
     reg = _first(root, "-S", _line(claim), "--", ledger)
     if reg is None:
-        return Registration(claim.id, scale, STATES[3])
-    arms = [f"{results_dir}/{scale}/runs/{e}/" for e in claim.reads]
-    run = _first(root, "--diff-filter=A", "--", *arms)
-    if run is None:
-        return Registration(claim.id, scale, STATES[2], registered=reg[1])
-    before = reg[0] != run[0] and _git(root, "merge-base", "--is-ancestor", reg[0], run[0]) is not None
-    return Registration(claim.id, scale, STATES[0] if before else STATES[1],
-                        registered=reg[1], first_run=run[1])
+        return Registration(claim.id, scale, STATES[4])
+    runs = {arm: _first(root, "--diff-filter=A", "--", f"{results_dir}/{scale}/runs/{arm}/")
+            for arm in claim.experiments}
+    runs = {arm: run for arm, run in runs.items() if run is not None}
+    if not runs:
+        return Registration(claim.id, scale, STATES[3], registered=reg[1])
+    after = {arm for arm, run in runs.items()
+             if run[0] != reg[0] and _git(root, "merge-base", "--is-ancestor", reg[0], run[0]) is not None}
+    known = tuple(arm for arm in runs if arm not in after)
+    first = "; ".join(f"{arm} at {run[1]}" for arm, run in runs.items())
+    state = STATES[0] if not known else STATES[1] if after else STATES[2]
+    return Registration(claim.id, scale, state, registered=reg[1], first_run=first, known=known)
 
 
 def registrations(scale: str, root: Path | None = None) -> list[Registration]:
     return [registration(c, scale, root) for c in claims_for(scale)]
+
+
+def report_text(scale: str, root: Path | None = None) -> str:
+    """The report's pre-registration section (reStructuredText): per claim judged at
+    `scale` whose definition git can date, whether it came before its runs."""
+    rows = registrations(scale, root)
+    if all(r.state == STATES[4] for r in rows):
+        return "No git history here: pre-registration cannot be told (a copy without .git)."
+    counts = {state: sum(r.state == state for r in rows) for state in STATES}
+    head = ", ".join(f"{n} {state}" for state, n in counts.items() if n)
+    lines = [f"Of the {len(rows)} claims judged at ``{scale}``: {head} "
+             "(``python -m paper_checks.preregistration --scale "
+             f"{scale}``; the definitions' ledger is ``paper_checks/{LEDGER.name}``).", ""]
+    lines += [f"* ``{r.claim}``: {r.describe()}" for r in rows if r.state in STATES[:3]]
+    return "\n".join(lines)
 
 
 def main(argv: list[str] | None = None) -> int:

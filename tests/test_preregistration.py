@@ -39,17 +39,26 @@ def _commit(git, root, path, text, message):
     git("commit", "-qm", message)
 
 
-@pytest.mark.parametrize("definition_first", [True, False])
-def test_registration_reads_which_came_first(tmp_path, definition_first):
+LEDGER_STEP = "paper_checks/preregistered.csv"
+R2, R6 = ("results/cpu3/runs/crl_3c_pd5_r2/seed0/run.json", "results/cpu3/runs/crl_3c_pd5_r6/seed0/run.json")
+
+
+@pytest.mark.parametrize("order, state", [
+    ((LEDGER_STEP, R2, R6), "pre-registered"),
+    ((R6, LEDGER_STEP, R2), "pre-registered against committed arms"),
+    ((R2, R6, LEDGER_STEP), "defined after its runs"),
+])
+def test_registration_reads_which_came_first(tmp_path, order, state):
     claim = BY_ID["cpu3_fig6_r6_gt_r2"]
     git = _repo(tmp_path)
-    steps = [("paper_checks/preregistered.csv", prereg.ledger_text([claim]), "claims"),
-             ("results/cpu3/runs/crl_3c_pd5_r2/seed0/run.json", "{}", "run")]
-    for path, text, message in (steps if definition_first else steps[::-1]):
-        _commit(git, tmp_path, path, text, message)
+    for path in order:
+        text = prereg.ledger_text([claim]) if path == LEDGER_STEP else "{}"
+        _commit(git, tmp_path, path, text, path)
     got = prereg.registration(claim, "cpu3", root=tmp_path)
-    assert got.state == ("pre-registered" if definition_first else "defined after its runs")
+    assert got.state == state, got
     assert got.registered and got.first_run
+    assert got.known == (("crl_3c_pd5_r6",) if state.endswith("arms") else
+                         () if state == "pre-registered" else ("crl_3c_pd5_r6", "crl_3c_pd5_r2"))
 
 
 def test_a_claim_without_committed_runs_and_outside_git(tmp_path):
