@@ -8,6 +8,11 @@ smoke run test_policy.py uses too (smoke_runs.py).
 from __future__ import annotations
 
 import csv
+import os
+import signal
+import subprocess
+import sys
+import time
 import json
 import math
 
@@ -18,7 +23,7 @@ from repro import contracts
 from repro.agents import evaluation
 from repro.registry import experiments
 from repro.driver import multiseed, policy, training
-from repro.runs import run_request
+from repro.runs import formats, run_request
 from repro.registry import config as run_config
 
 # Every test here compiles or trains for minutes on 2 cores: outside `pytest -m "not slow"`.
@@ -147,3 +152,104 @@ def test_counters_stay_unbatched():
     _, _, _, axes = multiseed.vmapped(agent, keys)
     assert axes.iteration is None and axes.buffer.size is None
     assert axes.buffer.obs == 0 and axes.key == 0
+
+
+# ---------------------------------------------------------------- a seed group resumes
+#
+# A seed group checkpoints (`repro train --seeds ... --checkpoint-every N` or `--stop-at T`)
+# the vmapped state of all its seeds and every seed's rows in its first seed's folder. The
+# reference is an uninterrupted group of the same seeds, trained by the same command in the
+# same environment: each seed's metrics.csv must be the same, every column bitwise but the
+# wall-time `sps` (the JAX implementation on the CPU reruns bit for bit; docs/gpu.md).
+
+RESUMED = "crl_1c_pd5"  # CRL: its replay buffer is most of the state a checkpoint must carry
+
+
+def _group_command(out_root, *extra) -> list[str]:
+    return [sys.executable, "-m", "repro", "train", "--experiment", RESUMED, "--seeds",
+            ",".join(map(str, SEEDS)), "--scale", "smoke", "--out-root", str(out_root), *extra]
+
+
+def _train_env() -> dict:
+    env = dict(os.environ, JAX_PLATFORMS="cpu")
+    env.pop("REPRO_JAX_CACHE", None)
+    return env
+
+
+def _group(out_root, *extra, expect: int = 0) -> str:
+    done = subprocess.run(_group_command(out_root, *extra), env=_train_env(), capture_output=True,
+                          text=True, timeout=1800)
+    assert done.returncode == expect, (done.returncode, done.stderr[-3000:])
+    return done.stderr
+
+
+def _without_sps(folder) -> list[dict]:
+    assert contracts.TIMING_COLUMNS == ("sps",)  # the only column left out; widen knowingly
+    return [{k: v for k, v in row.items() if k not in contracts.TIMING_COLUMNS}
+            for row in read_rows(folder / "metrics.csv")]
+
+
+@pytest.fixture(scope="module")
+def unbroken_group(tmp_path_factory):
+    root = tmp_path_factory.mktemp("unbroken")
+    _group(root)
+    return root / RESUMED
+
+
+def test_a_group_stopped_at_its_deadline_resumes_to_the_same_result(unbroken_group, tmp_path):
+    first = tmp_path / RESUMED / f"seed{SEEDS[0]}"
+    # --stop-at in the past: one chunk (every call makes progress), a checkpoint, exit 3.
+    log = _group(tmp_path, "--stop-at", "1", expect=3)
+    assert "stopped after chunk 1" in log, log[-3000:]
+    assert (first / formats.CHECKPOINT_NAME).exists()
+    for seed in SEEDS:
+        assert not (tmp_path / RESUMED / f"seed{seed}" / "run.json").exists()  # nothing published
+        staged = read_rows(formats.staging_dir(tmp_path / RESUMED / f"seed{seed}") / "metrics.csv")
+        assert len(staged) == 2  # before training and after chunk 1
+    log = _group(tmp_path, "--stop-at", str(time.time() + 3600))
+    assert "resumed after chunk 1" in log, log[-3000:]
+    for seed in SEEDS:
+        folder = tmp_path / RESUMED / f"seed{seed}"
+        record = json.loads((folder / "run.json").read_text())
+        assert record["status"] == "complete" and record["resumed_from_chunk"] == 1
+        assert record["seed_group"] == SEEDS
+        assert _without_sps(folder) == _without_sps(unbroken_group / f"seed{seed}"), seed
+    assert not (first / formats.CHECKPOINT_NAME).exists()  # removed once published
+    # The two seeds of the group are different runs (the comparison can fail).
+    assert _without_sps(tmp_path / RESUMED / f"seed{SEEDS[0]}") != _without_sps(
+        tmp_path / RESUMED / f"seed{SEEDS[1]}")
+
+
+def test_a_group_killed_after_a_checkpoint_resumes_to_the_same_result(unbroken_group, tmp_path):
+    ckpt = tmp_path / RESUMED / f"seed{SEEDS[0]}" / formats.CHECKPOINT_NAME
+    proc = subprocess.Popen(_group_command(tmp_path, "--checkpoint-every", "1"), env=_train_env(),
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 1800
+    while not ckpt.exists() and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.02)
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGKILL)
+    _, stderr = proc.communicate()
+    assert proc.returncode == -signal.SIGKILL, (proc.returncode, stderr[-3000:])
+    log = _group(tmp_path, "--checkpoint-every", "1")
+    assert "resumed after chunk 1" in log, log[-3000:]
+    for seed in SEEDS:
+        assert _without_sps(tmp_path / RESUMED / f"seed{seed}") == _without_sps(unbroken_group / f"seed{seed}")
+    # Without checkpoints (the default of --seeds) a killed group starts over, to the same result.
+    again = tmp_path / "again"
+    _group(again)
+    assert _without_sps(again / RESUMED / f"seed{SEEDS[1]}") == _without_sps(unbroken_group / f"seed{SEEDS[1]}")
+
+
+def test_stop_at_needs_checkpoints_and_a_time(tmp_path):
+    for extra, says in ((["--stop-at", "0"], "--stop-at is a time"),
+                        (["--stop-at", "nan"], "--stop-at is a time")):
+        done = subprocess.run(_group_command(tmp_path, *extra), capture_output=True, text=True,
+                              timeout=300)
+        assert done.returncode == 2 and says in done.stderr, done.stderr[-2000:]
+    single = [sys.executable, "-m", "repro", "train", "--experiment", RESUMED, "--seed", "0",
+              "--scale", "smoke", "--out", str(tmp_path / "one"), "--checkpoint-every", "0",
+              "--stop-at", "5"]
+    done = subprocess.run(single, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 2 and "needs --checkpoint-every" in done.stderr, done.stderr[-2000:]
+    assert not (tmp_path / "one").exists()

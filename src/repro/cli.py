@@ -61,8 +61,15 @@ def cmd_train(args, parser: argparse.ArgumentParser) -> int:
         )
     if args.scale not in experiments.SCALES:
         parser.error(f"unknown scale {args.scale!r}; allowed: {', '.join(experiments.SCALES)}")
+    if args.checkpoint_every is None:  # one seed: every evaluation; a seed group: none
+        args.checkpoint_every = 1 if args.seeds is None else 0
     if args.checkpoint_every < 0:
         parser.error(f"--checkpoint-every must be >= 0, got {args.checkpoint_every}")
+    if args.stop_at is not None and not args.stop_at > 0:
+        parser.error(f"--stop-at is a time in seconds since the epoch (> 0), got {args.stop_at}")
+    if args.stop_at is not None and args.seeds is None and args.checkpoint_every == 0:
+        parser.error("--stop-at checkpoints to resume later: it needs --checkpoint-every >= 1 "
+                     "with --seed K")
     if (args.seed is None) == (args.seeds is None):
         parser.error("give one of --seed K (one run) or --seeds A-B (a vmapped seed group)")
     if args.out_root is not None and args.seeds is None:
@@ -71,19 +78,22 @@ def cmd_train(args, parser: argparse.ArgumentParser) -> int:
     if args.seeds is not None and args.out:
         parser.error("--out names one run folder; with --seeds use --out-root "
                      "(folders <out-root>/<experiment>/seed<k>)")
-    if args.seeds is not None and args.allow_code_change:
-        parser.error("--allow-code-change resumes a checkpoint; a seed group keeps none "
-                     "(use --seed K)")
+    if args.seeds is not None and args.allow_code_change and not (args.checkpoint_every or args.stop_at):
+        parser.error("--allow-code-change resumes a checkpoint; a seed group keeps one only "
+                     "with --checkpoint-every N or --stop-at T")
     config = _run_config(args, parser)
     request = _run_request(args, parser, config)
     from repro.driver import training  # imports JAX: only for commands that train
 
     progress = None if args.quiet else training.print_to_stderr
     try:
-        training.train(request, progress, checkpoint_every=0 if request.batched else args.checkpoint_every,
-                       force=args.force, allow_code_change=args.allow_code_change)
+        training.train(request, progress, checkpoint_every=args.checkpoint_every,
+                       force=args.force, allow_code_change=args.allow_code_change,
+                       stop_at=args.stop_at)
     except formats.RunError as err:
         parser.exit(EXIT_USAGE, f"{parser.prog}: error: {err}\n")
+    except training.Stopped as stopped:
+        parser.exit(training.STOPPED_EXIT, f"{stopped}\n")
     if not args.quiet:
         if request.batched:
             print(f"wrote {len(request.seeds)} run folders under {request.where}", file=sys.stderr)
@@ -282,8 +292,13 @@ def build_parser() -> argparse.ArgumentParser:
                                           "(default results/<scale>/runs)")
     train.add_argument("--scale", required=True, help=f"one of: {', '.join(experiments.SCALES)}")
     train.add_argument("--out", help="run folder (default results/<scale>/runs/<experiment>/seed<k>)")
-    train.add_argument("--checkpoint-every", type=int, default=1,
-                       help="evaluations between checkpoints; 0 disables checkpoints and resume")
+    train.add_argument("--checkpoint-every", type=int, default=None,
+                       help="evaluations between checkpoints; 0 disables checkpoints and resume "
+                            "(default 1 with --seed, 0 with --seeds)")
+    train.add_argument("--stop-at", type=float, default=None, metavar="EPOCH_S",
+                       help="stop, checkpointed, at the first evaluation after which the next "
+                            "chunk would end past this time (seconds since the epoch); exit "
+                            "status 3; the same command resumes")
     train.add_argument("--force", action="store_true",
                        help="retrain over a complete run, an invalid folder or a checkpoint of "
                             "another config (the old files stay until the new run is published)")

@@ -21,14 +21,19 @@ complete run or a checkpoint of another config is refused unless `force`, the ro
 are staged after every evaluation (`folder/.staging/`), and the finished files are
 published together, run.json last (`repro.runs.folder.RunFolder.publish`).
 
-A one-seed run is resumable (a seed group keeps no checkpoint: it is sized to finish in one
-job): every `checkpoint_every` evaluations the training state, the rows so
+A run is resumable: every `checkpoint_every` evaluations the training state, the rows so
 far and the elapsed time go to the run folder's checkpoint (`RunFolder.save_checkpoint`,
 `out_dir/checkpoint.ckpt` in the format of `repro.runs.checkpoint`); a
 restarted run with the same config and seed continues from there, and because every
 evaluation key is derived from (seed, evaluation index) the finished files are the same as
 an uninterrupted run's, timing columns aside. The checkpoint is removed once the run is
-published (run folders are committed; checkpoints are large).
+published (run folders are committed; checkpoints are large). A seed group keeps one
+checkpoint, the vmapped state of all its seeds and every seed's rows, in its first seed's
+folder (off by default: `checkpoint_every=0`). `stop_at` (seconds since the epoch: a GPU
+call's end) makes a run stop itself at the first evaluation after which the next chunk,
+as long as the last one took, would end past it: it checkpoints there and raises `Stopped`
+(`repro train` exits with STOPPED_EXIT); the same command continues it later. It always
+trains at least one chunk, so every call makes progress.
 """
 
 from __future__ import annotations
@@ -59,6 +64,18 @@ from repro.registry.config import RunConfig, as_run_config
 from repro.contracts import METRICS, POLICY, SHARED_COLUMNS, TIMING_COLUMNS
 from repro.runs.folder import RunFolder
 from repro.runs.formats import metrics_csv
+
+STOPPED_EXIT = 3
+"""`repro train`'s exit status when it stopped at `--stop-at` with a checkpoint to resume."""
+
+
+class Stopped(Exception):
+    """A run stopped at its `stop_at` after checkpointing; the same request resumes it."""
+
+    def __init__(self, message: str, chunks: int):
+        super().__init__(message)
+        self.chunks = chunks
+
 
 VERSIONED_PACKAGES = ("repro", "jax", "jaxlib", "flax", "optax", "mujoco", "mujoco-mjx", "numpy")
 
@@ -259,25 +276,27 @@ def run_group(
     out_root: str | os.PathLike,
     progress: Callable[[str], None] | None = print_to_stderr,
     force: bool = False,
+    checkpoint_every: int = 0,
+    stop_at: float | None = None,
 ) -> dict[int, list[dict]]:
     """Train `seeds` of a resolved config as one vmapped program (`repro.driver.multiseed`); one
     ordinary run folder per seed, `out_root/<experiment>/seed<k>`, each published as `run`
-    publishes one. No checkpoints: a seed group is sized to finish in one job (a longer run
-    uses `run`, which resumes). Returns seed -> metrics.csv rows."""
+    publishes one. With `checkpoint_every` > 0 or `stop_at` the group checkpoints (in its
+    first seed's folder) and a restart resumes it (module doc). Returns seed -> metrics.csv rows."""
     request = run_request.seed_group(as_run_config(config).to_dict(), seeds, out_root)
-    return train(request, progress, force=force)
+    return train(request, progress, checkpoint_every=checkpoint_every, force=force, stop_at=stop_at)
 
 
 def train(request: run_request.RunRequest, progress: Callable[[str], None] | None = print_to_stderr,
           checkpoint_every: int = 0, force: bool = False,
-          allow_code_change: bool = False) -> dict[int, list[dict]]:
+          allow_code_change: bool = False, stop_at: float | None = None) -> dict[int, list[dict]]:
     """Train a checked request (`repro.runs.run_request`): one seed, or a seed group as one
     vmapped program. Every run folder is locked for the whole run and claimed (refused when
     it holds a complete run, an invalid folder or another config's files, unless `force`);
     a publish a kill interrupted is finished instead of training again. Returns seed ->
     metrics.csv rows."""
-    if checkpoint_every and len(request.seeds) > 1:
-        raise ValueError("a seed group keeps no checkpoints (checkpoint_every must be 0)")
+    if checkpoint_every < 0:
+        raise ValueError(f"checkpoint_every must be >= 0, got {checkpoint_every}")
     say = progress or (lambda line: None)
     with contextlib.ExitStack() as stack:
         stack.enter_context(formats.disk_full_is_an_error(request.where))
@@ -290,7 +309,7 @@ def train(request: run_request.RunRequest, progress: Callable[[str], None] | Non
                 say(f"[{request.experiment} seed {seed}] published the finished run staged in "
                     f"{run.staging_dir}")
             return {seed: [dict(r) for r in run.metrics().rows] for seed, run in runs.items()}
-        return _train(request, runs, say, checkpoint_every, force, allow_code_change)
+        return _train(request, runs, say, checkpoint_every, force, allow_code_change, stop_at)
 
 
 def _run_folders(request: run_request.RunRequest) -> dict[int, RunFolder]:
@@ -298,21 +317,22 @@ def _run_folders(request: run_request.RunRequest) -> dict[int, RunFolder]:
     return {seed: RunFolder(folder, request.identity(seed)) for seed, folder in request.folders.items()}
 
 
-def _resume(request, folder: RunFolder, wanted: dict, code: dict, checkpoint_every: int,
+def _resume(request, folder: RunFolder, wanted: dict, code: dict, resumable: bool,
             force: bool, allow_code_change: bool):
-    """(config hash, code history) of a one-seed run whose checkpoints are on, refusing a
-    checkpoint of another config than `wanted` (the run's fingerprint) or of other code than
-    `code` before anything is built (the folder's `resume_history`); (None, None) when
-    checkpoints are off."""
-    if not checkpoint_every:
+    """(config hash, code history) of a run whose checkpoints are on, refusing a
+    checkpoint of another config than `wanted` (the first seed's fingerprint) or of other
+    code than `code` before anything is built (the folder's `resume_history`); (None, None)
+    when checkpoints are off. A seed group's hash covers all its seeds."""
+    if not resumable:
         return None, None
-    config_hash = checkpoint.config_hash({"config": request.config, "seed": request.seeds[0]})
+    seeds = {"seeds": request.seeds} if request.batched else {"seed": request.seeds[0]}
+    config_hash = checkpoint.config_hash({"config": request.config, **seeds})
     history = folder.resume_history(wanted, config_hash, code, force, allow_code_change)
     return config_hash, history
 
 
 def _train(request, folders: dict[int, RunFolder], say, checkpoint_every: int, force: bool,
-           allow_code_change: bool = False) -> dict[int, list[dict]]:
+           allow_code_change: bool = False, stop_at: float | None = None) -> dict[int, list[dict]]:
     """The host loop of every run, one seed or a group, holding the folders' locks: evaluate
     before training and after every chunk, stage the rows after every evaluation but the
     last (and checkpoint a one-seed run), publish every seed's files at the end."""
@@ -326,7 +346,8 @@ def _train(request, folders: dict[int, RunFolder], say, checkpoint_every: int, f
     # ---- resume (refusing a checkpoint of another config before anything is built)
     # the run's code and (one seed's) fingerprint, once: the resume rule and every checkpoint use them
     code, wanted = code_identity(), formats.fingerprint(resolved, seeds[0])
-    ckpt_hash, code_history = _resume(request, folders[seeds[0]], wanted, code, checkpoint_every,
+    ckpt_hash, code_history = _resume(request, folders[seeds[0]], wanted, code,
+                                      bool(checkpoint_every) or stop_at is not None,
                                       force, allow_code_change)
     agent, _ = make_agent(resolved)
     program = (multiseed.group_program(agent, seeds) if request.batched
@@ -339,7 +360,11 @@ def _train(request, folders: dict[int, RunFolder], say, checkpoint_every: int, f
     loaded = folders[seeds[0]].load_checkpoint(state, ckpt_hash) if ckpt_hash is not None else None
     if loaded is not None:
         state, meta = loaded
-        rows[seeds[0]], done_chunks = list(meta["rows"]), int(meta["chunks"])
+        if request.batched:
+            rows = {s: list(meta["rows_by_seed"][str(s)]) for s in seeds}
+        else:
+            rows[seeds[0]] = list(meta["rows"])
+        done_chunks = int(meta["chunks"])
         wall_before, resumed_from = float(meta["wall_s"]), done_chunks
         say(f"[{label}] resumed after chunk {done_chunks} of {agent.num_chunks}")
         if code_history and code_history[-1]["chunk"] == done_chunks and len(code_history) > 1:
@@ -402,6 +427,20 @@ def _train(request, folders: dict[int, RunFolder], say, checkpoint_every: int, f
         for s in seeds:
             folders[s].stage({METRICS: metrics_csv(rows[s], columns)}, record(s))
 
+    checkpoint_times: list[float] = []
+
+    def save_checkpoint(chunks: int) -> None:
+        t = time.perf_counter()
+        mine = ({"seed_group": seeds, "rows_by_seed": {str(s): rows[s] for s in seeds}}
+                if request.batched else {"rows": rows[seeds[0]]})
+        folders[seeds[0]].save_checkpoint(state, {
+            "config_hash": ckpt_hash, "fingerprint": wanted,
+            "seed": seeds[0], "code": code, "code_history": code_history,
+            "chunks": chunks, **mine,
+            "wall_s": wall_before + time.perf_counter() - wall_start,
+        })
+        checkpoint_times.append(time.perf_counter() - t)
+
     if not rows[seeds[0]]:
         evaluate_rows(state, 0, None, None)
         if agent.num_chunks:
@@ -417,14 +456,20 @@ def _train(request, folders: dict[int, RunFolder], say, checkpoint_every: int, f
         if chunk + 1 < agent.num_chunks:
             stage()
             # ---- checkpoint (before the progress line: a kill while reporting loses nothing)
-            if ckpt_hash is not None and (chunk + 1) % checkpoint_every == 0:
-                seed = seeds[0]
-                folders[seed].save_checkpoint(state, {
-                    "config_hash": ckpt_hash, "fingerprint": wanted,
-                    "seed": seed, "code": code, "code_history": code_history,
-                    "chunks": chunk + 1, "rows": rows[seed],
-                    "wall_s": wall_before + time.perf_counter() - wall_start,
-                })
+            saved = ckpt_hash is not None and checkpoint_every and (chunk + 1) % checkpoint_every == 0
+            if saved:
+                save_checkpoint(chunk + 1)
+            # ---- stop for a later call: the next chunk, as long as this one, would end past stop_at
+            next_s = chunk_times[-1] + eval_times[-1] + (checkpoint_times[-1] if checkpoint_times else 0.0)
+            if stop_at is not None and time.time() + next_s > stop_at:
+                if not saved:
+                    save_checkpoint(chunk + 1)
+                report()
+                message = (f"[{label}] stopped after chunk {chunk + 1} of {agent.num_chunks} "
+                           f"(the next would end {time.time() + next_s - stop_at:.0f} s past --stop-at); "
+                           "checkpointed: the same command resumes it")
+                say(message)
+                raise Stopped(message, chunk + 1)
         report()
     for i, s in enumerate(seeds):
         files = {METRICS: metrics_csv(rows[s], columns)}

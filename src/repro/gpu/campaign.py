@@ -22,7 +22,16 @@ short GPU call), and pack what finished for the trip back.
    out are listed), and campaign.json: the plan, the estimates, what ran, how long, and why
    anything was skipped. The calibration measured here is written to
    `<root>/<scale>/campaign_calibration.json` for the next call.
-5. `--render`: the first seed of each finished experiment gets `episode.gif` (one episode
+5. Several GPUs: every GPU `nvidia-smi -L` lists (or CUDA_VISIBLE_DEVICES names) gets K
+   slots; a job is pinned to its slot's GPU (CUDA_VISIBLE_DEVICES, one process a job) on
+   the least busy GPU, and a calibration run starts alone on its GPU (on one GPU: alone).
+6. `--resume-dir DIR` (a warm GPU machine's /tmp, kept between back-to-back calls): jobs
+   train in DIR/<scale>/<job>/ with `repro train --stop-at <the budget's end>`, start
+   whatever their estimate, stop themselves checkpointed at the first evaluation after
+   which their next chunk would end past the budget (state `paused`), and the next campaign
+   with the same DIR resumes them; one still running `--grace-s` after the budget is killed
+   and keeps its last checkpoint. Exit status 3: jobs are left to resume.
+7. `--render`: the first seed of each finished experiment gets `episode.gif` (one episode
    of its kept policy, `repro render`) inside the budget; the GIFs go into the archive
    before any policy (a 4 x 1024 CRL policy alone is larger than the archive limit).
 """
@@ -53,6 +62,11 @@ from repro.registry import config as run_config
 from repro.gpu.archive import install
 from repro.gpu.calibration import CALIBRATION, load_calibration
 
+STOPPED_EXIT = 3
+"""`repro train`'s exit status when it stopped at `--stop-at`, checkpointed
+(`repro.driver.training.STOPPED_EXIT`; not imported: that module imports JAX); also the
+campaign's when jobs are left to resume."""
+
 MiB = 2**20
 RENDER_ESTIMATE_S = 90.0
 """Seconds reserved per render (a child process: imports, compile of one episode, frames)."""
@@ -63,7 +77,7 @@ class Job:
     experiment: str
     seeds: list[int]
     priority: int
-    state: str = "pending"  # pending, running, done, failed, killed, skipped
+    state: str = "pending"  # pending, running, done, failed, killed, skipped, paused
     estimate_s: float | None = None
     started: float | None = None
     ended: float | None = None
@@ -140,6 +154,9 @@ def measure(job: Job, scale: str, staging: Path) -> dict | None:
             return None
     r = records[0]
     steps = int(r["config"]["agent"].get("env_steps") or _steps(job.experiment, scale))
+    if r.get("resumed_from_chunk"):  # this process trained only the chunks after it
+        chunks = max(int(r.get("num_evals") or 2) - 1, 1)
+        steps = steps * (chunks - int(r["resumed_from_chunk"])) / chunks
     train_s = max(float(r.get("train_s") or 0.0), 1e-6)
     return {"shape": _shape(job.experiment, scale), "seeds": len(job.seeds),
             "compile_s": float(r.get("compile_s") or 0.0),
@@ -153,10 +170,11 @@ def _similarity(a: dict, b: dict) -> int:
     return sum(a.get(k) == b.get(k) for k in set(a) | set(b))
 
 
-def estimate(job: Job, scale: str, calibration: list[dict]) -> float | None:
+def estimate(job: Job, scale: str, calibration: list[dict], chunks: int | None = None) -> float | None:
     """Seconds the job should take, from the most similar measured job of the same agent
     (None: nothing comparable measured yet). SPS per seed scales with the measured group
-    size's; a different network or task scales by nothing, so the match must share them."""
+    size's; a different network or task scales by nothing, so the match must share them.
+    `chunks`: only its compile and first `chunks` chunks (a resumable job's first checkpoint)."""
     shape = _shape(job.experiment, scale)
     same = [c for c in calibration if c["shape"] == shape]
     if not same:
@@ -168,17 +186,25 @@ def estimate(job: Job, scale: str, calibration: list[dict]) -> float | None:
     total_sps = best["sps_per_seed"] * best["seeds"]
     sps_per_seed = min(best["sps_per_seed"], total_sps / len(job.seeds))
     evals = run_config.resolve(job.experiment, scale).agent.num_evals
-    return (best["compile_s"] + best["overhead_s"] + _steps(job.experiment, scale) / sps_per_seed
+    steps = _steps(job.experiment, scale)
+    if chunks is not None:
+        steps, evals = steps * chunks / max(evals - 1, 1), min(chunks + 1, evals)
+    return (best["compile_s"] + best["overhead_s"] + steps / sps_per_seed
             + evals * best["eval_s_per_eval"] * max(1.0, len(job.seeds) / best["seeds"]))
 
 
 # ---------------------------------------------------------------- running jobs
 
 
-def job_command(job: Job, scale: str, staging: Path, slots_per_gpu: int) -> list[str]:
+def job_command(job: Job, scale: str, staging: Path, slots_per_gpu: int,
+                stop_at: float | None = None, checkpoint_every: int = 0) -> list[str]:
+    """The job's `repro train --seeds` in a GPU slot; with `stop_at` (seconds since the epoch)
+    it checkpoints and stops itself there (`--stop-at`), resumable by the same command."""
     train = [sys.executable, "-m", "repro", "train", "--experiment", job.experiment,
              "--seeds", ",".join(map(str, job.seeds)), "--scale", scale,
              "--out-root", str(staging)]
+    if stop_at is not None:
+        train += ["--stop-at", f"{stop_at:.1f}", "--checkpoint-every", str(checkpoint_every)]
     return [sys.executable, "-m", "repro.gpu.slots", "--slots-per-gpu", str(slots_per_gpu),
             "--lock-dir", str(staging.parent / "gpu_slots"), "--", *train]
 
@@ -226,9 +252,27 @@ def slots(slots_per_gpu: int) -> list[str]:
     return [f"gpu{d}.{k}" for d, k in gpu.slot_order(devices, slots_per_gpu)] or ["cpu"]
 
 
+def slot_device(slot_name: str) -> str | None:
+    """'gpu3.1' -> '3' (the GPU a slot's job is pinned to); 'cpu' -> None."""
+    return slot_name[3:].split(".")[0] if slot_name.startswith("gpu") else None
+
+
+def pick_slot(free: list[str], running: list[str], alone: bool) -> str | None:
+    """The free slot on the GPU with the fewest running jobs (first listed among equals);
+    `alone` (a calibration run): only a slot on a GPU where nothing runs (None: none is)."""
+    load = {}
+    for name in running:
+        load[slot_device(name)] = load.get(slot_device(name), 0) + 1
+    ranked = sorted(free, key=lambda name: (load.get(slot_device(name), 0), free.index(name)))
+    if alone:
+        ranked = [name for name in ranked if not load.get(slot_device(name))]
+    return ranked[0] if ranked else None
+
+
 def run_campaign(jobs: list[Job], scale: str, root: Path, budget_s: float, slots_per_gpu: int = 1,
                  calibration: list[dict] | None = None, say=print, poll_s: float = 1.0,
-                 start_margin_s: float = 5.0) -> tuple[list[Job], list[dict]]:
+                 start_margin_s: float = 5.0, resume_dir: Path | None = None,
+                 grace_s: float = 60.0, checkpoint_every: int = 0) -> tuple[list[Job], list[dict]]:
     """Run `jobs` inside `budget_s` seconds; return (jobs, calibration).
 
     SIGTERM or SIGINT (a GPU call's time limit, Ctrl-C) ends the campaign as the deadline
@@ -248,8 +292,9 @@ def run_campaign(jobs: list[Job], scale: str, root: Path, budget_s: float, slots
         except ValueError:  # not the main thread: the caller handles signals
             pass
     try:
+        resume = None if resume_dir is None else (Path(resume_dir), grace_s, checkpoint_every)
         return _run_jobs(jobs, scale, root, t0, deadline, slots_per_gpu, calibration, say, poll_s,
-                         start_margin_s)
+                         start_margin_s, resume)
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
@@ -260,8 +305,11 @@ stopped_by: list[str] = []
 
 
 def _run_jobs(jobs, scale, root, t0, deadline, slots_per_gpu, calibration, say, poll_s,
-              start_margin_s):
-    staging = root / scale / ".campaign"
+              start_margin_s, resume=None):
+    # resume: (folder kept between calls, seconds past the deadline before a kill, checkpoint_every)
+    staging = root / scale / ".campaign" if resume is None else resume[0] / scale
+    hard_deadline = deadline + (resume[1] if resume else 0.0)
+    stop_at = None if resume is None else time.time() + (deadline - time.monotonic())
     staging.mkdir(parents=True, exist_ok=True)
     calibration = list(calibration or [])
     free = slots(slots_per_gpu)
@@ -271,11 +319,16 @@ def _run_jobs(jobs, scale, root, t0, deadline, slots_per_gpu, calibration, say, 
 
     def start(job: Job, slot_name: str) -> None:
         out = staging / job.name
-        shutil.rmtree(out, ignore_errors=True)
-        out.mkdir(parents=True)
-        log = open(logs / f"{job.name}.log", "w")
-        proc = subprocess.Popen(job_command(job, scale, out, slots_per_gpu), stdout=log,
-                                stderr=subprocess.STDOUT, start_new_session=True)
+        if resume is None:
+            shutil.rmtree(out, ignore_errors=True)
+        out.mkdir(parents=True, exist_ok=True)
+        log = open(logs / f"{job.name}.log", "a" if resume else "w")
+        env = dict(os.environ)
+        if slot_device(slot_name) is not None:  # the wrapper takes a slot of this GPU only
+            env["CUDA_VISIBLE_DEVICES"] = slot_device(slot_name)
+        command = job_command(job, scale, out, slots_per_gpu, stop_at, resume[2] if resume else 0)
+        proc = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT,
+                                start_new_session=True, env=env)
         log.close()
         job.state, job.started, job.slot = "running", time.monotonic(), slot_name
         running[slot_name] = (job, proc, out)
@@ -298,38 +351,58 @@ def _run_jobs(jobs, scale, root, t0, deadline, slots_per_gpu, calibration, say, 
                 job.reason = "; ".join(problems)
                 if entry is not None:
                     calibration.append(entry)
+            elif resume is not None and proc.returncode == STOPPED_EXIT:
+                job.state = "paused"
+                job.reason = f"checkpointed in {out} at the budget's end; the next call resumes it"
             else:
                 job.state, job.reason = "failed", f"exit status {proc.returncode} (log {logs / job.name}.log)"
-            shutil.rmtree(out, ignore_errors=True)
+            if resume is None or job.state == "done":
+                shutil.rmtree(out, ignore_errors=True)
             say(f"[campaign {job.ended - t0:6.0f}s] {job.state} {job.name} in "
                 f"{job.ended - job.started:.0f} s {job.reason}")
-        # ---- the deadline or a signal: stop what runs, start nothing
-        if now >= deadline or stopped_by:
+        # ---- the deadline or a signal: stop what runs, start nothing (resumable jobs stop
+        # themselves at the deadline; they are killed only `grace_s` after it)
+        if (now >= deadline and not (resume and running)) or now >= hard_deadline or stopped_by:
             why = f"stopped by {stopped_by[0]}" if stopped_by else "still running at the deadline"
             for slot_name, (job, proc, out) in list(running.items()):
                 _stop(proc)
-                shutil.rmtree(out, ignore_errors=True)
+                if resume is None:
+                    shutil.rmtree(out, ignore_errors=True)
                 job.state, job.ended = "killed", time.monotonic()
-                job.reason = f"{why}; its files were deleted"
+                job.reason = (f"{why}; its files were deleted" if resume is None else
+                              f"{why}; its last checkpoint in {out}, if any, is kept for the next call")
                 say(f"[campaign] killed {job.name}: {why}")
             running.clear()
             break
         # ---- start what fits
-        pending = [j for j in jobs if j.state == "pending"]
+        pending = [j for j in jobs if j.state == "pending"] if now < deadline else []
         for job in pending:
             if not free:
                 break
             job.estimate_s = estimate(job, scale, calibration)
             left = deadline - now - start_margin_s
-            if job.estimate_s is None:
-                if running:
-                    continue  # a calibration run starts alone
+            if resume is not None and _adopt_finished(job, scale, staging / job.name, root):
+                job.state, job.reason = "done", "finished in an earlier call; adopted"
+                say(f"[campaign {now - t0:6.0f}s] adopted {job.name}, finished in an earlier call")
+                continue
+            slot_name = pick_slot(free, list(running), alone=job.estimate_s is None)
+            if slot_name is None:
+                continue  # a calibration run starts alone on its GPU
+            first = estimate(job, scale, calibration, chunks=1) if resume is not None else None
+            if resume is not None and first is not None and first > left:
+                job.state = "skipped"  # it could not reach a checkpoint: the next call starts it
+                job.reason = f"compile and first chunk {first:.0f} s > {max(left, 0):.0f} s left"
+                say(f"[campaign {now - t0:6.0f}s] skip {job.name}: {job.reason}")
+                continue
+            if job.estimate_s is None or resume is not None:
+                pass  # a resumable job starts whatever its estimate: it checkpoints and resumes
             elif job.estimate_s > left:
                 job.state = "skipped"
                 job.reason = f"estimate {job.estimate_s:.0f} s > {max(left, 0):.0f} s left"
                 say(f"[campaign {now - t0:6.0f}s] skip {job.name}: {job.reason}")
                 continue
-            start(job, free.pop(0))
+            free.remove(slot_name)
+            start(job, slot_name)
         if not running and not any(j.state == "pending" for j in jobs):
             break
         time.sleep(poll_s)
@@ -337,8 +410,21 @@ def _run_jobs(jobs, scale, root, t0, deadline, slots_per_gpu, calibration, say, 
         if job.state == "pending":
             job.state = "skipped"
             job.reason = f"not started: {'stopped by ' + stopped_by[0] if stopped_by else 'the deadline'}"
-    shutil.rmtree(staging, ignore_errors=True)
+    if resume is None:
+        shutil.rmtree(staging, ignore_errors=True)
     return jobs, calibration
+
+
+def _adopt_finished(job: Job, scale: str, out: Path, root: Path) -> bool:
+    """Whether a resumable job's folder holds its seeds complete already (trained to the end
+    in an earlier call that was cut off before adopting them): then they are adopted."""
+    if not all(RunFolder(out / job.experiment / contracts.seed_dir_name(s),
+                         contracts.Identity(scale, job.experiment, s)).inspect().done for s in job.seeds):
+        return False
+    if adopt(job, scale, out, root):
+        return False
+    shutil.rmtree(out, ignore_errors=True)
+    return True
 
 
 def render_finished(jobs: list[Job], scale: str, root: Path, deadline: float, say=print) -> list[str]:
@@ -447,6 +533,12 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
     p.add_argument("--render", action="store_true",
                    help="render one episode (episode.gif) of each finished experiment inside the budget")
     p.add_argument("--dry-run", action="store_true", help="print the plan and estimates only")
+    p.add_argument("--resume-dir", help="keep unfinished jobs checkpointed here and resume them in "
+                   "the next campaign (a warm GPU machine's /tmp); jobs start whatever their estimate")
+    p.add_argument("--grace-s", type=float, default=60.0,
+                   help="with --resume-dir: seconds past the budget before a job still running is killed")
+    p.add_argument("--checkpoint-every", type=int, default=0,
+                   help="with --resume-dir: also checkpoint every N evaluations (0: only at the budget's end)")
     return p
 
 
@@ -471,6 +563,11 @@ def main(argv: list[str]) -> int:
                         ("--max-archive-mb", args.max_archive_mb)):
         if not value > 0:
             parser.error(f"{flag} must be > 0, got {value}")
+    for flag, value in (("--grace-s", args.grace_s), ("--checkpoint-every", args.checkpoint_every)):
+        if not value >= 0:
+            parser.error(f"{flag} must be >= 0, got {value}")
+    if args.resume_dir is None and (args.checkpoint_every or args.grace_s != 60.0):
+        parser.error("--grace-s and --checkpoint-every are for resumable jobs: give --resume-dir")
     if args.seeds is not None and args.seeds > run_plan.MAX_SEEDS:
         parser.error(f"--seeds must be <= {run_plan.MAX_SEEDS} (seeds per experiment), got {args.seeds}")
     root = Path(args.root)
@@ -494,8 +591,12 @@ def main(argv: list[str]) -> int:
     budget_s = args.budget_minutes * 60
     # With --render, training leaves room for one render (the renders use what is left).
     train_s = budget_s - (RENDER_ESTIMATE_S if args.render else 0.0)
+    say(f"[campaign] slots: {', '.join(slots(args.slots_per_gpu))}"
+        + (f"; resumable jobs in {args.resume_dir}" if args.resume_dir else ""))
     jobs, calibration = run_campaign(jobs, args.scale, root, max(train_s, 0.0),
-                                     args.slots_per_gpu, calibration, say=say)
+                                     args.slots_per_gpu, calibration, say=say,
+                                     resume_dir=Path(args.resume_dir) if args.resume_dir else None,
+                                     grace_s=args.grace_s, checkpoint_every=args.checkpoint_every)
     stopped = list(stopped_by)
     rendered = render_finished(jobs, args.scale, root, t0 + budget_s, say) \
         if args.render and not stopped else []
@@ -503,6 +604,7 @@ def main(argv: list[str]) -> int:
         atomic.atomic_write_json(calibration_path, calibration)
     summary = {"scale": args.scale, "figures": figures, "experiments": names, "stopped_by": stopped,
                "budget_minutes": args.budget_minutes, "slots_per_gpu": args.slots_per_gpu,
+               "slots": slots(args.slots_per_gpu), "resume_dir": args.resume_dir,
                "wall_s": round(time.monotonic() - t0, 1), "notes": notes, "rendered": rendered,
                "jobs": [j.record(t0) for j in jobs], "calibration": calibration}
     packed = pack(jobs, args.scale, root, archive, summary, int(args.max_archive_mb * MiB))
@@ -512,4 +614,7 @@ def main(argv: list[str]) -> int:
         + (f", {len(packed['policies_left_out'])} left out" if packed["policies_left_out"] else "") + ")")
     if stopped:
         return 128 + int(getattr(signal, stopped[0]))
+    if args.resume_dir and not any(j.state == "failed" for j in jobs) \
+            and any(j.state in ("paused", "killed") for j in jobs):
+        return STOPPED_EXIT
     return 0 if all(j.state in ("done", "skipped") for j in jobs) else 1
