@@ -204,3 +204,17 @@ def test_every_backend_names_its_physics_in_the_benchmark_rows():
     for columns in (contracts.BENCH_COLUMNS, contracts.BENCH_ENV_COLUMNS):
         assert columns.index("impl") == columns.index("backend") + 1
         assert {"device", "commit", "warp"} <= set(columns)
+
+
+def test_a_warp_run_records_that_it_is_not_bit_reproducible():
+    """run.json of an mjx_warp run says its reruns differ (repro.driver.training), and names
+    the warp-lang version among the packages."""
+    import typing
+
+    from repro import contracts
+    from repro.driver import training
+
+    assert set(training.NOT_BIT_REPRODUCIBLE) == {"mjx_warp"}
+    assert set(training.NOT_BIT_REPRODUCIBLE) <= set(typing.get_args(contracts.Backend))
+    assert "warp-lang" in training.VERSIONED_PACKAGES
+    assert "warp-lang" in training.package_versions()

@@ -77,7 +77,15 @@ class Stopped(Exception):
         self.chunks = chunks
 
 
-VERSIONED_PACKAGES = ("repro", "jax", "jaxlib", "flax", "optax", "mujoco", "mujoco-mjx", "numpy")
+VERSIONED_PACKAGES = ("repro", "jax", "jaxlib", "flax", "optax", "mujoco", "mujoco-mjx", "warp-lang",
+                      "numpy")
+
+NOT_BIT_REPRODUCIBLE = {
+    "mjx_warp": ("MJX's Warp backend is not bit-deterministic: a rerun of this seed differs "
+                 "(about 1e-6 m in cube positions after one or two decisions, growing as contact "
+                 "dynamics do; docs/gpu.md, 'The Warp backend')"),
+}
+"""Backends whose reruns of one seed are not bit-identical: run.json says so ("reproducibility")."""
 
 
 def print_to_stderr(line: str) -> None:
@@ -349,7 +357,7 @@ def _train(request, folders: dict[int, RunFolder], say, checkpoint_every: int, f
     ckpt_hash, code_history = _resume(request, folders[seeds[0]], wanted, code,
                                       bool(checkpoint_every) or stop_at is not None,
                                       force, allow_code_change)
-    agent, _ = make_agent(resolved)
+    agent, agent_config = make_agent(resolved)
     program = (multiseed.group_program(agent, seeds) if request.batched
                else multiseed.one_seed_program(agent, seeds[0]))
     num_evals = agent.num_chunks + 1
@@ -385,6 +393,8 @@ def _train(request, folders: dict[int, RunFolder], say, checkpoint_every: int, f
                   "device": device_info(), "state_bytes": state_bytes(agent)}
     if len(code_history) > 1:
         provenance["code_history"] = code_history
+    if agent_config.task.backend in NOT_BIT_REPRODUCIBLE:
+        provenance["reproducibility"] = NOT_BIT_REPRODUCIBLE[agent_config.task.backend]
     chunk_times: list[float] = []
     eval_times: list[float] = []
 
