@@ -6,8 +6,9 @@ The commands are the README's own: the lines of its shell blocks between
 `<!-- newcomer:begin -->` and `<!-- newcomer:end -->` (comments dropped), run one after
 another in one shell (so `. .venv/bin/activate` holds for the rest). Two changes only:
 the fast tier's `pytest` stops at its first failure (`-x`; this test is slow, so the fast
-tier leaves it out), and a command with a scale placeholder (`scale=<scale>` or
-`scale=SCALE`) runs once per committed scale. Every committed scale (one whose run folders
+tier leaves it out) and runs the tests that read the committed tree (`TREE_TESTS`; all of
+it with REPRO_NEWCOMER_FULL_TIER=1), and a command with a scale placeholder
+(`scale=<scale>` or `scale=SCALE`) runs once per committed scale. Every committed scale (one whose run folders
 git tracks) is then rebuilt with `train=false` if the README did not already do so.
 
     pytest -q -m slow tests/test_newcomer.py      # about 10 minutes on 2 cores
@@ -27,7 +28,15 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 BEGIN, END = "<!-- newcomer:begin -->", "<!-- newcomer:end -->"
 PLACEHOLDER = re.compile(r"scale=(<scale>|SCALE|<s>)")
-STEP_TIMEOUT_S = 900
+TREE_TESTS = "committed or readme or docs or generated or current or gitignore or status"
+"""The fast tier's tests the newcomer test runs by default (`pytest -k`): those that compare
+committed files with what they are generated from, or read the work tree (the kind the
+main command broke: issue 40's item 3). The whole fast tier takes 10-20 minutes on 2 cores,
+more than this test's budget; REPRO_NEWCOMER_FULL_TIER=1 runs all of it."""
+
+FULL_TIER = os.environ.get("REPRO_NEWCOMER_FULL_TIER") == "1"
+
+STEP_TIMEOUT_S = 1800
 """The most one command may take (the install is the longest: about 2 minutes)."""
 
 
@@ -67,10 +76,11 @@ def committed_scales(root: Path) -> list[str]:
     return [s for s in SCALES if s in found]
 
 
-def plan(commands: list[str], scales: list[str]) -> list[str]:
+def plan(commands: list[str], scales: list[str], full_tier: bool = FULL_TIER) -> list[str]:
     """The steps the test runs: the README's commands (a scale placeholder expanded per
-    committed scale, `-x` added to pytest), then a train=false rebuild of each committed
-    scale the README did not rebuild."""
+    committed scale; pytest stops at its first failure, `-x`, and runs `TREE_TESTS` unless
+    `full_tier`), then a train=false rebuild of each committed scale the README did not
+    rebuild."""
     steps = []
     for command in commands:
         if PLACEHOLDER.search(command):
@@ -78,7 +88,7 @@ def plan(commands: list[str], scales: list[str]) -> list[str]:
             continue
         words = shlex.split(command)
         if words and (words[0] == "pytest" or words[:3] == ["python", "-m", "pytest"]):
-            command += " -x"
+            command += " -x" + ("" if full_tier else f" -k {shlex.quote(TREE_TESTS)}")
         steps.append(command)
     rebuilt = {m.group(1) for c in steps if "train=false" in c for m in [re.search(r"scale=(\w+)", c)] if m}
     steps += [f"snakemake --cores 2 --config scale={s} train=false" for s in scales if s not in rebuilt]
@@ -88,8 +98,10 @@ def plan(commands: list[str], scales: list[str]) -> list[str]:
 def test_readme_commands_are_read_in_order():
     text = f"intro\n{BEGIN}\n```bash\npython3 -m venv .venv   # make it\n# a comment\n\nsnakemake x\n```\n{END}\n"
     assert readme_commands(text) == ["python3 -m venv .venv", "snakemake x"]
+    assert plan(["pytest -q -m \"not slow\""], ["cpu"], full_tier=False)[0] == (
+        f"pytest -q -m \"not slow\" -x -k '{TREE_TESTS}'")
     assert plan(["pytest -q -m \"not slow\"", "snakemake --cores 2 --config scale=<scale> train=false"],
-                ["cpu", "gpu"]) == ["pytest -q -m \"not slow\" -x",
+                ["cpu", "gpu"], full_tier=True) == ["pytest -q -m \"not slow\" -x",
                                     "snakemake --cores 2 --config scale=cpu train=false",
                                     "snakemake --cores 2 --config scale=gpu train=false"]
     assert plan(["snakemake --cores 2 --config scale=cpu train=false"], ["cpu", "gpu"])[-1] == \
