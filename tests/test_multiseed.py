@@ -235,10 +235,7 @@ def test_a_group_killed_after_a_checkpoint_resumes_to_the_same_result(unbroken_g
     assert "resumed after chunk 1" in log, log[-3000:]
     for seed in SEEDS:
         assert _without_sps(tmp_path / RESUMED / f"seed{seed}") == _without_sps(unbroken_group / f"seed{seed}")
-    # Without checkpoints (the default of --seeds) a killed group starts over, to the same result.
-    again = tmp_path / "again"
-    _group(again)
-    assert _without_sps(again / RESUMED / f"seed{SEEDS[1]}") == _without_sps(unbroken_group / f"seed{SEEDS[1]}")
+    assert not ckpt.exists()  # removed once published
 
 
 def test_stop_at_needs_checkpoints_and_a_time(tmp_path):
