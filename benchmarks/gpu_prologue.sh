@@ -5,7 +5,7 @@
 #          GPU call; smoke in the CPU rehearsal (tests/test_gpu_rehearsal.py), which runs
 #          the very same commands with the smoke scale's batches
 OUT=${OUT:-gpu_out}; SCALE=${SCALE:-gpu}; mkdir -p $OUT/logs
-case $SCALE in smoke|gpu|paper) ;; *) echo "SCALE=$SCALE: allowed smoke, gpu, paper" >&2; exit 2;; esac
+case $SCALE in smoke|gpu|gpu8|paper) ;; *) echo "SCALE=$SCALE: allowed smoke, gpu, gpu8, paper" >&2; exit 2;; esac
 # A warm machine keeps /tmp between calls: wheels installed there by an earlier call (or
 # warp-lang joined by benchmarks/warp_transport.sh) serve a snapshot made without .whl/.
 if [ -d /tmp/site ] && ! python3 -c "import mujoco.mjx, flax" 2>/dev/null \
