@@ -55,6 +55,22 @@ def write_smoke_run(root, experiment, seed, steps=None, reward_last=0.5, named_s
     return folder
 
 
+def kill_once_written(command: list[str], env: dict, path: Path, timeout_s: float = 1800) -> tuple[int, str]:
+    """Start `command`, SIGKILL it as soon as `path` exists (a run's first checkpoint: what a
+    preemption does); (its exit status, its stderr). A run that ends first is not killed."""
+    import signal
+    import time
+
+    proc = subprocess.Popen(command, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + timeout_s
+    while not path.exists() and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.02)
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGKILL)
+    _, stderr = proc.communicate()
+    return proc.returncode, stderr
+
+
 def copy_workflow(dest: Path) -> Path:
     """A copy of the workflow files in `dest` whose .jax_cache/ is a link to the
     repository's, so that its train jobs load the programs the suite compiled already (the

@@ -13,7 +13,6 @@ import shutil
 import signal
 import subprocess
 import sys
-import time
 import warnings
 
 import flax.struct
@@ -26,6 +25,8 @@ import pytest
 from repro.runs import checkpoint, formats
 from repro import contracts
 from repro.runs.checkpoint import CheckpointWarning
+
+from helpers import kill_once_written
 
 
 @flax.struct.dataclass
@@ -290,17 +291,10 @@ def _finish(experiment: str, out, env) -> str:
 
 def _kill_after_first_checkpoint(experiment: str, out, env) -> None:
     ckpt = out / formats.CHECKPOINT_NAME
-    proc = subprocess.Popen(_train_command(experiment, out), env=env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 1800
-    while not ckpt.exists() and proc.poll() is None and time.monotonic() < deadline:
-        time.sleep(0.02)
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGKILL)
-    _, stderr = proc.communicate()
-    assert proc.returncode == -signal.SIGKILL, (
+    returncode, stderr = kill_once_written(_train_command(experiment, out), env, ckpt)
+    assert returncode == -signal.SIGKILL, (
         f"the run was to be killed after its first checkpoint, but it ended with status "
-        f"{proc.returncode} (checkpoint {'seen' if ckpt.exists() else 'never written'})\n{stderr[-3000:]}"
+        f"{returncode} (checkpoint {'seen' if ckpt.exists() else 'never written'})\n{stderr[-3000:]}"
     )
     assert ckpt.exists()
 

@@ -19,6 +19,7 @@ import math
 import pytest
 
 import smoke_runs
+from helpers import kill_once_written
 from repro import contracts
 from repro.agents import evaluation
 from repro.registry import experiments
@@ -222,15 +223,9 @@ def test_a_group_stopped_at_its_deadline_resumes_to_the_same_result(unbroken_gro
 
 def test_a_group_killed_after_a_checkpoint_resumes_to_the_same_result(unbroken_group, tmp_path):
     ckpt = tmp_path / RESUMED / f"seed{SEEDS[0]}" / formats.CHECKPOINT_NAME
-    proc = subprocess.Popen(_group_command(tmp_path, "--checkpoint-every", "1"), env=_train_env(),
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 1800
-    while not ckpt.exists() and proc.poll() is None and time.monotonic() < deadline:
-        time.sleep(0.02)
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGKILL)
-    _, stderr = proc.communicate()
-    assert proc.returncode == -signal.SIGKILL, (proc.returncode, stderr[-3000:])
+    returncode, stderr = kill_once_written(_group_command(tmp_path, "--checkpoint-every", "1"),
+                                           _train_env(), ckpt)
+    assert returncode == -signal.SIGKILL, (returncode, stderr[-3000:])
     log = _group(tmp_path, "--checkpoint-every", "1")
     assert "resumed after chunk 1" in log, log[-3000:]
     for seed in SEEDS:
