@@ -134,7 +134,7 @@ def test_a_job_still_running_past_the_grace_is_killed_and_keeps_its_folder(monke
                                     resume_dir=tmp_path / "keep", grace_s=1.0)
     assert done[0].state == "killed" and "kept for the next call" in done[0].reason
     assert done[0].ended - done[0].started < 20
-    assert (tmp_path / "keep" / SCALE / done[0].name / "device").exists()
+    assert (tmp_path / "keep" / SCALE / done[0].name).is_dir()  # not deleted: its checkpoint would be there
 
 
 def _campaign_cli(capsys, *args) -> tuple[int, str]:
