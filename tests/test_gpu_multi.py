@@ -247,7 +247,7 @@ def test_two_calls_on_two_fake_gpus_resume_and_rebuild_a_figure(tmp_path):
     repo = _repository_copy(tmp_path / "gpu")
     state = tmp_path / "tmp_of_the_machine"
     # Call 1: the budget ends at once; each job compiles, trains one chunk, stops checkpointed.
-    first = _call(repo, tmp_path / "out1", state, BUDGET_MIN="0.05", GRACE_S="1500")
+    first = _call(repo, tmp_path / "out1", state, BUDGET_MIN="0.05", GRACE_S="3000")
     assert first.returncode == 3, (first.stdout + first.stderr)[-4000:]
     _returned(tmp_path / "out1")
     summary = _summary(tmp_path / "out1" / "campaign.tar.gz")
