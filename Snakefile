@@ -113,3 +113,4 @@ rule all:
         [f"figures/{SCALE}/{f}.pdf" if f != "fig2" else "figures/fig2.pdf" for f in WANTED],
         contracts.provenance_csv(SCALE),
         [contracts.claims_csv(SCALE)] if CHECK else [],
+        EPISODES,

@@ -1058,8 +1058,8 @@ def with_family(verdicts: list[Verdict], rule: Rule = RULE) -> list[Verdict]:
     name, m = METHOD_NAMES[rule.multiplicity], len(members)
     for v, new, qi, qci in zip(members, out, q, qc):
         v.p_holm = float(qi)
-        tail = (f"{name} over the {m} directional claims of this run: adjusted p = {qi:.3g}"
-                f" (of CONTRADICTED {qci:.3g})")
+        tail = (f"{name} over the {m} directional claims of this run: adjusted p = {qi:.3g} "
+                f"for the claim, {qci:.3g} for its opposite")
         if new != v.verdict:
             v.reason = (f"{v.verdict} at the per-claim level, {new} after {tail} at {rule.alpha:g}; "
                         f"per-claim: {v.reason}")

@@ -234,7 +234,8 @@ def test_every_registry_config_is_inside_the_set_ranges():
     for name in registry.AGENTS:
         fields = set(config.settable_names(registry.get(name).config_class))  # the task's too
         assert {"num_cubes", "auto_reset", "width"} <= fields
-        assert fields <= set(config.RANGES), f"fields of {name} without a range: {fields - set(config.RANGES)}"
+        ranged = set(config.RANGES) | set(getattr(registry.get(name).config_class, "field_ranges", {}))
+        assert fields <= ranged, f"fields of {name} without a range: {fields - ranged}"
     for experiment in experiments.EXPERIMENTS:
         for scale in experiments.SCALES:
             assert config.set_problems(config.resolve(experiment, scale).agent) == [], (experiment, scale)
@@ -492,7 +493,7 @@ def test_sigterm_stops_the_children_adopts_and_packs(tmp_path, monkeypatch):
     pids = tmp_path / "pids"
     pids.mkdir()
 
-    def command(job, scale, staging, slots_per_gpu):
+    def command(job, scale, staging, slots_per_gpu, *_resume):  # stop_at, resume chunks
         config = run_config.resolve(job.experiment, scale).to_dict()
         return [sys.executable, "-c", FAKE_JOB, str(staging), job.experiment,
                 str(pids / job.experiment), json.dumps(config)]

@@ -26,6 +26,10 @@ ALLOWED_LOCAL = {
     ("repro.runs.folder", "repro.runs.checkpoint"),
     # An optional dependency (an .mp4 needs imageio with ffmpeg; a .gif only pillow).
     ("repro.driver.policy", "imageio.v3"),
+    # MJX's Warp implementation is optional (the `warp` extra, a CUDA machine): the module
+    # checks it imports, and reads its types, only when a task asks for backend mjx_warp.
+    ("repro.stacking.warp", "warp"), ("repro.stacking.warp", "mujoco.mjx.warp"),
+    ("repro.stacking.warp", "mujoco.mjx.third_party.mujoco_warp._src.types"),
 }
 """(module, imported) pairs allowed inside a function."""
 

@@ -194,6 +194,9 @@ def test_a_config_of_the_layout_before_tasks_reads_as_today(name, scale):
 COMMITTED = sorted((Path(__file__).resolve().parents[1] / "results").glob("cpu*/runs/*/seed*/run.json"))
 
 
+PPO_FIELDS_OF_ISSUE_42 = ("loss_normalizer", "input_clip")
+
+
 @pytest.mark.skipif(not COMMITTED, reason="no committed cpu-scale runs")
 def test_the_committed_runs_read_as_their_registry_config():
     """The committed CPU runs (some recorded the layout before the task was one value) each
@@ -205,7 +208,12 @@ def test_the_committed_runs_read_as_their_registry_config():
         recorded = run_config.RunConfig.from_dict(record["config"])
         assert (recorded.experiment, recorded.agent) == (cfg.experiment, cfg.agent), path
         wanted = formats.fingerprint(cfg.to_dict(), record["seed"])
-        assert formats.config_diff(formats.record_fingerprint(record), wanted) == [], path
+        diff = formats.config_diff(formats.record_fingerprint(record), wanted)
+        # PPO runs trained before issue 42 record neither field: they ran with the old
+        # behaviour (the updated normaliser, no input clip), which their run.json keeps saying.
+        older = [d for d in diff if record["agent"] == "ppo"
+                 and any(d.startswith(f"agent.{k} <absent>") for k in PPO_FIELDS_OF_ISSUE_42)]
+        assert [d for d in diff if d not in older] == [], path
         assert done_rule.inspect_run(path.parent).state == "complete", path
 
 

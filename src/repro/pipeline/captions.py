@@ -17,7 +17,7 @@ import re
 from pathlib import Path
 
 from repro import contracts
-from repro.registry.experiments import get_scale
+from repro.registry.experiments import SCALES, get_scale
 from repro.registry.figures import SPECS, get
 
 CAPTIONS: dict[str, str] = {name: spec.caption for name, spec in SPECS.items()}
@@ -72,8 +72,6 @@ def verdict_summary(scale: str, root: str | os.PathLike = contracts.RESULTS) -> 
 
 def other_scales(scale: str, root: str | os.PathLike = contracts.RESULTS) -> str:
     """One line per other scale with a claims.md summary: its counts and where to read them."""
-    from repro.registry.experiments import SCALES
-
     lines = []
     for other in SCALES:
         path = Path(contracts.claims_csv(other, root)).with_suffix(".md")
