@@ -74,6 +74,11 @@ class PointEnv:
     def _metrics(self, x, goal):
         return goal_metrics(jnp.abs(x - goal[0]), 0.1, 0.3)
 
+    @staticmethod
+    def merge_data(cond, a, b):
+        """`a` where `cond`, else `b` (the stacking env's `merge_data`, for this plain Data)."""
+        return jax.tree.map(lambda x, y: jnp.where(cond, x, y), a, b)
+
     def reset(self, key):
         kx, kg = jax.random.split(key)
         x = jax.random.uniform(kx, (), minval=-1.0, maxval=1.0)
@@ -108,6 +113,8 @@ class LineEnv:
 
     def __init__(self, episode_length: int = 6, bound: float = 2.0):
         self.episode_length, self.bound = episode_length, bound
+
+    merge_data = staticmethod(PointEnv.merge_data)
 
     def _metrics(self, x, goal):
         return goal_metrics(jnp.abs(x - goal[0]), 0.1, 0.3)
@@ -148,6 +155,8 @@ class CubeStandIn:
     goal; episodes of `episode_length` decisions, never terminal. Starts and goals are
     uniform in [-0.2, 0.2]. The defaults are one cube with the real task's sizes and
     8-decision episodes."""
+
+    merge_data = staticmethod(PointEnv.merge_data)
 
     def __init__(self, num_cubes: int = 1, observation_size: int = 14, goal_size: int = 3,
                  action_size: int = 5, episode_length: int = 8, raw_steps_per_decision: int = 1):

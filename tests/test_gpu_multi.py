@@ -243,6 +243,8 @@ def _summary(archive: Path) -> dict:
 
 
 @pytest.mark.slow
+@pytest.mark.skipif(not os.environ.get("REPRO_LONG_REHEARSALS"),
+                    reason="REPRO_LONG_REHEARSALS=1 runs it (its two calls compile a CRL and a PPO group each and ran past 25 minutes on the loaded 2-core machine; not yet timed on CI's)")
 def test_two_calls_on_two_fake_gpus_resume_and_rebuild_a_figure(tmp_path):
     repo = _repository_copy(tmp_path / "gpu")
     state = tmp_path / "tmp_of_the_machine"

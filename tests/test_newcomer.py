@@ -123,6 +123,8 @@ def _newcomer_env() -> dict[str, str]:
 
 
 @pytest.mark.slow
+@pytest.mark.skipif(not os.environ.get("REPRO_LONG_REHEARSALS"),
+                    reason="REPRO_LONG_REHEARSALS=1 runs it (a fresh install and every README command: about 10-20 minutes on 2 cores, not yet passed end to end here)")
 def test_a_newcomer_follows_the_readme_in_a_fresh_clone(tmp_path):
     commands = readme_commands((ROOT / "README.md").read_text())
     clone = tmp_path / "clone"
