@@ -10,6 +10,10 @@ from repro.pipeline.captions import REPORT_KEY, landing, quiet_missing_metadata
 from repro.pipeline.cluster import slurm_notice
 
 config[REPORT_KEY] = landing(SCALE)
+if config["check"] and Path("paper_checks/__main__.py").exists():  # whether each claim's definition was committed before its runs (git history)
+    from paper_checks.preregistration import report_text as _preregistration
+
+    config[REPORT_KEY]["preregistration"] = _preregistration(SCALE)
 quiet_missing_metadata()
 
 # `snakemake --profile slurm` (and its dry run) says where the training jobs go: partition,
