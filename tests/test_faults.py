@@ -288,7 +288,7 @@ def test_diverged_seed_is_named_in_provenance_and_figure(tmp_path):
     table = aggregate.figure_table("fig5", folders)
     fig, record = plots.draw_training_figure("fig5", table, SCALE)
     assert record["diverged"] == ["crl_4c_pd5 seed 1"]
-    assert "diverged, last finite value carried: crl_4c_pd5 seed 1" in fig._suptitle.get_text()
+    assert "diverged or numeric fault, last value before it carried: crl_4c_pd5 seed 1" in fig._suptitle.get_text()
     row = provenance.provenance_row(SCALE, "crl_4c_pd5", 1, root=str(tmp_path / "results"))
     assert row["status"] == "done" and row["diverged"] == "diverged at env_steps 2,000 (non-finite reward)"
 

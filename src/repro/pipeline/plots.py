@@ -401,7 +401,13 @@ def draw_training_figure(figure: str, table: pd.DataFrame, scale: str = "", runs
     if absent:
         subtitle += "\nno runs yet: " + absent
     if notes:
-        subtitle += "\ndiverged, last finite value carried: " + ", ".join(notes)
+        by_arm: dict[str, list[str]] = {}
+        for note in notes:  # "ppo_2c_pd5 seed 0" -> ppo_2c_pd5: seeds 0, 1, 2 (one line per figure)
+            arm, _, seed = note.rpartition(" seed ")
+            by_arm.setdefault(arm or note, []).append(seed)
+        subtitle += ("\ndiverged or numeric fault, last value before it carried: "
+                     + "; ".join(f"{arm} seed{'s' if len(k) > 1 else ''} {', '.join(k)}"
+                                 for arm, k in by_arm.items()))
     record["diverged"] = list(notes)
     record["footer"] = footer(figure, scale, drawn_seeds, runs_root, seeds)
     foot = _wrap(record["footer"], int(fig.get_figwidth() * 15))
