@@ -10,7 +10,9 @@ from repro.pipeline.captions import REPORT_KEY, landing, quiet_missing_metadata
 from repro.pipeline.cluster import slurm_notice
 
 config[REPORT_KEY] = landing(SCALE)
-if config["check"] and Path("paper_checks/__main__.py").exists():  # whether each claim's definition was committed before its runs (git history)
+# Whether each claim's definition came before its runs: about 250 git calls, so only when
+# this invocation writes the report (the landing page is all that reads it).
+if "--report" in sys.argv and config["check"] and Path("paper_checks/__main__.py").exists():
     from paper_checks.preregistration import report_text as _preregistration
 
     config[REPORT_KEY]["preregistration"] = _preregistration(SCALE)
