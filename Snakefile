@@ -16,8 +16,8 @@ from snakemake.utils import min_version, validate
 
 from repro import contracts
 from repro.pipeline import run_plan
-from repro.registry.experiments import (EXPERIMENTS, FIGURES, SCALES, figure_at, figure_names,
-                                        figures_for, get_scale)
+from repro.registry.experiments import (EXPERIMENTS, FIGURES, SCALES, configured_figure, figure_at,
+                                        figure_names, figures_for, get_scale)
 from repro.pipeline.captions import caption, section
 
 min_version("9.27")
@@ -42,7 +42,7 @@ if config["train"] is None:  # the scale's default: committed scales build from 
 if config["figures"] is None:  # the scale's own figures (the cpu scale names its two)
     config["figures"] = figures_for(SCALE)
 try:  # a paper figure's name stands for the scale's analogue (cpu3: fig6 -> cpu3_fig6)
-    config["figures"] = list(dict.fromkeys(figure_at(SCALE, f) for f in config["figures"]))
+    config["figures"] = list(dict.fromkeys(configured_figure(SCALE, f) for f in config["figures"]))
 except ValueError as err:
     raise WorkflowError(f"config figures: {err}") from None
 SEEDS = config["seeds"]

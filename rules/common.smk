@@ -7,10 +7,12 @@ TRAIN_STAMP = "logs/{scale}/train/{experiment}/seed{seed}.trained"
 
 
 def planned_figure(figure, scale):
-    """Stop, naming the scale's figures, when `figure` is not one of them (before any job)."""
-    if figure not in figures_for(scale) and figure != "fig2":
+    """Stop, naming the scale's figures, when `figure` is not one of them nor named by the
+    config's `figures` list at the config's scale (before any job)."""
+    planned = figures_for(scale) + (config["figures"] if scale == SCALE else [])
+    if figure not in planned and figure != "fig2":
         raise WorkflowError(f"scale {scale!r} does not plan figure {figure!r}; its figures: "
-                            f"{', '.join(figures_for(scale))}")
+                            f"{', '.join(dict.fromkeys(planned))}")
 
 
 def has_done_run(figure, scale):
@@ -70,3 +72,17 @@ def announce(scale):
         if status.done and status.diverged:
             print(f"results/{scale}: DIVERGED {experiment} seed {seed} "
                   f"{status.diverged.describe()}", file=sys.stderr)
+
+
+def figure_of_config_scale_input(wc):
+    """figures/<scale>/<the scale's figure for the name asked>.pdf (cpu3: fig6 -> cpu3_fig6)."""
+    try:
+        return f"figures/{SCALE}/{figure_at(SCALE, wc.figure)}.pdf"
+    except ValueError as err:
+        raise WorkflowError(str(err)) from None
+
+
+def unknown_figure_input(wc):
+    raise WorkflowError(f"no figure {wc.name!r}: figures/<name>.pdf takes one of "
+                        f"{', '.join(figure_names(SCALE))} (scale {SCALE}; another scale: "
+                        "--config scale=...)")

@@ -54,14 +54,6 @@ rule fig2:
         "--curves {output.curves} > {log} 2>&1 || (cat {log} >&2; exit 1)"
 
 
-def figure_of_config_scale(wc):
-    """figures/<scale>/<the scale's figure for the name asked>.pdf (cpu3: fig6 -> cpu3_fig6)."""
-    try:
-        return f"figures/{SCALE}/{figure_at(SCALE, wc.figure)}.pdf"
-    except ValueError as err:
-        raise WorkflowError(str(err)) from None
-
-
 # figures/figN.pdf: the figure of the config's scale under the short name that
 # `snakemake figures/fig6.pdf` asks for: the figure itself, or the scale's analogue of the
 # paper's Figure N (`Figure.analogue_of`). figures/figN.scale records which scale the copy
@@ -69,7 +61,7 @@ def figure_of_config_scale(wc):
 # `scale` always redraws it, whatever the rerun triggers.
 rule figure_of_config_scale:
     input:
-        figure_of_config_scale,
+        figure_of_config_scale_input,
     output:
         pdf="figures/{figure}.pdf",
         scale="figures/{figure}.scale",
@@ -85,22 +77,17 @@ rule figure_of_config_scale:
         "(cp {input} {output.pdf} && echo {params.scale} > {output.scale}) > {log} 2>&1"
 
 
-
-def unknown_figure(wc):
-    raise WorkflowError(f"no figure {wc.name!r}: figures/<name>.pdf takes one of "
-                        f"{', '.join(figure_names(SCALE))} (scale {SCALE}; another scale: "
-                        "--config scale=...)")
-
-
 # Any other figures/<name>.pdf: stop while the DAG is built, naming the figures there are.
 rule unknown_figure:
     input:
-        unknown_figure,
+        unknown_figure_input,
     output:
         "figures/{name}.pdf",
     wildcard_constraints:
         name="(?!(" + "|".join(FIGURES) + r"|fig2)\.pdf$)[^/]+",
     log:
         "logs/plot/{name}.unknown.log",
+    conda:
+        "../envs/repro.yaml"
     shell:
         "exit 1"

@@ -50,6 +50,14 @@ single run are bit-identical until the first gradient step, the parameters then 
 1e-7 apart at its first decision, grow to 1e-5 and, in one environment, to 0.34 by the 16th;
 the first-chunk reward then differs by about 0.25% (22.77 vs 22.83). A wrong key or seed
 changes it at order one (the two seeds' rewards are compared below)."""
+FIRST_CHUNK_ABS = 1e-3
+"""The first chunk may also be this far apart in absolute terms. Its columns agree to
+about 1e-4 absolute (measured, smoke CRL seed 1: critic and actor losses 9e-5, entropy 3.6e-4,
+logsumexp 9e-5, shortcut accuracy 3.7e-4), which is 2e-5 relative for the losses (near 4.5)
+but 0.3-0.4% for the columns whose values sit near zero: `entropy` (-0.098, the near-cancelling
+sum of a Gaussian and a tanh-Jacobian term, each of order the action dimension) and
+`logsumexp` (0.028, a mean of squares of near-zero numbers). The two seeds' first-chunk
+entropies differ by 2.2 (checked below)."""
 RATES = ("success", "easy_success")
 COMPARED = 1
 """The seed compared with its single-seed run. At seed 0 the smoke PPO run's first chunk
@@ -115,7 +123,7 @@ def test_vmapped_seed_equals_its_single_seed_run(group_and_single):
                 assert abs(x - y) <= 1.0 / EPISODES + 1e-9, where
             elif index == 1:
                 rel = FIRST_EVAL_REL if column in evaluation.METRICS else FIRST_CHUNK_REL
-                assert x == pytest.approx(y, rel=rel, abs=1e-6), where
+                assert x == pytest.approx(y, rel=rel, abs=FIRST_CHUNK_ABS), where
             else:
                 assert x == pytest.approx(y, rel=LATER_REL, abs=LATER_ABS), where
     # The two seeds of the group are different runs.
@@ -123,6 +131,8 @@ def test_vmapped_seed_equals_its_single_seed_run(group_and_single):
     assert [r["reward"] for r in other] != [r["reward"] for r in vmapped_rows]
     first = float(single_rows[1]["reward"])  # and the tolerance tells them apart
     assert abs(float(other[1]["reward"]) - first) > FIRST_EVAL_REL * abs(first), (other[1], single_rows[1])
+    entropies = float(other[1]["entropy"]), float(single_rows[1]["entropy"])
+    assert abs(entropies[0] - entropies[1]) > 100 * FIRST_CHUNK_ABS, entropies  # so does entropy's
 
 
 def test_vmapped_folders_are_ordinary_run_folders(group_and_single):

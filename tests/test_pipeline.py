@@ -141,6 +141,26 @@ def test_a_figure_the_scale_cannot_draw_stops_before_any_job(tmp_path, target, w
     assert not list((work / "figures").rglob("*.pdf")) if (work / "figures").exists() else True
 
 
+def test_the_config_figures_list_names_any_figure_and_refuses_unknown_ones(tmp_path):
+    """`figures=[...]` names a figure outright, planned at the scale or not (the end-to-end
+    test trains cpu_controls' three arms at smoke budgets); a paper figure's name still
+    stands for the scale's analogue; a name no figure has stops (config/schema.yaml), listing
+    every figure."""
+    work = copy_workflow(tmp_path / "w")
+    result = snakemake(work, "-n", "--config", "scale=smoke", "seeds=1", "figures=[cpu_controls]")
+    assert result.returncode == 0, result.stderr + result.stdout
+    assert planned_train_jobs(result.stdout) == sorted(
+        ("smoke", e, s) for e, s in planned_runs(["cpu_controls"], "smoke", seeds=1))
+    assert "figures/smoke/cpu_controls.pdf" in result.stdout
+    analogue = snakemake(work, "-n", "--config", "figures=[fig6]")
+    assert analogue.returncode == 0, analogue.stderr  # (the copy has no runs: left out by name)
+    assert "left out (no complete run at scale cpu3" in analogue.stderr and "cpu3_fig6" in analogue.stderr
+    unknown = snakemake(work, "-n", "--config", "figures=[fig9]")
+    assert unknown.returncode != 0
+    message = unknown.stdout + unknown.stderr
+    assert "'fig9' is not one of" in message and "cpu_controls" in message
+
+
 def test_the_default_target_leaves_out_figures_of_no_run(tmp_path):
     work = copy_workflow(tmp_path / "w")
     assert _committed_cpu3_runs(work, "cpu3_fig1", only=["ppo_3c_pd5"])

@@ -27,9 +27,12 @@ from repro.registry import config as run_config
 pytestmark = pytest.mark.slow
 
 TIMING = set(contracts.TIMING_COLUMNS)
-PPO_COLUMNS = ["approx_kl", "clip_fraction", "entropy", "nonfinite_episodes", "policy_loss",
-               "terminated_episodes",
-               "total_loss", "train_reward", "value_loss"]
+PPO_COLUMNS = ["approx_kl", "clip_fraction", "entropy", "max_abs_input", "max_abs_log_ratio",
+               "nonfinite_episodes", "numeric_fault", "policy_loss", "start_approx_kl",
+               "start_clip_fraction", "terminated_episodes", "total_loss", "train_reward",
+               "value_loss"]
+"""#42's diagnostics (max_abs_input, max_abs_log_ratio, numeric_fault, start_*) beside the
+losses: docs/agents_reference.md says what each one measures."""
 
 
 def read_csv(path) -> tuple[list[str], list[dict]]:

@@ -536,6 +536,19 @@ def figure_at(scale: str, name: str) -> str:
                      f"every figure: {', '.join(ALL_FIGURES)})")
 
 
+def configured_figure(scale: str, name: str) -> str:
+    """A name of the config's `figures` list at `scale`: the scale's figure for it
+    (`figure_at`), else any figure of the registry by its own name (the config names it
+    outright: `--config scale=smoke figures=[cpu_controls]` trains that figure's arms at smoke
+    budgets). Only a name no figure has is a ValueError, listing the allowed ones."""
+    try:
+        return figure_at(scale, name)
+    except ValueError:
+        if name in ALL_FIGURES:
+            return name
+        raise
+
+
 def figure_names(scale: str) -> list[str]:
     """The names `figure_at` takes at `scale`: its figures and the paper figures they stand for."""
     planned = figures_for(scale)
