@@ -206,7 +206,11 @@ def test_the_committed_runs_read_as_their_registry_config():
         record = json.loads(path.read_text())
         cfg = run_config.resolve(record["experiment"], record["scale"])
         recorded = run_config.RunConfig.from_dict(record["config"])
-        assert (recorded.experiment, recorded.agent) == (cfg.experiment, cfg.agent), path
+        agent = cfg.agent
+        if set(PPO_FIELDS_OF_ISSUE_42).isdisjoint(record["config"]["agent"]) and record["agent"] == "ppo":
+            # recorded before issue 42: read back as what it ran, the authors' order unclipped
+            agent = dataclasses.replace(agent, loss_normalizer="updated", input_clip=None)
+        assert (recorded.experiment, recorded.agent) == (cfg.experiment, agent), path
         wanted = formats.fingerprint(cfg.to_dict(), record["seed"])
         diff = formats.config_diff(formats.record_fingerprint(record), wanted)
         # PPO runs trained before issue 42 record neither field: they ran with the old
@@ -215,6 +219,24 @@ def test_the_committed_runs_read_as_their_registry_config():
                  and any(d.startswith(f"agent.{k} <absent>") for k in PPO_FIELDS_OF_ISSUE_42)]
         assert [d for d in diff if d not in older] == [], path
         assert done_rule.inspect_run(path.parent).state == "complete", path
+
+
+def test_a_record_from_before_a_field_reads_back_as_what_its_run_ran():
+    """A whole PPO record without issue 42's fields ran the authors' order, unclipped: it
+    reads back so (the kept policy then replays as trained), not with today's defaults; a
+    partial config (a test's) still takes today's defaults for what it leaves out."""
+    record = run_config.resolve("ppo_3c_pd5", "cpu3").to_dict()
+    assert run_config.RunConfig.from_dict(record).agent.input_clip == 10.0  # today's default
+    for key in PPO_FIELDS_OF_ISSUE_42:
+        del record["agent"][key]
+    old = run_config.RunConfig.from_dict(record).agent
+    assert (old.loss_normalizer, old.input_clip) == ("updated", None)
+    partial = {**record, "agent": {"num_envs": 64, "task": record["agent"]["task"]}}
+    today = run_config.RunConfig.from_dict(partial).agent
+    assert (today.num_envs, today.loss_normalizer, today.input_clip) == (64, "rollout", 10.0)
+    crl = run_config.resolve("crl_3c_pd5", "cpu3").to_dict()
+    del crl["agent"]["entropy_cost"]  # CRL lists no recorded_before: a gap takes today's value
+    assert run_config.RunConfig.from_dict(crl).agent == run_config.resolve("crl_3c_pd5", "cpu3").agent
 
 
 def test_a_fingerprint_holds_what_one_run_computes():

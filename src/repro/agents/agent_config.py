@@ -19,7 +19,7 @@ import math
 import types
 import typing
 from dataclasses import dataclass
-from typing import Literal
+from typing import ClassVar, Literal
 
 from repro import contracts, task as task_module
 from repro.contracts import Architecture
@@ -82,6 +82,11 @@ class AgentConfig:
     """Hidden layers of each tower."""
     width: int = 256
     """Units per hidden layer."""
+
+    recorded_before: ClassVar[dict] = {}
+    """Fields added after runs were recorded, with the value those runs ran with: a record
+    that holds every other field but not these predates them (`repro.registry.config.RunConfig.from_dict`
+    rebuilds it with these values, not today's defaults)."""
 
     def __post_init__(self):
         if not isinstance(self.task, Task):

@@ -62,7 +62,9 @@ class RunConfig:
         `AgentConfig.from_dict`).
 
         `agent` may hold a subset of the agent's fields (a test's smaller config); the rest
-        come from the agent's `config_for`. Unknown fields raise a ValueError naming them."""
+        come from the agent's `config_for`, except in a record that lacks only fields added
+        since it was written (`AgentConfig.recorded_before`): those take the value its run
+        ran with. Unknown fields raise a ValueError naming them."""
         for key in ("experiment", "scale"):
             if not isinstance(d.get(key), Mapping):
                 raise ValueError(f"a run config needs {key!r} (a mapping); got keys {sorted(d)}")
@@ -71,6 +73,9 @@ class RunConfig:
         spec = registry.get(exp.agent)
         fields = task_module.nest(d.get("agent") or {})
         names = {f.name for f in dataclasses.fields(spec.config_class)}
+        absent, legacy = names - set(fields), spec.config_class.recorded_before
+        if absent and absent <= set(legacy):  # a whole record from before these fields
+            fields = {**{k: legacy[k] for k in absent}, **fields}
         task = fields["task"]
         if not (names <= set(fields) and set(task_module.FIELDS) <= set(task)):
             base = spec.config_for(exp, scale).to_dict()

@@ -122,6 +122,8 @@ class PPOConfig(AgentConfig):
     min_std: float = 0.001
     """Floor of the pre-tanh Gaussian's standard deviation (softplus(raw) + min_std)."""
 
+    recorded_before: ClassVar[dict] = {"loss_normalizer": "updated", "input_clip": None}
+    """Issue 42 added both: a PPO run recorded before them ran the authors' order, unclipped."""
     field_ranges: ClassVar[dict] = {"loss_normalizer": _Choices(LOSS_NORMALIZERS),
                                     "input_clip": _PositiveOrNone()}
     """`--set` ranges of PPO's own fields that `repro.registry.config.RANGES` does not hold."""
