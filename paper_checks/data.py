@@ -19,8 +19,10 @@ Two sources, in this order of preference:
 
 Whether a seed's run counts is `repro.runs.done_rule`'s rule (the one definition every stage uses):
 only a **complete** run folder is read (`seed_problem` says why another is not). A seed
-that diverged keeps its last finite values in place of its later non-finite ones
-(`repro.runs.formats.carry_forward`, as the figure CSVs do), and the verdict's reason names it.
+that diverged keeps its last finite values in place of its later non-finite ones, and from
+a numeric fault on every value carries its last one from before the fault
+(`repro.runs.done_rule.RunStatus.carried_metrics`, as the figure CSVs do); the verdict's
+reason names it.
 
 Besides final performance, `Results.arm(..., at="start")` gives the arm at its first
 evaluation (before training): a positive control "learns" when its final value is
@@ -36,7 +38,7 @@ from pathlib import Path
 import pandas as pd
 
 from repro import contracts
-from repro.runs import done_rule, formats
+from repro.runs import done_rule
 from repro.pipeline import run_plan
 from repro.registry.experiments import SCALES, Scale, figures_of
 
@@ -148,7 +150,7 @@ class Results:
         for seed, status in sorted(seeds.items()):
             why = seed_problem(status, metric)
             if not why:
-                metrics, flags = formats.carry_forward(status.metrics)
+                metrics, flags = status.carried_metrics()
                 pairs = [(r["env_steps"], r[metric], f) for r, f in
                          zip(metrics.rows, flags.get(metric, [False] * len(metrics.rows)))]
                 pairs = [p for p in pairs if p[1] is not None]

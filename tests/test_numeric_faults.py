@@ -3,7 +3,8 @@ non-finite or far outside PPO's range (`repro.agents.ppo.config.FAULT_LIMITS`) i
 metrics.csv's `numeric_fault` column (`repro.agents.ppo.train.update_fault`, against a
 Python reference), makes the run's status diverged (`repro.runs.done_rule.numeric_fault`,
 `inspect_run`, `python -m repro.runs.done_rule`, the pipeline's status table), and no figure
-averages the faulty evaluations in (`repro.pipeline.aggregate.carry_from`)."""
+averages the faulty evaluations in, nor does any claim (`repro.runs.done_rule.carry_from`,
+`RunStatus.carried_metrics`)."""
 
 from __future__ import annotations
 
@@ -164,3 +165,18 @@ def test_no_figure_averages_a_faulty_evaluation_in(tmp_path, capsys):
     kl = table[(table.experiment == "ppo_4c_pd5") & (table.metric == "approx_kl")].set_index("env_steps")
     assert list(kl["n_seeds"]) == [2, 2] and list(kl["diverged"]) == ["", ""]
     assert kl.loc[STEPS[1], "mean"] == pytest.approx(0.02)
+
+
+def test_no_claim_averages_a_faulty_evaluation_in(tmp_path):
+    """The claims read a seed as the figures do: from its fault on (seed 1, KL 2.9e3 at the
+    middle evaluation, its reward there a finite 5.0 and then 7.0) its final window holds
+    its step-0 reward, and the arm's note names the seed."""
+    from paper_checks.data import Results
+
+    ppo_run(tmp_path, 0, ppo_rows(reward=(0.1, 0.4, 0.9)))
+    ppo_run(tmp_path, 1, ppo_rows(kl=(2.9e3, 0.01), reward=(0.2, 5.0, 7.0)))
+    found = Results(tmp_path, SCALES[SCALE]).arm("ppo_4c_pd5", "reward")
+    assert found.arm is not None, found.problem
+    values = dict(zip(found.arm.seeds, found.arm.values))
+    assert values[1] == pytest.approx(0.2) and values[0] > 0.3
+    assert "seed1 numeric fault at env_steps 2,000" in found.note

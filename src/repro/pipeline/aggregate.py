@@ -18,7 +18,8 @@ columns `COLUMNS`:
   **numeric fault** (`repro.runs.done_rule.numeric_fault`: a PPO update whose approx_kl or
   losses were non-finite or far outside PPO's range) is diverged from that evaluation on
   too, and there *every* metric carries its last value from before the fault (a faulty
-  update's policy is not averaged in, even where its numbers are finite: `carry_from`).
+  update's policy is not averaged in, even where its numbers are finite:
+  `repro.runs.done_rule.RunStatus.carried_metrics`, which paper_checks reads too).
   Each such seed is also named in the log.
 
     python -m repro.pipeline.aggregate --figure fig6 --scale smoke --out results/smoke/fig6.csv \
@@ -68,9 +69,7 @@ def load_runs(paths, scale: str | None = None) -> tuple[pd.DataFrame, list[str]]
             raise formats.RunError(f"{folder}: a run of scale {found.scale}, not {scale}")
         if len(scales) > 1:
             raise formats.RunError(f"runs of several scales ({', '.join(sorted(scales))}) in one figure")
-        metrics, carried = formats.carry_forward(status.metrics)
-        if isinstance(status.diverged, done_rule.NumericFault):
-            metrics, carried = carry_from(metrics, carried, status.diverged.env_steps)
+        metrics, carried = status.carried_metrics()
         if isinstance(status.diverged, done_rule.NumericFault):
             notes.append(f"{found.experiment} seed {found.seed} {status.diverged.describe()}: "
                          "from there every metric carries its last value before the fault")
@@ -97,27 +96,6 @@ def load_runs(paths, scale: str | None = None) -> tuple[pd.DataFrame, list[str]]
     if not frames:
         return pd.DataFrame(columns=PER_SEED_COLUMNS), notes
     return pd.concat(frames, ignore_index=True)[PER_SEED_COLUMNS], notes
-
-
-def carry_from(metrics: formats.Metrics, carried: dict[str, list[bool]], env_steps: int
-               ) -> tuple[formats.Metrics, dict[str, list[bool]]]:
-    """From the first evaluation at or after `env_steps` (a numeric fault), every metric
-    column holds its last value of an earlier evaluation (missing where there is none) and
-    is marked carried; earlier rows and the timing columns are left as they are."""
-    carried = {c: list(flags) for c, flags in carried.items()}
-    last: dict[str, float | None] = dict.fromkeys(metrics.metric_columns)
-    rows = []
-    for i, row in enumerate(metrics.rows):
-        new = dict(row)
-        for c in metrics.metric_columns:
-            if row["env_steps"] < env_steps:
-                if row[c] is not None:
-                    last[c] = row[c]
-            else:
-                new[c] = last[c]
-                carried[c][i] = True
-        rows.append(new)
-    return formats.Metrics(metrics.path, metrics.columns, tuple(rows)), carried
 
 
 def _seed_list(group: pd.DataFrame) -> str:

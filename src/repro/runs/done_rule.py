@@ -46,6 +46,7 @@ from repro.agents.ppo.config import FAULT_LIMITS
 from repro.registry import experiments
 from repro.contracts import MANIFEST, METRICS, Identity, folder_of, identity_of
 from repro.runs.formats import (CHECKPOINT_NAME, Divergence, Metrics, MetricsError, RunError,
+                                 carry_forward,
                                  STAGING, as_mapping, divergence, identity_mismatch,
                                  read_metrics, read_record, record_identity, record_problems,
                                  sha256_file)
@@ -108,6 +109,27 @@ def first_divergence(metrics: Metrics) -> Divergence | None:
     return min(found, key=lambda d: d.env_steps) if found else None
 
 
+def carry_from(metrics: Metrics, carried: dict[str, list[bool]], env_steps: int
+               ) -> tuple[Metrics, dict[str, list[bool]]]:
+    """From the first evaluation at or after `env_steps` (a numeric fault), every metric
+    column holds its last value of an earlier evaluation (missing where there is none) and
+    is marked carried; earlier rows and the timing columns are left as they are."""
+    carried = {c: list(flags) for c, flags in carried.items()}
+    last: dict[str, float | None] = dict.fromkeys(metrics.metric_columns)
+    rows = []
+    for i, row in enumerate(metrics.rows):
+        new = dict(row)
+        for c in metrics.metric_columns:
+            if row["env_steps"] < env_steps:
+                if row[c] is not None:
+                    last[c] = row[c]
+            else:
+                new[c] = last[c]
+                carried[c][i] = True
+        rows.append(new)
+    return Metrics(metrics.path, metrics.columns, tuple(rows)), carried
+
+
 @dataclass
 class RunStatus:
     """What `inspect_run` found in a run folder."""
@@ -127,6 +149,16 @@ class RunStatus:
     @property
     def done(self) -> bool:
         return self.state == "complete"
+
+    def carried_metrics(self) -> tuple[Metrics, dict[str, list[bool]]]:
+        """The run's metrics as every figure and claim reads them, with per metric column
+        which rows are carried: non-finite values carry the last finite ones
+        (`repro.runs.formats.carry_forward`), and from a numeric fault on every metric
+        carries its last value from before it (`carry_from`)."""
+        metrics, carried = carry_forward(self.metrics)
+        if isinstance(self.diverged, NumericFault):
+            metrics, carried = carry_from(metrics, carried, self.diverged.env_steps)
+        return metrics, carried
 
     def describe(self) -> str:
         text = f"{self.folder}: {self.state}"
