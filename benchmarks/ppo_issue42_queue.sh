@@ -32,7 +32,8 @@ pd1)
   train $B/ppo_kl_anatomy/pd1_authors_seed1 ppo_2c_pd1 cpu 1 $AUTHORS ;;
 rerun)
   for s in 1 0 2; do train $B/ppo_cpu_rerun/ppo_2c_pd1/seed$s ppo_2c_pd1 cpu $s; done ;;
-rerun_all)  # the other committed cpu PPO arms, with today's defaults
+rerun_all)  # the other committed cpu PPO arms, with today's defaults (these reruns are now
+            # results/cpu/runs/ppo_*; the runs they replaced are results/bench/ppo_cpu_before42)
   for e in ppo_2c_raw ppo_2c_pd5 ppo_1c_pd5; do
     for s in 0 1 2; do train $B/ppo_cpu_rerun/$e/seed$s $e cpu $s; done
   done ;;

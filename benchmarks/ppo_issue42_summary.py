@@ -7,8 +7,8 @@ iteration's clip fraction, the peak rule) and the diagnostics that explain it.
 
 Tables: results/bench/ppo_kl_anatomy.csv (cpu ppo_1c_pd5 seed 2 and ppo_2c_pd1 seed 1
 under the authors' update order and unclipped input, each change alone and both: today's
-defaults), results/bench/ppo_cpu_rerun.csv (the cpu arm ppo_2c_pd1 rerun with today's
-defaults beside the committed results/cpu/runs ones), results/bench/ppo_cpu3_sweep.csv
+defaults), results/bench/ppo_cpu_rerun.csv (the committed cpu PPO arms, rerun with today's
+defaults, beside the runs they replaced, now in results/bench/ppo_cpu_before42), results/bench/ppo_cpu3_sweep.csv
 (the cpu3 sweep beside the committed cpu3 arm), results/bench/ppo_cap_check.csv (issue 31's
 cpu batch of 1,280 gradient steps, which collapsed, with today's defaults beside its
 issue-31 runs). Folders that are not complete are skipped
@@ -29,13 +29,15 @@ from repro.runs import done_rule
 
 ROOT = Path(__file__).resolve().parents[1]
 BENCH = ROOT / "results/bench"
+BEFORE = BENCH / "ppo_cpu_before42"
+"""The cpu PPO runs committed before issue 42 (numeric faults), moved here when their reruns
+at today's defaults became the cpu scale's runs (results/cpu/runs/ppo_*)."""
 
 TABLES = {
     "anatomy": (BENCH / "ppo_kl_anatomy.csv",
-                [BENCH / "ppo_kl_anatomy" / "*", ROOT / "results/cpu/runs/ppo_1c_pd5/seed2",
-                 ROOT / "results/cpu/runs/ppo_2c_pd1/seed1"]),
+                [BENCH / "ppo_kl_anatomy" / "*", BEFORE / "ppo_1c_pd5/seed2", BEFORE / "ppo_2c_pd1/seed1"]),
     "rerun": (BENCH / "ppo_cpu_rerun.csv",
-              [BENCH / "ppo_cpu_rerun/*/seed*", ROOT / "results/cpu/runs/ppo_*/seed*"]),
+              [BEFORE / "*/seed*", ROOT / "results/cpu/runs/ppo_*/seed*"]),
     "cap": (BENCH / "ppo_cap_check.csv",
             [BENCH / "ppo_cap_check/*", BENCH / "ppo_batch_sweep/baseline_e64_u40_m4_x8/seed*"]),
     "sweep": (BENCH / "ppo_cpu3_sweep.csv",
@@ -66,8 +68,8 @@ def row_of(folder: Path) -> dict | None:
     kl = _values(metrics, "approx_kl")
     first = trained[0]
     variant = folder.name if folder.is_relative_to(BENCH) else "committed"
-    if folder.is_relative_to(BENCH / "ppo_cpu_rerun"):
-        variant = "rerun"
+    if folder.is_relative_to(BEFORE):
+        variant = "before_issue42"
     elif folder.is_relative_to(BENCH / "ppo_batch_sweep"):
         variant = f"issue31_{folder.parent.name}"
     return {
