@@ -12,7 +12,8 @@ def planned_figure(figure, scale):
     planned = figures_for(scale) + (config["figures"] if scale == SCALE else [])
     if figure not in planned and figure != "fig2":
         raise WorkflowError(f"scale {scale!r} does not plan figure {figure!r}; its figures: "
-                            f"{', '.join(dict.fromkeys(planned))}")
+                            f"{', '.join(dict.fromkeys(planned))} (`--config scale={scale} "
+                            f"figures=[{figure}]` builds it at this scale)")
 
 
 def has_done_run(figure, scale):

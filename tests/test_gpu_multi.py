@@ -278,7 +278,7 @@ def test_two_calls_on_two_fake_gpus_resume_and_rebuild_a_figure(tmp_path):
             record = json.loads((folder / "run.json").read_text())
             assert record["resumed_from_chunk"] == 1 and record["seed_group"] == [0, 1]
     built = snakemake(clone, f"results/{SCALE}/{REHEARSED}.csv", "--cores", "2", "--config",
-                      f"scale={SCALE}", "train=false", "seeds=2", timeout=900)
+                      f"scale={SCALE}", "train=false", "seeds=2", f"figures=[{REHEARSED}]", timeout=900)
     assert built.returncode == 0, built.stderr[-4000:]
     with open(clone / "results" / SCALE / f"{REHEARSED}.csv", newline="") as f:
         rows = list(csv.DictReader(f))

@@ -91,7 +91,7 @@ def test_campaign_archive_imports_into_a_clean_copy_and_rebuilds_a_figure(tmp_pa
         status = done_rule.inspect_run(clone / "results" / "smoke" / "runs" / experiment / "seed0")
         assert status.done, status.describe()
     built = snakemake(clone, f"results/smoke/{REHEARSED}.csv", "--cores", "2", "--config",
-                      "scale=smoke", "train=false", "seeds=1", timeout=900)
+                      "scale=smoke", "train=false", "seeds=1", f"figures=[{REHEARSED}]", timeout=900)
     assert built.returncode == 0, built.stderr[-4000:]
     with open(clone / "results" / "smoke" / f"{REHEARSED}.csv", newline="") as f:
         rows = list(csv.DictReader(f))

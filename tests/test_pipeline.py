@@ -128,7 +128,8 @@ def test_the_users_fig6_command_draws_the_3_cube_figure_from_committed_runs(tmp_
 @pytest.mark.parametrize("target, words", [
     ("figures/fig9.pdf", ["no figure 'fig9'", "cpu3_fig6", "fig6"]),
     ("figures/fig8.pdf", ["scale 'cpu3' has no figure 'fig8'", "fig6"]),
-    ("figures/cpu3/fig8.pdf", ["scale 'cpu3' does not plan figure 'fig8'", "cpu3_fig6"]),
+    ("figures/cpu3/fig8.pdf", ["scale 'cpu3' does not plan figure 'fig8'", "cpu3_fig6",
+                                "--config scale=cpu3 figures=[fig8]"]),
     ("figures/cpu3/cpu3_fig4.pdf", ["cpu3_fig4 at scale cpu3: no complete run", "train=true"]),
 ])
 def test_a_figure_the_scale_cannot_draw_stops_before_any_job(tmp_path, target, words):
