@@ -11,7 +11,7 @@ it with REPRO_NEWCOMER_FULL_TIER=1), and a command with a scale placeholder
 (`scale=<scale>` or `scale=SCALE`) runs once per committed scale. Every committed scale (one whose run folders
 git tracks) is then rebuilt with `train=false` if the README did not already do so.
 
-    pytest -q -m slow tests/test_newcomer.py      # about 10 minutes on 2 cores
+    pytest -q -m slow tests/test_newcomer.py      # 208 s on the loaded 2-core machine (install 73 s)
 (the reading of the block is a fast test; the fresh clone is slow)
 """
 
@@ -123,8 +123,6 @@ def _newcomer_env() -> dict[str, str]:
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(not os.environ.get("REPRO_LONG_REHEARSALS"),
-                    reason="REPRO_LONG_REHEARSALS=1 runs it (a fresh install and every README command: about 10-20 minutes on 2 cores, not yet passed end to end here)")
 def test_a_newcomer_follows_the_readme_in_a_fresh_clone(tmp_path):
     commands = readme_commands((ROOT / "README.md").read_text())
     clone = tmp_path / "clone"
