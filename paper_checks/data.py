@@ -181,7 +181,7 @@ class Results:
         if skipped:
             notes.append(f"{experiment} left out {'; '.join(skipped)}")
         if carried:
-            notes.append(f"{experiment} {'; '.join(carried)}: its last finite {metric} is carried "
+            notes.append(f"{experiment} {'; '.join(carried)}: its last {metric} before that is carried "
                          "into its final window")
         arm = summarise(experiment, metric, finals, "runs", evals=min(evals), seeds=used)
         return Lookup(arm, note="; ".join(notes))

@@ -293,6 +293,15 @@ def test_diverged_seed_is_named_in_provenance_and_figure(tmp_path):
     assert row["status"] == "done" and row["diverged"] == "diverged at env_steps 2,000 (non-finite reward)"
 
 
+def test_the_figure_names_an_arms_carried_seeds_on_one_line(tmp_path):
+    bad = smoke_rows(reward=(0.2, math.inf, math.nan))
+    folders = [synthetic(tmp_path, "crl_4c_pd5", 0), synthetic(tmp_path, "crl_4c_pd5", 1, rows=bad),
+               synthetic(tmp_path, "crl_4c_pd5", 2, rows=bad)]
+    fig, record = plots.draw_training_figure("fig5", aggregate.figure_table("fig5", folders), SCALE)
+    assert record["diverged"] == ["crl_4c_pd5 seed 1", "crl_4c_pd5 seed 2"]
+    assert "last value before it carried: crl_4c_pd5 seeds 1, 2" in fig._suptitle.get_text()
+
+
 # ---------------------------------------------------------------- 4. no silent overwrite
 
 

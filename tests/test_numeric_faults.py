@@ -180,3 +180,4 @@ def test_no_claim_averages_a_faulty_evaluation_in(tmp_path):
     values = dict(zip(found.arm.seeds, found.arm.values))
     assert values[1] == pytest.approx(0.2) and values[0] > 0.3
     assert "seed1 numeric fault at env_steps 2,000" in found.note
+    assert "its last reward before that is carried into its final window" in found.note

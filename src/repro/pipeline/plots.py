@@ -343,7 +343,7 @@ def draw_training_figure(figure: str, table: pd.DataFrame, scale: str = "", runs
               "curves": 0, "missing": []}
     seed_counts: list[int] = []
     drawn_seeds: dict[str, int] = {}
-    notes: dict[str, None] = {}  # diverged seeds, in drawing order
+    carried: dict[str, dict[int, None]] = {}  # arm -> its diverged seeds, in drawing order
     for ax, panel in zip(axes, layout.panels):
         drawn = []
         for experiment in panel.experiments:
@@ -366,7 +366,7 @@ def draw_training_figure(figure: str, table: pd.DataFrame, scale: str = "", runs
             diverged = sorted({int(s) for cell in curve.get("diverged", pd.Series(dtype=object)).dropna()
                                for s in str(cell).split()})
             for seed in diverged:
-                notes.setdefault(f"{experiment} seed {seed}", None)
+                carried.setdefault(experiment, {})[seed] = None
             drawn.append({"experiment": experiment, "label": label, "dashed": style == "--",
                           "colour": colour, "points": int(len(curve)),
                           "n_seeds": int(curve["n_seeds"].max()),
@@ -400,15 +400,11 @@ def draw_training_figure(figure: str, table: pd.DataFrame, scale: str = "", runs
     absent = _absent(layout, record["missing"], drawn_seeds)
     if absent:
         subtitle += "\nno runs yet: " + absent
-    if notes:
-        by_arm: dict[str, list[str]] = {}
-        for note in notes:  # "ppo_2c_pd5 seed 0" -> ppo_2c_pd5: seeds 0, 1, 2 (one line per figure)
-            arm, _, seed = note.rpartition(" seed ")
-            by_arm.setdefault(arm or note, []).append(seed)
+    if carried:  # one line per figure: "ppo_2c_pd5 seeds 0, 1, 2; ..."
         subtitle += ("\ndiverged or numeric fault, last value before it carried: "
-                     + "; ".join(f"{arm} seed{'s' if len(k) > 1 else ''} {', '.join(k)}"
-                                 for arm, k in by_arm.items()))
-    record["diverged"] = list(notes)
+                     + "; ".join(f"{arm} seed{'s' if len(k) > 1 else ''} {', '.join(map(str, k))}"
+                                 for arm, k in carried.items()))
+    record["diverged"] = [f"{arm} seed {seed}" for arm, k in carried.items() for seed in k]
     record["footer"] = footer(figure, scale, drawn_seeds, runs_root, seeds)
     foot = _wrap(record["footer"], int(fig.get_figwidth() * 15))
     fig.text(0.5, 0.01, foot, ha="center", va="bottom", fontsize=8, color="#444444")

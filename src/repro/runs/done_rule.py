@@ -46,8 +46,7 @@ from repro.agents.ppo.config import FAULT_LIMITS
 from repro.registry import experiments
 from repro.contracts import MANIFEST, METRICS, Identity, folder_of, identity_of
 from repro.runs.formats import (CHECKPOINT_NAME, Divergence, Metrics, MetricsError, RunError,
-                                 carry_forward,
-                                 STAGING, as_mapping, divergence, identity_mismatch,
+                                 STAGING, as_mapping, carry_forward, divergence, identity_mismatch,
                                  read_metrics, read_record, record_identity, record_problems,
                                  sha256_file)
 
