@@ -6,6 +6,7 @@
 # 2.56M decisions, seed 0) in order of what it tells. Every run is a `repro train` folder
 # (run.json: commit, config, overrides, device) under results/bench/.
 #   bash benchmarks/ppo_issue42_queue.sh [stage...]   stages: anatomy pd1 rerun rerun_all cap sweep_x2 sweep
+# ONLY="name ..." trains only the folders of those names (two workers split a stage that way).
 set -u
 cd "$(dirname "$0")/.."
 . .venv/bin/activate
@@ -14,6 +15,7 @@ B=results/bench
 AUTHORS="--set loss_normalizer=updated --set input_clip=none"
 train() {  # out experiment scale seed sets...
   local out=$1 exp=$2 scale=$3 seed=$4; shift 4
+  if [ -n "${ONLY:-}" ] && [[ " $ONLY " != *" $(basename "$out") "* ]]; then return; fi
   if python -m repro.runs.done_rule "$out" >/dev/null 2>&1; then echo "done: $out"; return; fi
   echo "$(date -u +%H:%M:%S) start $out $*"
   nice -n 19 python -m repro train --experiment "$exp" --seed "$seed" --scale "$scale" \
