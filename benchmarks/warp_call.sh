@@ -10,10 +10,11 @@
 #   STAGES=join,train bash benchmarks/warp_call.sh                     # call B
 #   # the CPU rehearsal (tests/test_warp_rehearsal.py) runs the same with small knobs
 # Knobs: STAGES (receive: a carried part of the wheel; join, checks, cache, physics,
-# train), SCALE, BATCH (physics worlds, default 2048,16384), DECISIONS (20), ENV_CUBES
+# train, runs), SCALE, BATCH (physics worlds, default 2048,16384), DECISIONS (20), ENV_CUBES
 # (3,4,8), PPO_CUBES (3; empty: none), CRL_CUBES (4,8; empty: none), BACKENDS (mjx,mjx_warp;
 # host in train: native MuJoCo), CHECK_ARGS (warp_checks.py's sizes), GOLDEN, POLICY,
-# REPO_ROOT (the copy around the snapshot, ..), TIME_FACTOR (every time limit times this).
+# REPO_ROOT (the copy around the snapshot, ..), TIME_FACTOR (every time limit times this);
+# the runs stage: RUN_EXPERIMENT, RUN_SEED, RUN_BACKEND, RUN_SETS, RUN_S (its seconds).
 # A call that carries one part of the wheel can run other stages too (the JAX rows): the
 # parts must come back to back, so each call does what fits in a minute or two.
 . "$(dirname "$0")/gpu_prologue.sh"
@@ -76,6 +77,21 @@ if has train; then
       [ -z "${CRL_CUBES-4,8}" ] || timeout $((150 * TF)) $T --agents crl --cubes ${CRL_CUBES-4,8} --backends $b 2>&1 | grep -v "^Module " || status=1
     fi
   done
+fi
+if has runs; then
+  # A full `repro train` under Warp (issue 41's item 6: what one call trains): RUN_EXPERIMENT
+  # seed RUN_SEED at the scale with RUN_SETS (e.g. a longer budget), backend RUN_BACKEND,
+  # checkpointed at every evaluation and stopped (exit 3) before RUN_S seconds are up; its
+  # folder (results/bench/warp_train/..., the run.json naming backend and commit) comes back
+  # whole or staged.
+  stamp runs
+  R=$OUT/results/bench/warp_train/${RUN_EXPERIMENT:-crl_4c_pd5_r12}_seed${RUN_SEED:-0}_${RUN_BACKEND:-mjx_warp}
+  timeout $(( (${RUN_S:-480} + 60) * TF)) python3 -m repro train --experiment ${RUN_EXPERIMENT:-crl_4c_pd5_r12} \
+    --seed ${RUN_SEED:-0} --scale $SCALE --set backend=${RUN_BACKEND:-mjx_warp} ${RUN_SETS:-} --out $R \
+    --checkpoint-every 1 --stop-at $(( $(date +%s) + ${RUN_S:-480} * TF )) 2>&1 | grep -v "^Module \|^Warp\|^   "
+  rc=${PIPESTATUS[0]}; echo "repro train exit $rc (3: stopped at --stop-at, checkpointed)"
+  [ $rc = 0 ] || [ $rc = 3 ] || status=1
+  rm -f $R/checkpoint.ckpt  # (its state would not come back: over the 16 MiB a returned file may have)
 fi
 stamp done
 ls -la $OUT

@@ -5,8 +5,11 @@ the checks are short-horizon and statistical, and one CSV row each (`--out`):
 
 1. **agreement**: the same resets and the same fixed random actions under both, cube
    positions compared after every decision. Decisions 1..AGREE_DECISIONS must agree within
-   AGREE_TOL_M; later ones are reported (the drift), and so is a second Warp run of the same
-   program (Warp is not bit-deterministic) and the reward summed over the rollout.
+   AGREE_TOL_M; later ones are reported (the drift), and so are a second Warp run of the
+   same program (Warp is not bit-deterministic), the reward summed over the rollout and, as a
+   yardstick, how far the JAX implementation moves from itself at the solver of the
+   authors' reference (YARDSTICK_SOLVER, the solver-only difference tests/test_golden.py
+   scales its tolerances by).
 2. **golden**: the authors' recorded trajectories (tests/data/golden_reference.npz, the
    fixture of tests/test_golden.py) replayed under each implementation; `horizon` is how
    many leading decisions stay within the fixture's per-episode position tolerance (the
@@ -43,6 +46,8 @@ AGREE_DECISIONS = 3
 AGREE_TOL_M = 1e-3
 """Cube-position agreement (m) the first AGREE_DECISIONS decisions must hold (the prototype
 measured 2.4e-6 after one decision and 1.9 mm after ten)."""
+YARDSTICK_SOLVER = stacking.SolverOptions(iterations=100, ls_iterations=50)
+"""MuJoCo's default solver, which the authors' recorded trajectories ran (ours: 4 / 8)."""
 GOLDEN_FACTOR, GOLDEN_FLOOR_M = 3.0, 5e-5
 BLOCKS = 8
 """A policy's episodes are evaluated in this many blocks of fresh episodes: the spread of
@@ -69,6 +74,11 @@ def rollout_positions(env, keys, actions):
     return jax.jit(jax.vmap(one))(keys, actions)
 
 
+def max_distance(a, b) -> np.ndarray:
+    """(T,) largest cube-position distance between two (B, T, N, 3) rollouts, per decision."""
+    return np.linalg.norm(np.asarray(a) - np.asarray(b), axis=-1).max(axis=(0, 2))
+
+
 def check_agreement(cubes, envs, decisions) -> list[dict]:
     rows = []
     for n in cubes:
@@ -76,6 +86,9 @@ def check_agreement(cubes, envs, decisions) -> list[dict]:
         keys = jax.random.split(jax.random.PRNGKey(n), envs)
         actions = jax.random.uniform(jax.random.PRNGKey(100 + n), (envs, decisions, 5), minval=-1, maxval=1)
         pj, rj = rollout_positions(stacking.make(n, "pd", 5, backend="mjx"), keys, actions)
+        pref, _ = rollout_positions(stacking.make(n, "pd", 5, backend="mjx", solver=YARDSTICK_SOLVER),
+                                    keys, actions)
+        solver_only = max_distance(pref, pj)  # (T,)
         ew = stacking.make(n, "pd", 5, backend="mjx_warp")
         t = time.perf_counter()
         pw, rw = jax.block_until_ready(rollout_positions(ew, keys, actions))
@@ -85,13 +98,15 @@ def check_agreement(cubes, envs, decisions) -> list[dict]:
         print(f"warp {n} cubes: first rollout (Warp kernels and XLA compiled) {first:.1f} s, "
               f"the same program again {time.perf_counter() - t:.1f} s", flush=True)
         rows.append(_row("agreement", setting, "mjx-warp", "first_rollout_s", first, n=envs))
-        diff = np.linalg.norm(np.asarray(pw) - np.asarray(pj), axis=-1).max(axis=(0, 2))  # (T,)
-        rerun = np.linalg.norm(np.asarray(pw2) - np.asarray(pw), axis=-1).max(axis=(0, 2))
+        diff, rerun = max_distance(pw, pj), max_distance(pw2, pw)  # (T,)
+        solver_impl = f"mjx-jax {YARDSTICK_SOLVER.iterations}/{YARDSTICK_SOLVER.ls_iterations} vs mjx-jax"
         for t in range(decisions):
             early = t < AGREE_DECISIONS
             rows.append(_row("agreement", setting, "mjx-warp vs mjx-jax", f"max_pos_diff_m@{t + 1}",
                              diff[t], tolerance=AGREE_TOL_M if early else None,
                              passed=bool(diff[t] <= AGREE_TOL_M) if early else None, n=envs))
+            rows.append(_row("agreement", setting, solver_impl, f"max_pos_diff_m@{t + 1}",
+                             solver_only[t], n=envs))
         # A rerun of the same program: judged after the first decision (the chaotic contacts
         # amplify Warp's rounding differences like any other: 2.5 mm after 12 decisions at
         # 8 cubes on 2026-12-25), reported over the whole rollout.
@@ -103,7 +118,7 @@ def check_agreement(cubes, envs, decisions) -> list[dict]:
         rel = float((np.sum(rw) - np.sum(rj)) / np.sum(rj))
         rows.append(_row("agreement", setting, "mjx-warp vs mjx-jax", f"reward_sum_rel_diff@{decisions}", rel, n=envs))
         print(f"agreement {setting}: {diff[:5]} ... max {diff.max():.3g}; rerun {rerun.max():.3g}; "
-              f"reward {rel:+.4%}", flush=True)
+              f"reward {rel:+.4%}; JAX at the reference solver: {solver_only[:5]}", flush=True)
     return rows
 
 
