@@ -13,7 +13,7 @@
 # train, runs), SCALE, BATCH (physics worlds, default 2048,16384), DECISIONS (20), ENV_CUBES
 # (3,4,8), PPO_CUBES (3; empty: none), CRL_CUBES (4,8; empty: none), BACKENDS (mjx,mjx_warp;
 # host in train: native MuJoCo), CHECK_ARGS (warp_checks.py's sizes), GOLDEN, POLICY,
-# REPO_ROOT (the copy around the snapshot, ..), TIME_FACTOR (every time limit times this);
+# REPO_ROOT (the copy around the snapshot, ..), TIME_FACTOR (an integer: every time limit times this);
 # the runs stage: RUN_EXPERIMENT, RUN_SEED, RUN_BACKEND, RUN_SETS, RUN_S (its seconds).
 # A call that carries one part of the wheel can run other stages too (the JAX rows): the
 # parts must come back to back, so each call does what fits in a minute or two.
@@ -82,10 +82,10 @@ if has runs; then
   # A full `repro train` under Warp (issue 41's item 6: what one call trains): RUN_EXPERIMENT
   # seed RUN_SEED at the scale with RUN_SETS (e.g. a longer budget), backend RUN_BACKEND,
   # checkpointed at every evaluation and stopped (exit 3) before RUN_S seconds are up; its
-  # folder (results/bench/warp_train/..., the run.json naming backend and commit) comes back
-  # whole or staged.
+  # folder ($OUT/warp_train_<run>/, the run.json naming backend and commit: one folder down,
+  # within the two a call returns, its rows staged in .staging/ when stopped) comes back.
   stamp runs
-  R=$OUT/results/bench/warp_train/${RUN_EXPERIMENT:-crl_4c_pd5_r12}_seed${RUN_SEED:-0}_${RUN_BACKEND:-mjx_warp}
+  R=$OUT/warp_train_${RUN_EXPERIMENT:-crl_4c_pd5_r12}_seed${RUN_SEED:-0}_${RUN_BACKEND:-mjx_warp}
   timeout $(( (${RUN_S:-480} + 60) * TF)) python3 -m repro train --experiment ${RUN_EXPERIMENT:-crl_4c_pd5_r12} \
     --seed ${RUN_SEED:-0} --scale $SCALE --set backend=${RUN_BACKEND:-mjx_warp} ${RUN_SETS:-} --out $R \
     --checkpoint-every 1 --stop-at $(( $(date +%s) + ${RUN_S:-480} * TF )) 2>&1 | grep -v "^Module \|^Warp\|^   "

@@ -8,10 +8,9 @@ ceiling of both implementations (right).
 The table gathers the rows of the calls' own CSVs (each row keeps the device, commit and
 versions that made it; `impl` is filled from `backend` for rows written before the column
 existed); nothing is typed in. Where several rows share a point, the latest call's is
-drawn. The host rows are those of 2026-12-21 (one H100 machine, 16 cores); the GPU rows
-of 2026-12-25 (one H100). This script draws the figure while the pipeline's fig2
-(`repro.pipeline.plots`, from results/bench/sps.csv) labels every backend but "mjx" as
-host MuJoCo.
+drawn. The host rows are 2026-12-25_warp_b's (native MuJoCo on the 16 cores of the H100
+machine that ran the Warp rows, the same lease), the GPU rows 2026-12-25_warp's (one H100);
+the footer names the call folders each line comes from.
 """
 
 from __future__ import annotations
@@ -33,6 +32,7 @@ TRAINING = [  # oldest first: a later row replaces an earlier one at the same po
     CALLS / "2026-12-21" / "call1_sps_gpu.csv",
     CALLS / "2026-12-21" / "call3_sps_gpu.csv",
     CALLS / "2026-12-25_warp" / "callB_sps_warp.csv",
+    CALLS / "2026-12-25_warp_b" / "call12_sps_host.csv",  # the host rows of the Warp rows' machine kind
 ]
 PHYSICS = [CALLS / "2026-12-25_warp" / "callB_env_sps_warp.csv"]
 STYLE = {"mjx-warp": ("-", "o", "MJX (Warp), GPU"), "mjx-jax": ("-", "s", "MJX (JAX), GPU"),
@@ -109,8 +109,11 @@ def main(argv=None) -> int:
     devices = sorted({r["device"] for r in [*training.values(), *physics.values()]})
     commits = sorted({r["commit"][:7] for r in [*training.values(), *physics.values()]})
     fig.suptitle("Figure 2: MJX on the GPU (JAX and Warp) against native MuJoCo on the host", fontsize=11)
-    fig.text(0.5, 0.005, f"device: {', '.join(devices)}; commits {', '.join(commits)}; "
-             "host rows 2026-12-21, GPU rows 2026-12-25 (results/bench/gpu_calls)", ha="center", fontsize=7)
+    calls = {impl: sorted({Path(r["source"]).parent.name for r in [*training.values(), *physics.values()]
+                           if r["impl"] == impl}) for impl in STYLE}
+    fig.text(0.5, 0.005, f"device: {', '.join(devices)}; commits {', '.join(commits)}; calls (results/bench/gpu_calls): "
+             + "; ".join(f"{STYLE[i][2].split(',')[0]} {', '.join(c)}" for i, c in calls.items() if c),
+             ha="center", fontsize=7)
     fig.tight_layout(rect=(0, 0.03, 1, 0.95))
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(args.out, metadata={"Title": "fig2", "CreationDate": None})

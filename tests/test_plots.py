@@ -136,6 +136,18 @@ def test_fig2_draws_both_agents_on_both_backends(tmp_path):
     plt.close(fig)
 
 
+def test_fig2_names_each_backend_with_its_own_line():
+    """MJX's Warp rows are not host MuJoCo: each backend has its label and line style."""
+    warp = bench_table().query("backend == 'mjx'").assign(backend="mjx_warp")
+    fig, record = plots.draw_throughput_figure(pd.concat([bench_table(), warp]), renders=[])
+    (ax,) = [a for a in fig.axes if a.get_visible()]
+    styles = {line.get_label(): line.get_linestyle() for line in ax.get_lines()}
+    assert styles == {"PPO, MJX (JAX)": "-", "PPO, MJX (Warp)": "-.", "PPO, host MuJoCo": "--",
+                      "CRL, MJX (JAX)": "-", "CRL, MJX (Warp)": "-.", "CRL, host MuJoCo": "--"}
+    assert record["curves"] == 6
+    plt.close(fig)
+
+
 def test_fig2_with_rendered_scenes(tmp_path):
     for n in (1, 3):
         plt.imsave(tmp_path / f"render_{n}.png", np.random.default_rng(n).random((20, 30, 3)))

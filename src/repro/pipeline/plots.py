@@ -451,8 +451,8 @@ def draw_throughput_figure(bench: pd.DataFrame, renders: list[str]) -> tuple[plt
         for (agent, backend), group in sub.groupby(["agent", "backend"], sort=True):
             rate = group.groupby("num_cubes")["decisions_per_s"].max().sort_index()
             ok = rate.dropna()
-            label = f"{agent.upper()}, {'MJX' if backend == 'mjx' else 'host MuJoCo'}"
-            style = "-" if backend == "mjx" else "--"
+            name, style = FIG2_BACKENDS.get(backend, (backend, ":"))
+            label = f"{agent.upper()}, {name}"
             if not ok.empty:
                 sns.lineplot(x=ok.index.to_numpy(), y=ok.to_numpy(), ax=ax, label=label,
                              color=palette.get(agent), linestyle=style, marker="o", errorbar=None)
@@ -473,6 +473,10 @@ def draw_throughput_figure(bench: pd.DataFrame, renders: list[str]) -> tuple[plt
     fig.suptitle(f"{SPECS['fig2'].title or 'fig2'}\ndevice: {devices}", fontsize=10)
     fig.tight_layout(rect=(0, bottom, 1, 0.96))
     return fig, record
+
+
+FIG2_BACKENDS = {"mjx": ("MJX (JAX)", "-"), "mjx_warp": ("MJX (Warp)", "-."), "host": ("host MuJoCo", "--")}
+"""Figure 2's name and line style of each benchmark backend (`contracts.BENCH_IMPLS`)."""
 
 
 def _same_height(images):
