@@ -24,6 +24,7 @@ import math
 import sys
 from pathlib import Path
 
+from paper_checks.stats import seed_final
 from repro.registry.experiments import holds_peak
 from repro.runs import done_rule
 
@@ -65,6 +66,7 @@ def row_of(folder: Path) -> dict | None:
     trained = metrics.rows[1:]
     reward = [r["reward"] for r in metrics.rows]
     easy = [r["easy_success"] for r in metrics.rows]
+    steps = [r["env_steps"] for r in metrics.rows]
     kl = _values(metrics, "approx_kl")
     first = trained[0]
     variant = folder.name if folder.is_relative_to(BENCH) else "committed"
@@ -88,6 +90,8 @@ def row_of(folder: Path) -> dict | None:
         "reward_untrained": reward[0], "reward_peak": max(reward), "reward_last": reward[-1],
         "holds_peak_reward": holds_peak(reward[-1], max(reward)),
         "easy_success_peak": max(easy), "easy_success_last": easy[-1],
+        # the final window the claims average (paper_checks.stats.final_window)
+        "reward_final": seed_final(steps, reward), "easy_success_final": seed_final(steps, easy),
         "max_approx_kl": _max(kl), "evals_kl_over_10": sum(1 for v in kl if not v <= 10),
         "first_clip_fraction": first.get("clip_fraction"),
         "first_start_clip_fraction": first.get("start_clip_fraction"),
