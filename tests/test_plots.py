@@ -194,6 +194,16 @@ def test_one_colour_and_line_style_per_arm_in_every_figure():
     assert seen["crl_pd5"] == {(plots.ARM_STYLES["crl_pd5"][0], False)}
 
 
+def test_the_controls_of_one_agent_differ_in_line_style_not_only_in_shade():
+    """Figures 3 and 4 draw CRL's raw, PD-1 and PD-5 in three shades of one blue: each
+    control has its own line style too, so light shades stay apart."""
+    fig, record = plots.draw_training_figure("cpu3_fig3", synthetic_table(FIGURES["cpu3_fig3"]), "cpu3")
+    plt.close(fig)
+    crl = {c["experiment"]: c["linestyle"] for p in record["panels"] for c in p["curves"]
+           if c["experiment"].startswith("crl_")}
+    assert crl == {"crl_3c_pd5": "-", "crl_3c_pd1": "-.", "crl_3c_raw": ":"}
+
+
 def test_every_registry_arm_has_its_own_style_and_the_layouts_dashes_agree():
     arms = {plots.arm_of(e) for e in EXPERIMENTS}
     assert arms <= set(plots.ARM_STYLES), sorted(arms - set(plots.ARM_STYLES))

@@ -72,10 +72,12 @@ ARM_STYLES: dict[str, tuple[str, str]] = {
     "ppo_pd5": ("#222222", "--"),
     "ppo_pd1": ("#6e6e6e", "--"),
     "ppo_raw": ("#a8a8a8", "--"),
-    # CRL (r = 1, entropy 0.1): blues, darker the shorter the horizon.
+    # CRL (r = 1, entropy 0.1): blues, darker the shorter the horizon, and one line style
+    # per control (PD-5 solid, PD-1 dash-dot, raw dotted) so that the light shades of
+    # Figures 3 and 4 stay apart at a glance.
     "crl_pd5": ("#0173b2", "-"),
-    "crl_pd1": ("#56b4e9", "-"),
-    "crl_raw": ("#9fd3f5", "-"),
+    "crl_pd1": ("#56b4e9", "-."),
+    "crl_raw": ("#9fd3f5", ":"),
     # CRL's repetition factor and entropy, each alone (Figures 6 and 7).
     "crl_pd5_r2": ("#029e73", "-"),
     "crl_pd5_r6": ("#cc78bc", "-"),
@@ -87,9 +89,9 @@ ARM_STYLES: dict[str, tuple[str, str]] = {
     "crl_pd5_res32x1024": ("#6a3d9a", "-"),
     # StableCRL (r = 12 and entropy 0.01): oranges; StableCRL-Scaled: purples.
     "stablecrl_pd5": ("#de8f05", "-"),
-    "stablecrl_raw": ("#f3c06b", "-"),
+    "stablecrl_raw": ("#f3c06b", ":"),
     "stablecrl_scaled_pd5": ("#7b3294", "-"),
-    "stablecrl_scaled_raw": ("#c2a5cf", "-"),
+    "stablecrl_scaled_raw": ("#c2a5cf", ":"),
     # Fresh auto-resets (ext_reset): the first-state arm's colour, dashed.
     "crl_pd5_fresh": ("#0173b2", "--"),
     "stablecrl_pd5_fresh": ("#de8f05", "--"),
@@ -368,7 +370,7 @@ def draw_training_figure(figure: str, table: pd.DataFrame, scale: str = "", runs
             for seed in diverged:
                 carried.setdefault(experiment, {})[seed] = None
             drawn.append({"experiment": experiment, "label": label, "dashed": style == "--",
-                          "colour": colour, "points": int(len(curve)),
+                          "linestyle": style, "colour": colour, "points": int(len(curve)),
                           "n_seeds": int(curve["n_seeds"].max()),
                           "min_seeds": int(curve["n_seeds"].min()), "diverged_seeds": diverged})
         if not drawn:
