@@ -4,6 +4,7 @@ iteration's clip fraction, the peak rule) and the diagnostics that explain it.
 
     python benchmarks/ppo_issue42_summary.py                 # all three tables
     python benchmarks/ppo_issue42_summary.py --only sweep    # results/bench/ppo_cpu3_sweep.csv
+    python benchmarks/ppo_issue42_summary.py table --write docs/cpu.md   # its ppo-cpu3-sweep block
 
 Tables: results/bench/ppo_kl_anatomy.csv (cpu ppo_1c_pd5 seed 2 and ppo_2c_pd1 seed 1
 under the authors' update order and unclipped input, each change alone and both: today's
@@ -25,6 +26,7 @@ import sys
 from pathlib import Path
 
 from paper_checks.stats import seed_final
+from repro import generated
 from repro.registry.experiments import holds_peak
 from repro.runs import done_rule
 
@@ -42,8 +44,10 @@ TABLES = {
     "cap": (BENCH / "ppo_cap_check.csv",
             [BENCH / "ppo_cap_check/*", BENCH / "ppo_batch_sweep/baseline_e64_u40_m4_x8/seed*"]),
     "sweep": (BENCH / "ppo_cpu3_sweep.csv",
-              [BENCH / "ppo_cpu3_sweep/*", ROOT / "results/cpu3/runs/ppo_3c_pd5/seed*"]),
+              [BENCH / "ppo_cpu3_sweep/*", BEFORE / "cpu3/ppo_3c_pd5/seed*",
+               ROOT / "results/cpu3/runs/ppo_3c_pd5/seed*"]),
 }
+SWEEP_BLOCK = generated.Block("ppo-cpu3-sweep")
 
 
 def _values(metrics, column):
@@ -109,7 +113,47 @@ def row_of(folder: Path) -> dict | None:
     }
 
 
+def sweep_table(path: Path = TABLES["sweep"][0]) -> str:
+    """docs/cpu.md's ppo-cpu3-sweep block: one row per configuration of the cpu3 sweep and
+    per cpu3 arm (the mean over its seeds), from the sweep CSV."""
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    groups: dict[str, list[dict]] = {}
+    for r in rows:
+        groups.setdefault(r["variant"], []).append(r)
+    names = {"committed": "cpu3 arm today", "before_issue42": "cpu3 arm before (authors' order, unclipped)"}
+
+    def mean(rs, key):
+        return sum(float(r[key]) for r in rs) / len(rs)
+
+    lines = ["PPO, 3 cubes PD-5, 2.56M decisions, cpu3 networks (native MuJoCo, 2-core VM); a sweep "
+             "configuration is one run (seed 0) at today's defaults, an arm the mean over its seeds. "
+             "'final': the mean of the final window the claims average; 'holds': every seed's last "
+             f"reward within 20% of its peak. Source: {path.relative_to(ROOT)} "
+             "(`python benchmarks/ppo_issue42_summary.py --only sweep`).", "",
+             "| configuration | envs x unroll | minibatches x epochs | learning rate | gradient steps "
+             "| seeds | reward untrained / peak / final | holds | easy success peak / final "
+             "| max approx_kl |",
+             "|---|---|---|---:|---:|---:|---|---|---|---:|"]
+    for variant, rs in groups.items():
+        first = rs[0]
+        holds = all(r["holds_peak_reward"] == "True" for r in rs)
+        lines.append(
+            f"| {names.get(variant, variant)} | {first['num_envs']} x {first['unroll_length']} | "
+            f"{first['num_minibatches']} x {first['num_epochs']} | {float(first['learning_rate']):g} | "
+            f"{first['gradient_steps']} | {len(rs)} | {mean(rs, 'reward_untrained'):.0f} / "
+            f"{mean(rs, 'reward_peak'):.0f} / {mean(rs, 'reward_final'):.0f} | {'yes' if holds else 'no'} | "
+            f"{mean(rs, 'easy_success_peak'):.3f} / {mean(rs, 'easy_success_final'):.3f} | "
+            f"{max(float(r['max_approx_kl']) for r in rs):.3g} |")
+    return "\n".join(lines)
+
+
 def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv[:1] == ["table"]:
+        return generated.main(SWEEP_BLOCK, lambda _root: sweep_table(),
+                              "python benchmarks/ppo_issue42_summary.py table",
+                              sweep_table.__doc__.split("\n")[0], None, argv[1:])
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--only", choices=list(TABLES), action="append")
     args = parser.parse_args(argv)

@@ -39,3 +39,17 @@ def test_ppo_sweep_table_and_csv_are_generated_from_the_sweep_runs():
     rebuilt = sweep.rows()
     assert len(rebuilt) == len(committed) > 0
     pd.testing.assert_frame_equal(rebuilt.reset_index(drop=True), committed, check_dtype=False)
+
+
+def test_the_cpu3_ppo_sweep_block_is_generated_from_the_sweep_csv():
+    """docs/cpu.md's ppo-cpu3-sweep block is what `python benchmarks/ppo_issue42_summary.py
+    table` makes of results/bench/ppo_cpu3_sweep.csv; the CSV has a row per sweep folder."""
+    check = subprocess.run([sys.executable, "benchmarks/ppo_issue42_summary.py", "table", "--check",
+                            "docs/cpu.md"], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert check.returncode == 0, check.stderr[-2000:]
+    import csv
+
+    with open(ROOT / "results/bench/ppo_cpu3_sweep.csv", newline="") as f:
+        variants = {r["variant"] for r in csv.DictReader(f)}
+    folders = {p.name for p in (ROOT / "results/bench/ppo_cpu3_sweep").iterdir() if p.is_dir()}
+    assert folders and folders <= variants, sorted(folders - variants)
