@@ -6,6 +6,7 @@ warp-lang is installed (Warp runs on the CPU too, slowly)."""
 from __future__ import annotations
 
 import csv
+import json
 import os
 import subprocess
 
@@ -58,3 +59,16 @@ def test_the_warp_stages_of_the_call(tmp_path):
     assert (out / "warp_kernel_cache.tgz").exists()
     assert "cache restored from the returned archive" in done.stdout
     assert {r["impl"] for r in _rows(out / "env_sps_warp.csv")} == {"mjx-warp"}
+
+
+def test_the_runs_stage_leaves_its_run_folder_where_a_call_returns_it(tmp_path):
+    """The runs stage's folder is one level under $OUT (a call returns files at most two
+    folders down: on 2026-12-25 a folder three down did not come back), complete, with the
+    backend it was asked for in its run.json."""
+    out, done = _call(tmp_path, STAGES="runs", RUN_BACKEND="mjx", RUN_EXPERIMENT="crl_1c_pd5", RUN_S="300")
+    assert done.returncode == 0, (done.stdout + done.stderr)[-4000:]
+    folder = out / "warp_train_crl_1c_pd5_seed0_mjx"
+    record = json.loads((folder / "run.json").read_text())
+    assert record["status"] == "complete" and record["scale"] == "smoke"
+    assert record["config"]["agent"]["task"]["backend"] == "mjx"
+    assert (folder / "metrics.csv").exists() and not (folder / "checkpoint.ckpt").exists()
