@@ -173,12 +173,11 @@ CPU_CRL_OVERRIDES: dict = dict(
 """CRL's rollout, batch and replay sizes in every CPU scale (`cpu`, `cpu3`): native MuJoCo
 (backend=host); batch and budget sizes only (losses, coefficients and r are the registry's)."""
 
-CPU_PPO_MAX_UPDATES = {"cpu": 200, "cpu3": 400}
+CPU_PPO_MAX_UPDATES = {"cpu": 200, "cpu3": 200}
 """The most PPO gradient steps (minibatches x epochs x iterations) each CPU scale's budget may
-hold. cpu3's 400: issue 42's sweep at 3 cubes PD-5, 2.56M decisions, seed 0
-(results/bench/ppo_cpu3_sweep.csv; docs/cpu.md "A fair PPO at cpu3"): the two
-configurations of 400 steps hold their peak reward, 200 at today's defaults does not (243 ->
-184), nor does 200 at lr 3e-4, and 1,000-1,600 collapse (reward 72-77 at the end). cpu's 200,
+hold. cpu3's stays at 200 after issue 42's sweep at 3 cubes PD-5 (results/bench/ppo_cpu3_sweep.csv,
+docs/cpu.md "A fair PPO at cpu3"): 400 steps held the peak on the sweep's seed 0 but not on
+4 of 5 seeds (reward 369 -> 236 at worst), 1,000-1,600 collapse. cpu's 200,
 measured at 2 cubes PD-5 (benchmarks/ppo_cpu_batch_sweep.py, docs/cpu.md "PPO's
 batch on a CPU"): at every batch tried, from 64 x 40 decisions in minibatches of 640 to
 1024 x 40 in minibatches of 10,240, with 1 to 8 epochs, PPO's evaluation peaks after about
@@ -315,9 +314,8 @@ SCALES["cpu3"] = dataclasses.replace(
     seeds=5,
     runtime_minutes=90,
     figures=("cpu3_fig6", "cpu3_fig1", "cpu3_fig3", "cpu3_fig4", "cpu3_fig7"),
-    # PPO: 50 iterations of 1,280 x 40, 4 minibatches x 2 epochs = 400 steps (issue 42's
-    # sweep; 1 epoch, 200 steps, was the scale's PPO before it).
-    agent_overrides=_cpu_overrides(ppo_envs=1280, ppo_epochs=2),
+    # PPO: 50 iterations of 1,280 x 40, 4 minibatches x 1 epoch = 200 steps.
+    agent_overrides=_cpu_overrides(ppo_envs=1280, ppo_epochs=1),
     doc=("the paper's 3-cube PD-5 task (Figure 1) on native MuJoCo with 2 x 256 towers, "
          "2.56M decisions (1.3% of the paper's), 5 seeds, 64 evaluation episodes"),
 )
