@@ -5,7 +5,7 @@
 # ppo_2c_pd1 rerun with today's defaults (3 seeds), then the cpu3 sweep (3 cubes PD-5,
 # 2.56M decisions, seed 0) in order of what it tells. Every run is a `repro train` folder
 # (run.json: commit, config, overrides, device) under results/bench/.
-#   bash benchmarks/ppo_issue42_queue.sh [stage...]   stages: anatomy pd1 rerun rerun_all cap sweep_x2 sweep
+#   bash benchmarks/ppo_issue42_queue.sh [stage...]   stages: anatomy pd1 rerun rerun_all cap sweep_x2 sweep sweep_best
 # ONLY="name ..." trains only the folders of those names (two workers split a stage that way).
 set -u
 cd "$(dirname "$0")/.."
@@ -55,5 +55,8 @@ sweep)
   train $S/e256_u40_m4_x1 ppo_3c_pd5 cpu3 0 --set num_envs=256
   train $S/e640_u80_m8_x1 ppo_3c_pd5 cpu3 0 --set num_envs=640 --set unroll_length=80 --set num_minibatches=8
   train $S/e1280_u40_m4_x1_authors ppo_3c_pd5 cpu3 0 $AUTHORS ;;
+sweep_best)  # the sweep's best on seed 0, on seeds 1-4 (the committed folders ran at 4f42b34,
+             # where 2 epochs was the cpu3 scale's own setting, so their run.json lists no --set)
+  for s in 1 2 3 4; do train $B/ppo_cpu3_sweep/e1280_u40_m4_x2_seed$s ppo_3c_pd5 cpu3 $s --set num_epochs=2; done ;;
 *) echo "unknown stage $stage" >&2; exit 2;;
 esac; done

@@ -22,6 +22,7 @@ import argparse
 import csv
 import glob
 import math
+import re
 import sys
 from pathlib import Path
 
@@ -73,7 +74,8 @@ def row_of(folder: Path) -> dict | None:
     steps = [r["env_steps"] for r in metrics.rows]
     kl = _values(metrics, "approx_kl")
     first = trained[0]
-    variant = folder.name if folder.is_relative_to(BENCH) else "committed"
+    # a configuration's further seeds sit beside its first as <configuration>_seed<k>
+    variant = re.sub(r"_seed\d+$", "", folder.name) if folder.is_relative_to(BENCH) else "committed"
     if folder.is_relative_to(BEFORE):
         variant = "before_issue42"
     elif folder.is_relative_to(BENCH / "ppo_batch_sweep"):
@@ -127,7 +129,8 @@ def sweep_table(path: Path = TABLES["sweep"][0]) -> str:
         return sum(float(r[key]) for r in rs) / len(rs)
 
     lines = ["PPO, 3 cubes PD-5, 2.56M decisions, cpu3 networks (native MuJoCo, 2-core VM); a sweep "
-             "configuration is one run (seed 0) at today's defaults, an arm the mean over its seeds. "
+             "configuration is run at today's defaults on seed 0 (the best also on seeds 1-4), an "
+             "arm over its 5 seeds; each row is the mean over its seeds. "
              "'final': the mean of the final window the claims average; 'holds': every seed's last "
              f"reward within 20% of its peak. Source: {path.relative_to(ROOT)} "
              "(`python benchmarks/ppo_issue42_summary.py --only sweep`).", "",
