@@ -56,3 +56,17 @@ def test_the_cpu3_ppo_sweep_block_is_generated_from_the_sweep_csv():
     folders = {re.sub(r"_seed\d+$", "", p.name) for p in (ROOT / "results/bench/ppo_cpu3_sweep").iterdir()
                if p.is_dir()}
     assert folders and folders <= variants, sorted(folders - variants)
+
+
+def test_the_authors_ppo_side_by_side_is_generated_from_the_runs(tmp_path):
+    """results/bench/ppo_authors_side_by_side.csv and docs/agents_reference.md's table are what
+    benchmarks/ppo_authors_side_by_side.py makes of the authors' per-iteration CSV and our
+    run folders: 8 iterations of each of the three."""
+    out = tmp_path / "side.csv"
+    made = subprocess.run([sys.executable, "benchmarks/ppo_authors_side_by_side.py", "--out", str(out),
+                           "--markdown"], cwd=ROOT, capture_output=True, text=True, timeout=120, check=True)
+    assert out.read_text() == (ROOT / "results/bench/ppo_authors_side_by_side.csv").read_text()
+    rows = [line for line in made.stdout.splitlines() if line.startswith("| ")]
+    reference = (ROOT / "docs/agents_reference.md").read_text()
+    assert len(rows) == 2 + 8 and all(row in reference for row in rows)
+    assert all(" - " not in row for row in rows[2:]), "an iteration is missing on one side"
