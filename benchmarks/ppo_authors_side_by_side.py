@@ -26,10 +26,10 @@ from __future__ import annotations
 
 import argparse
 import csv
-import json
-import math
 import sys
 from pathlib import Path
+
+from repro.runs import done_rule
 
 ROOT = Path(__file__).resolve().parents[1]
 BENCH = ROOT / "results/bench"
@@ -53,10 +53,7 @@ COLUMNS = ("implementation", "settings", "iteration", "env_steps", *METRICS,
 
 
 def _float(text):
-    if text is None or text == "":
-        return None
-    value = float(text)
-    return value if math.isfinite(value) else value
+    return None if text is None or text == "" else float(text)
 
 
 def authors_rows(path: Path) -> list[dict]:
@@ -79,27 +76,28 @@ def authors_rows(path: Path) -> list[dict]:
 
 
 def our_rows(implementation: str, settings: str, folder: Path) -> list[dict]:
-    run = json.loads((folder / "run.json").read_text())
-    agent = run["config"]["agent"]
+    status = done_rule.inspect_run(folder)  # the package's reading of a run folder
+    if not status.done:
+        sys.exit(f"not a complete run: {status.describe()}")
+    agent = status.record["config"]["agent"]
     per_iteration = agent["num_envs"] * agent["unroll_length"]
     rows = []
-    with open(folder / "metrics.csv", newline="") as f:
-        for r in csv.DictReader(f):
-            steps = int(float(r["env_steps"]))
-            if steps == 0:
-                continue  # the untrained policy's evaluation: no update yet
-            if steps % per_iteration:
-                sys.exit(f"{folder}: env_steps {steps} is not a whole iteration of {per_iteration}")
-            rows.append({
-                "implementation": implementation,
-                "settings": settings,
-                "iteration": steps // per_iteration,
-                "env_steps": steps,
-                **{m: _float(r.get(m)) for m in METRICS},
-                "source": str(folder.relative_to(ROOT)),
-                "source_commit": run["code"]["commit"],
-                "device": DEVICE,
-            })
+    for r in status.metrics.rows:
+        steps = int(r["env_steps"])
+        if steps == 0:
+            continue  # the untrained policy's evaluation: no update yet
+        if steps % per_iteration:
+            sys.exit(f"{folder}: env_steps {steps} is not a whole iteration of {per_iteration}")
+        rows.append({
+            "implementation": implementation,
+            "settings": settings,
+            "iteration": steps // per_iteration,
+            "env_steps": steps,
+            **{m: r.get(m) for m in METRICS},
+            "source": str(folder.relative_to(ROOT)),
+            "source_commit": status.record["code"]["commit"],
+            "device": DEVICE,
+        })
     return rows
 
 

@@ -60,6 +60,12 @@ def _max(values):
     return max(finite) if finite else None
 
 
+def variant_of(name: str) -> str:
+    """The configuration a bench run folder belongs to: a configuration's further seeds sit
+    beside its first as <configuration>_seed<k>."""
+    return re.sub(r"_seed\d+$", "", name)
+
+
 def row_of(folder: Path) -> dict | None:
     status = done_rule.inspect_run(folder)
     if not status.done:
@@ -74,8 +80,7 @@ def row_of(folder: Path) -> dict | None:
     steps = [r["env_steps"] for r in metrics.rows]
     kl = _values(metrics, "approx_kl")
     first = trained[0]
-    # a configuration's further seeds sit beside its first as <configuration>_seed<k>
-    variant = re.sub(r"_seed\d+$", "", folder.name) if folder.is_relative_to(BENCH) else "committed"
+    variant = variant_of(folder.name) if folder.is_relative_to(BENCH) else "committed"
     if folder.is_relative_to(BEFORE):
         variant = "before_issue42"
     elif folder.is_relative_to(BENCH / "ppo_batch_sweep"):

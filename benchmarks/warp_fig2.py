@@ -25,6 +25,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 from repro import contracts  # noqa: E402
+from repro.pipeline import plots  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 CALLS = ROOT / "results" / "bench" / "gpu_calls"
@@ -35,8 +36,12 @@ TRAINING = [  # oldest first: a later row replaces an earlier one at the same po
     CALLS / "2026-12-25_warp_b" / "call12_sps_host.csv",  # the host rows of the Warp rows' machine kind
 ]
 PHYSICS = [CALLS / "2026-12-25_warp" / "callB_env_sps_warp.csv"]
-STYLE = {"mjx-warp": ("-", "o", "MJX (Warp), GPU"), "mjx-jax": ("-", "s", "MJX (JAX), GPU"),
-         "native-mujoco": ("--", "^", "native MuJoCo, host CPU")}
+MARKERS = {"mjx_warp": "o", "mjx": "s", "host": "^"}
+STYLE = {contracts.BENCH_IMPLS[b]: (plots.FIG2_BACKENDS[b][1], marker,
+                                    plots.FIG2_BACKENDS[b][0] + ("" if b == "host" else ", GPU"))
+         for b, marker in MARKERS.items()}
+"""impl -> (line style, marker, label): each backend's name and line style are the pipeline's
+Figure 2's (`repro.pipeline.plots.FIG2_BACKENDS`)."""
 COLOURS = {"ppo": "#0072B2", "crl": "#D55E00"}
 ENV_CUBES = (3, 4, 8)
 """The scenes the physics ceiling was asked for (benchmarks/warp_call.sh's ENV_CUBES)."""

@@ -42,8 +42,7 @@ def test_cpu_scales_step_native_mujoco_and_name_their_figures(scale_name, figure
             assert scale.agent_overrides["crl"] == experiments.CPU_CRL_OVERRIDES
             if experiments.get_experiment(name).agent == "ppo":
                 steps = cfg.num_minibatches * cfg.num_epochs * cfg.iterations_per_chunk * cfg.num_chunks
-                cap = experiments.CPU_PPO_MAX_UPDATES[scale_name]
-                assert 0.5 * cap <= steps <= cap, name
+                assert 0.5 * experiments.CPU_PPO_MAX_UPDATES <= steps <= experiments.CPU_PPO_MAX_UPDATES, name
     # The other scales keep MJX: the CPU scales are the one documented exception.
     for other in ("smoke", "gpu", "paper"):
         assert config.resolve("crl_2c_pd5", other).agent.task.backend == "mjx"

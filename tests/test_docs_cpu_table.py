@@ -48,13 +48,16 @@ def test_the_cpu3_ppo_sweep_block_is_generated_from_the_sweep_csv():
                             "docs/cpu.md"], cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert check.returncode == 0, check.stderr[-2000:]
     import csv
-    import re
 
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    try:
+        from ppo_issue42_summary import variant_of
+    finally:
+        sys.path.pop(0)
     with open(ROOT / "results/bench/ppo_cpu3_sweep.csv", newline="") as f:
         variants = {r["variant"] for r in csv.DictReader(f)}
-    # a configuration's further seeds are <configuration>_seed<k>, one variant with it
-    folders = {re.sub(r"_seed\d+$", "", p.name) for p in (ROOT / "results/bench/ppo_cpu3_sweep").iterdir()
-               if p.is_dir()}
+    folders = {variant_of(p.name) for p in (ROOT / "results/bench/ppo_cpu3_sweep").iterdir() if p.is_dir()}
+    assert variant_of("e1280_u40_m4_x2_seed3") == variant_of("e1280_u40_m4_x2") == "e1280_u40_m4_x2"
     assert folders and folders <= variants, sorted(folders - variants)
 
 

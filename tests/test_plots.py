@@ -142,8 +142,8 @@ def test_fig2_names_each_backend_with_its_own_line():
     fig, record = plots.draw_throughput_figure(pd.concat([bench_table(), warp]), renders=[])
     (ax,) = [a for a in fig.axes if a.get_visible()]
     styles = {line.get_label(): line.get_linestyle() for line in ax.get_lines()}
-    assert styles == {"PPO, MJX (JAX)": "-", "PPO, MJX (Warp)": "-.", "PPO, host MuJoCo": "--",
-                      "CRL, MJX (JAX)": "-", "CRL, MJX (Warp)": "-.", "CRL, host MuJoCo": "--"}
+    assert styles == {"PPO, MJX (JAX)": "-", "PPO, MJX (Warp)": "-.", "PPO, native MuJoCo, host CPU": "--",
+                      "CRL, MJX (JAX)": "-", "CRL, MJX (Warp)": "-.", "CRL, native MuJoCo, host CPU": "--"}
     assert record["curves"] == 6
     plt.close(fig)
 

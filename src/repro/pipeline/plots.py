@@ -477,8 +477,10 @@ def draw_throughput_figure(bench: pd.DataFrame, renders: list[str]) -> tuple[plt
     return fig, record
 
 
-FIG2_BACKENDS = {"mjx": ("MJX (JAX)", "-"), "mjx_warp": ("MJX (Warp)", "-."), "host": ("host MuJoCo", "--")}
-"""Figure 2's name and line style of each benchmark backend (`contracts.BENCH_IMPLS`)."""
+FIG2_BACKENDS = {"mjx": ("MJX (JAX)", "-"), "mjx_warp": ("MJX (Warp)", "-."),
+                 "host": ("native MuJoCo, host CPU", "--")}
+"""Figure 2's name and line style of each benchmark backend (`contracts.BENCH_IMPLS`), in the
+pipeline's figure and in benchmarks/warp_fig2.py."""
 
 
 def _same_height(images):

@@ -173,13 +173,12 @@ CPU_CRL_OVERRIDES: dict = dict(
 """CRL's rollout, batch and replay sizes in every CPU scale (`cpu`, `cpu3`): native MuJoCo
 (backend=host); batch and budget sizes only (losses, coefficients and r are the registry's)."""
 
-CPU_PPO_MAX_UPDATES = {"cpu": 200, "cpu3": 200}
-"""The most PPO gradient steps (minibatches x epochs x iterations) each CPU scale's budget may
-hold. cpu3's stays at 200 after issue 42's sweep at 3 cubes PD-5 (results/bench/ppo_cpu3_sweep.csv,
+CPU_PPO_MAX_UPDATES = 200
+"""The most PPO gradient steps (minibatches x epochs x iterations) a CPU scale's budget may
+hold. At 3 cubes PD-5 issue 42's sweep confirmed it (results/bench/ppo_cpu3_sweep.csv,
 docs/cpu.md "A fair PPO at cpu3"): 400 steps held the peak on the sweep's seed 0 (317 -> 266)
 but on none of seeds 1-4 (369 -> 236, 360 -> 170, 258 -> 143, 332 -> 230), and 1,000-1,600
-collapse. cpu's 200,
-measured at 2 cubes PD-5 (benchmarks/ppo_cpu_batch_sweep.py, docs/cpu.md "PPO's
+collapse. Measured first at 2 cubes PD-5 (benchmarks/ppo_cpu_batch_sweep.py, docs/cpu.md "PPO's
 batch on a CPU"): at every batch tried, from 64 x 40 decisions in minibatches of 640 to
 1024 x 40 in minibatches of 10,240, with 1 to 8 epochs, PPO's evaluation peaks after about
 160-350 Adam steps and then collapses (entropy and reward fall, at 2 cubes below the
